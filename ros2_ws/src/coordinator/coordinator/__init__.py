@@ -1,0 +1,1 @@
+"""Target assignment, visit detection and staleness-ordered visiting."""

@@ -1,0 +1,1 @@
+"""Free-space ellipsoid decomposition, ellipsoid graph, planning and the map node."""

@@ -1,0 +1,127 @@
+"""The obstacle map model shared by every package (2D polygons or 3D polyhedra).
+
+Loaders (`ellipsoid_map.map_loading`) build it from files; everything else
+(decomposition, simulation, scoring) reads it.  No ROS imports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class ObstacleMap:
+    """Bounds plus convex obstacle pieces (already inflated by ``robot_radius``).
+
+    bounds: (dim, 2) array, row i = [min_i, max_i].
+    convex_obstacles: each an (n_vertices, dim) array of the vertices of one
+        convex piece (2D: counter-clockwise polygon; 3D: any vertex set, the
+        piece is its convex hull).  Pieces may overlap.
+    obstacle_polygons: 2D only, the original (inflated) obstacles as shapely
+        geometries, for drawing and exact clearance; empty in 3D.
+    """
+
+    name: str
+    bounds: FloatArray
+    convex_obstacles: tuple[FloatArray, ...]
+    robot_radius: float = 0.0
+    obstacle_polygons: tuple = field(default=())
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bounds", np.asarray(self.bounds, dtype=np.float64).reshape(-1, 2))
+        object.__setattr__(
+            self, "convex_obstacles", tuple(np.asarray(o, dtype=np.float64) for o in self.convex_obstacles)
+        )
+
+    @property
+    def dim(self) -> int:
+        return int(self.bounds.shape[0])
+
+    def in_bounds(self, points: ArrayLike) -> NDArray[np.bool_]:
+        p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        return np.all((p >= self.bounds[:, 0]) & (p <= self.bounds[:, 1]), axis=1)
+
+    def halfspaces(self) -> list[tuple[FloatArray, FloatArray]]:
+        """Each convex piece as (A, b) with the piece = {x | A x <= b}."""
+        return [convex_hull_halfspaces(o) for o in self.convex_obstacles]
+
+    def in_obstacle(self, points: ArrayLike, tol: float = 0.0) -> NDArray[np.bool_]:
+        """True where a point is strictly inside some obstacle piece (boundary counts as free)."""
+        p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        inside = np.zeros(p.shape[0], dtype=bool)
+        for a, b in self._cached_halfspaces():
+            inside |= np.all(p @ a.T < b - tol, axis=1)
+        return inside
+
+    def is_free(self, points: ArrayLike) -> NDArray[np.bool_]:
+        return self.in_bounds(points) & ~self.in_obstacle(points)
+
+    def clearance(self, points: ArrayLike) -> FloatArray:
+        """Euclidean distance from each point to the nearest obstacle piece (0 inside one)."""
+        p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        if not self.convex_obstacles:
+            return np.full(p.shape[0], np.inf)
+        if self.dim == 2:
+            import shapely
+
+            geoms = self.obstacle_polygons or tuple(shapely.Polygon(o) for o in self.convex_obstacles)
+            union = shapely.union_all(list(geoms))
+            return shapely.distance(union, shapely.points(p)).astype(np.float64)
+        from scipy.optimize import minimize  # 3D fallback: exact projection per piece
+
+        out = np.full(p.shape[0], np.inf)
+        for a, b in self._cached_halfspaces():
+            for k, x in enumerate(p):
+                if np.all(a @ x <= b):
+                    out[k] = 0.0
+                    continue
+                res = minimize(
+                    lambda y: float(np.sum((y - x) ** 2)),
+                    x,
+                    jac=lambda y: 2 * (y - x),
+                    constraints=[{"type": "ineq", "fun": lambda y: b - a @ y, "jac": lambda y: -a}],
+                    method="SLSQP",
+                )
+                out[k] = min(out[k], float(np.sqrt(res.fun)))
+        return out
+
+    def sample_free(self, rng: np.random.Generator, count: int, margin: float = 0.0) -> FloatArray:
+        """``count`` uniform random points in bounds with clearance > ``margin`` (rejection)."""
+        out: list[FloatArray] = []
+        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        for _ in range(1000):
+            cand = rng.uniform(lo, hi, size=(max(4 * count, 16), self.dim))
+            ok = self.is_free(cand)
+            if margin > 0 and ok.any():
+                ok[ok] = self.clearance(cand[ok]) > margin
+            out.extend(cand[ok])
+            if len(out) >= count:
+                return np.asarray(out[:count])
+        from .errors import DecompositionError
+
+        raise DecompositionError(f"map '{self.name}': could not sample {count} free points")
+
+    def _cached_halfspaces(self) -> list[tuple[FloatArray, FloatArray]]:
+        cache = self.__dict__.get("_hs")
+        if cache is None:
+            cache = self.halfspaces()
+            object.__setattr__(self, "_hs", cache)
+        return cache
+
+
+def convex_hull_halfspaces(vertices: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(A, b) with unit-norm rows such that conv(vertices) = {x | A x <= b}."""
+    from scipy.spatial import ConvexHull
+
+    v = np.asarray(vertices, dtype=np.float64)
+    hull = ConvexHull(v)
+    eq = np.unique(np.round(hull.equations, 12), axis=0)
+    a, b = eq[:, :-1], -eq[:, -1]
+    n = np.linalg.norm(a, axis=1, keepdims=True)
+    return a / n, b / n[:, 0]

@@ -1,0 +1,41 @@
+"""The one `main()` pattern of every node executable (as in ros2/examples).
+
+Each node runs in its own rclpy Context; Ctrl-C and external shutdown end it
+cleanly; user errors (EllipsoidGraphsError) print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from .errors import EllipsoidGraphsError
+
+
+def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
+    """Create the node with its own Context, spin until shutdown, always clean up."""
+    context = Context()
+    rclpy.init(args=list(sys.argv if args is None else args), context=context)
+    node: Node | None = None
+    code = 0
+    try:
+        node = make_node(context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except EllipsoidGraphsError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+    return code

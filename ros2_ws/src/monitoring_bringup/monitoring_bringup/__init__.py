@@ -1,0 +1,1 @@
+"""Launcher, recorder, replay, scorer and figures for whole-system runs."""

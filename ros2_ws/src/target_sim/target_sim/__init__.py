@@ -1,0 +1,1 @@
+"""World simulator: simulation clock, lockstep stepping, targets and tracker plants."""

@@ -1,0 +1,20 @@
+from setuptools import find_packages, setup
+
+package_name = "tracker_mpc"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Ellipsoid Graphs Team",
+    maintainer_email="dev@example.com",
+    description="Collocation MPC with switching ellipsoid constraints and one controller node per tracker.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": ["tracker_mpc=tracker_mpc.node:main"]},
+)

@@ -1,0 +1,1 @@
+"""Collocation MPC with switching ellipsoid constraints and one controller node per tracker."""

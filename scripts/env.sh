@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Sourced by scripts/demo.sh and scripts/test.sh: creates .venv on first use,
+# installs the pinned packages and the four ROS packages (editable), and is a
+# no-op when nothing changed (a stamp holds the hash of everything it installs).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$ROOT/.venv"
+PY="${PYTHON:-python3.11}"
+command -v "$PY" >/dev/null 2>&1 || PY=python3
+stamp_hash() {
+  cat "$ROOT/requirements.lock" "$ROOT"/ros2_ws/src/*/setup.py "$ROOT"/ros2_ws/src/*/package.xml | sha256sum | cut -d' ' -f1
+}
+want="$(stamp_hash)"
+if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.stamp" 2>/dev/null)" != "$want" ]; then
+  echo "[env] setting up $VENV (first run or changed requirements)..." >&2
+  [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.lock" 2> >(grep -v "is ignored: it is neither" >&2)
+  for pkg in ellipsoid_map tracker_mpc target_sim coordinator monitoring_bringup; do
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT/ros2_ws/src/$pkg" 2> >(grep -v "is ignored: it is neither" >&2)
+  done
+  echo "$want" > "$VENV/.stamp"
+  echo "[env] ready" >&2
+fi
+export PATH="$VENV/bin:$PATH"
+export PYTHONUNBUFFERED=1
+export MPLBACKEND=Agg
+export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

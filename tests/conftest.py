@@ -1,0 +1,47 @@
+"""Shared fixtures: an isolated ROS 2 environment per test (unique domain, localhost discovery)."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+_LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")
+
+
+def _claim_domain_id() -> tuple[int, object]:
+    """Lock a free ROS_DOMAIN_ID (1..100) machine-wide so parallel suites never share one."""
+    _LOCK_DIR.mkdir(exist_ok=True)
+    start = os.getpid() % 100
+    for k in range(100):
+        dom = 1 + (start + k) % 100
+        fh = open(_LOCK_DIR / f"{dom}.lock", "w")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return dom, fh
+        except OSError:
+            fh.close()
+    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+
+
+@pytest.fixture
+def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
+    """Environment for a test that starts ROS processes or an in-process rclpy Context.
+
+    Sets a unique ROS_DOMAIN_ID and LOCALHOST discovery in os.environ (for
+    in-process rclpy) and returns a copy to pass to subprocesses.
+    """
+    dom, fh = _claim_domain_id()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(dom))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    monkeypatch.setenv("PYTHONUNBUFFERED", "1")
+    try:
+        yield dict(os.environ)
+    finally:
+        fcntl.flock(fh, fcntl.LOCK_UN)  # type: ignore[arg-type]
+        fh.close()  # type: ignore[attr-defined]
