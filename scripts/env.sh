@@ -11,6 +11,8 @@ stamp_hash() {
   cat "$ROOT/requirements.lock" "$ROOT"/ros2_ws/src/*/setup.py "$ROOT"/ros2_ws/src/*/package.xml | sha256sum | cut -d' ' -f1
 }
 want="$(stamp_hash)"
+exec 9>"$ROOT/.venv.lock"
+flock 9  # one set-up at a time (parallel shells, CI)
 if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.stamp" 2>/dev/null)" != "$want" ]; then
   echo "[env] setting up $VENV (first run or changed requirements)..." >&2
   [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
@@ -21,6 +23,7 @@ if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.stamp" 2>/dev/null)" != "$wan
   echo "$want" > "$VENV/.stamp"
   echo "[env] ready" >&2
 fi
+flock -u 9
 export PATH="$VENV/bin:$PATH"
 export PYTHONUNBUFFERED=1
 export MPLBACKEND=Agg

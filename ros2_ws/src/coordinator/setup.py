@@ -9,7 +9,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/params", ["coordinator/params/coordinator_defaults.yaml"]),
     ],
+    package_data={package_name: ["params/*.yaml"]},
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="Ellipsoid Graphs Team",

@@ -9,9 +9,11 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/params", ["target_sim/params/world.yaml"]),
     ],
+    package_data={package_name: ["params/*.yaml"]},
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=False,
     maintainer="Ellipsoid Graphs Team",
     maintainer_email="dev@example.com",
     description="World simulator: simulation clock, lockstep stepping, targets and tracker plants.",

@@ -1,0 +1,144 @@
+"""The weighted ellipsoid graph (paper Sec. III-B): edges, metric update, all-pairs distances."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, shortest_path
+
+from .ellipsoid import Ellipsoid
+from .errors import PlanningError
+from .intersection import arc_length_many, intersect_many
+
+FloatArray = NDArray[np.float64]
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Edge:
+    """Ellipsoids i < j intersect at ``point``; ``weight`` is d-hat after the metric update."""
+
+    i: int
+    j: int
+    weight: float
+    point: FloatArray
+
+
+@dataclass(frozen=True)
+class ConnectivityReport:
+    components: list[list[int]]
+
+    @property
+    def connected(self) -> bool:
+        return len(self.components) <= 1
+
+    def warning(self) -> str | None:
+        """One line naming the regions cut off from the largest component, or None."""
+        if self.connected:
+            return None
+        main = max(self.components, key=len)
+        cut = [c for c in self.components if c is not main]
+        names = "; ".join(f"{len(c)} ellipsoid(s) {c[:8]}{'...' if len(c) > 8 else ''}" for c in cut)
+        return f"free space is split into {len(self.components)} components; cut off from the rest: {names}"
+
+
+@dataclass(eq=False)
+class EllipsoidGraph:
+    """Vertices = ellipsoids, edges = intersecting pairs; ``dist`` = all-pairs shortest path."""
+
+    ellipsoids: list[Ellipsoid]
+    edges: list[Edge]
+    dist: FloatArray = field(init=False)
+    _pred: NDArray[np.int32] = field(init=False, repr=False)
+    _edge_index: dict[tuple[int, int], Edge] = field(init=False, repr=False)
+    _neighbors: list[list[int]] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.ellipsoids)
+        self._edge_index = {(e.i, e.j): e for e in self.edges}
+        self._neighbors = [[] for _ in range(n)]
+        for e in self.edges:
+            self._neighbors[e.i].append(e.j)
+            self._neighbors[e.j].append(e.i)
+        matrix = self.weight_matrix()
+        self.dist, self._pred = shortest_path(matrix, method="D", directed=False, return_predecessors=True)
+
+    @classmethod
+    def from_edges(cls, ellipsoids: list[Ellipsoid], edges: list[Edge]) -> "EllipsoidGraph":
+        return cls(list(ellipsoids), sorted(edges, key=lambda e: (e.i, e.j)))
+
+    @property
+    def size(self) -> int:
+        return len(self.ellipsoids)
+
+    def weight_matrix(self) -> csr_matrix:
+        n = len(self.ellipsoids)
+        if not self.edges:
+            return csr_matrix((n, n))
+        rows = np.array([e.i for e in self.edges])
+        cols = np.array([e.j for e in self.edges])
+        # zero-length edges (coincident centres) would vanish from a sparse matrix
+        w = np.maximum(np.array([e.weight for e in self.edges]), 1e-12)
+        return csr_matrix((w, (rows, cols)), shape=(n, n))
+
+    def neighbors(self, i: int) -> list[int]:
+        return self._neighbors[i]
+
+    def has_edge(self, i: int, j: int) -> bool:
+        return (min(i, j), max(i, j)) in self._edge_index
+
+    def edge_point(self, i: int, j: int) -> FloatArray:
+        return self._edge_index[(min(i, j), max(i, j))].point
+
+    def path(self, i: int, j: int) -> list[int]:
+        """Ellipsoid indices of a shortest path from i to j (PlanningError if unreachable)."""
+        if not np.isfinite(self.dist[i, j]):
+            raise PlanningError(f"ellipsoid {j} is unreachable from ellipsoid {i} (separate components)")
+        out = [j]
+        while out[-1] != i:
+            out.append(int(self._pred[i, out[-1]]))
+        return out[::-1]
+
+    def components(self) -> list[list[int]]:
+        count, labels = connected_components(self.weight_matrix(), directed=False)
+        return [np.flatnonzero(labels == c).tolist() for c in range(count)]
+
+    def connectivity_report(self) -> ConnectivityReport:
+        return ConnectivityReport(self.components())
+
+
+def candidate_pairs(ellipsoids: list[Ellipsoid]) -> list[tuple[int, int]]:
+    """Pairs whose bounding balls overlap (a cheap necessary condition for intersection)."""
+    if len(ellipsoids) < 2:
+        return []
+    centers = np.stack([e.center for e in ellipsoids])
+    radii = np.array([e.principal_axes()[0].max() for e in ellipsoids])
+    gap = np.linalg.norm(centers[:, None] - centers[None], axis=2) - radii[:, None] - radii[None]
+    i, j = np.nonzero(np.triu(gap <= 1e-9, k=1))
+    return list(zip(i.tolist(), j.tolist()))
+
+
+def build_graph(ellipsoids: list[Ellipsoid]) -> EllipsoidGraph:
+    """Edges by bisection, weights d-hat = arc length of m_lambda, then the metric update.
+
+    The metric update replaces each edge weight by the lowest-weight path
+    between its endpoints in the original graph, so weights obey the triangle
+    inequality (paper Sec. III-B).
+    """
+    pairs = candidate_pairs(ellipsoids)
+    ell_pairs = [(ellipsoids[i], ellipsoids[j]) for i, j in pairs]
+    hits = intersect_many(ell_pairs)
+    kept = [(p, h) for p, h in zip(pairs, hits) if h.intersects]
+    lengths = arc_length_many([(ellipsoids[i], ellipsoids[j]) for (i, j), _ in kept])
+    raw = [Edge(i, j, float(w), h.point) for ((i, j), h), w in zip(kept, lengths)]
+    graph = EllipsoidGraph(list(ellipsoids), raw)
+    metric = [Edge(e.i, e.j, float(min(e.weight, graph.dist[e.i, e.j])), e.point) for e in raw]
+    result = EllipsoidGraph(list(ellipsoids), metric)
+    warning = result.connectivity_report().warning()
+    if warning:
+        log.warning(warning)
+    return result

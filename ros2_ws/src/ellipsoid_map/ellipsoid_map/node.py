@@ -1,0 +1,61 @@
+"""map_node: decompose a map file and publish obstacles, ellipsoids and graph, latched."""
+
+from __future__ import annotations
+
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.context import Context
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+from visualization_msgs.msg import MarkerArray
+
+from .codec import qos
+from .codec.map_msgs import encode_ellipsoids, encode_graph, encode_obstacles
+from .errors import ConfigError
+from .free_space import build_free_space
+from .map_listener import TOPIC_ELLIPSOIDS, TOPIC_GRAPH, TOPIC_OBSTACLES
+from .map_loading import load_map
+from .ros_main import run_node
+
+
+class MapNode(Node):
+    def __init__(self, context: Context) -> None:
+        super().__init__("map_node", context=context)
+        map_file = self.declare_parameter(
+            "map_file", "", ParameterDescriptor(description="polygon map YAML/JSON, map_server YAML, or a shipped name")
+        ).value
+        spacing = self.declare_parameter(
+            "lattice_spacing", 1.0, ParameterDescriptor(description="seed lattice spacing d [m]")
+        ).value
+        if not map_file:
+            raise ConfigError("map_node: parameter 'map_file' is required")
+        if not spacing or spacing <= 0:
+            raise ConfigError(f"map_node: parameter 'lattice_spacing' must be > 0, got {spacing}")
+        obstacle_map = load_map(map_file)
+        t0 = time.perf_counter()
+        free_space = build_free_space(obstacle_map, float(spacing))
+        elapsed = time.perf_counter() - t0
+        report = free_space.graph.connectivity_report()
+        if report.warning():
+            self.get_logger().warning(report.warning() or "")
+        self._pubs = {
+            TOPIC_OBSTACLES: self.create_publisher(MarkerArray, TOPIC_OBSTACLES, qos.LATCHED),
+            TOPIC_ELLIPSOIDS: self.create_publisher(MarkerArray, TOPIC_ELLIPSOIDS, qos.LATCHED),
+            TOPIC_GRAPH: self.create_publisher(Float64MultiArray, TOPIC_GRAPH, qos.LATCHED),
+        }
+        self._pubs[TOPIC_OBSTACLES].publish(encode_obstacles(obstacle_map))
+        self._pubs[TOPIC_ELLIPSOIDS].publish(encode_ellipsoids(free_space.ellipsoids))
+        self._pubs[TOPIC_GRAPH].publish(encode_graph(free_space.graph))
+        self.get_logger().info(
+            f"map_node ready: '{obstacle_map.name}' -> {free_space.graph.size} ellipsoids, "
+            f"{len(free_space.graph.edges)} edges, {len(report.components)} component(s) in {elapsed:.2f} s"
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(MapNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

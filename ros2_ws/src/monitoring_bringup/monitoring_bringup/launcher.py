@@ -1,0 +1,344 @@
+"""Run a whole mission: every node its own process, recorded, stopped cleanly, scored.
+
+Order: recorder (ready = subscribed to every contract topic), then map, coordinator
+and trackers together (ready = map received and solver built), then the world, which
+starts the lockstep.  One ROS domain per run (claimed machine-wide with a lock file),
+LOCALHOST discovery, one log file per node in OUT/logs.  A tracker that crashes is
+reported and the run goes on; if the map, coordinator, world or recorder dies the run
+stops.  At the end (world finished), on Ctrl-C/SIGTERM, or after a crash every child
+gets SIGINT, then SIGTERM, then SIGKILL (whole process groups), the recorder last, so
+the bag is closed; a recorder that died is recovered from its flushed chunks.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from ellipsoid_map.errors import BagError, ConfigError, EllipsoidGraphsError
+
+from .processes import Child, ChildSpec, StopTimeouts, start_child, stop_children
+from .recording import read_status
+from .run_params import RunSettings, base_params, merge_params, read_user_params, write_params
+
+DOMAIN_LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")  # shared with tests/conftest.py
+QUIET_S = 1.0  # after the world finished: the bag is complete once nothing new arrived for this long
+QUIET_MAX_S = 15.0
+
+
+@dataclass
+class MissionConfig:
+    settings: RunSettings
+    out_dir: Path
+    params_file: Path | None = None
+    domain_id: int | None = None
+    python: str = sys.executable
+    ready_timeout_s: float = 600.0
+    recorder_ready_timeout_s: float = 60.0
+    score: bool = True
+    animation: bool = True
+    stop_timeouts: StopTimeouts = field(default_factory=StopTimeouts)
+    # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
+    spec_factory: Callable[..., list[ChildSpec]] | None = None
+
+
+@dataclass
+class MissionResult:
+    out_dir: Path
+    bag_dir: Path
+    completed: bool
+    interrupted: bool
+    crashed: list[str]
+    stop_reason: str
+    score_outputs: Any = None
+    score_error: str = ""
+    recovered: bool = False
+
+    @property
+    def exit_code(self) -> int:
+        if self.interrupted:
+            return 130
+        return 0 if self.completed and not self.crashed else 1
+
+
+class DomainLock:
+    """A ROS_DOMAIN_ID (1..100) no other run or test on this machine uses while held."""
+
+    def __init__(self, wanted: int | None = None) -> None:
+        DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+        candidates = [wanted] if wanted is not None else [1 + (os.getpid() + k) % 100 for k in range(100)]
+        for dom in candidates:
+            fh = open(DOMAIN_LOCK_DIR / f"{dom}.lock", "w")  # noqa: SIM115 (held until release)
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                continue
+            self.domain_id, self._fh = int(dom), fh
+            return
+        raise ConfigError(
+            f"ROS domain {wanted} is in use by another run" if wanted is not None else "no free ROS_DOMAIN_ID in 1..100"
+        )
+
+    def release(self) -> None:
+        fcntl.flock(self._fh, fcntl.LOCK_UN)
+        self._fh.close()
+
+
+def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path: Path) -> list[ChildSpec]:
+    """Recorder, map, coordinator, trackers, world (start order)."""
+    py, ros = cfg.python, ["--ros-args", "--params-file", str(params_path)]
+    specs = [
+        ChildSpec("recorder", [py, "-m", "monitoring_bringup.recorder_node", *ros,
+                               "-p", f"bag_path:={bag_dir}", "-p", f"status_file:={status_path}",
+                               "-p", "use_sim_time:=false"]),
+        ChildSpec("map", [py, "-m", "ellipsoid_map.node", *ros]),
+        ChildSpec("coordinator", [py, "-m", "coordinator.node", *ros]),
+    ]
+    for i in range(cfg.settings.num_trackers):
+        specs.append(ChildSpec(f"tracker_{i}", [py, "-m", "tracker_mpc.node", *ros,
+                                                "-r", f"__node:=tracker_{i}", "-p", f"tracker_index:={i}"],
+                               essential=False))
+    specs.append(ChildSpec("world", [py, "-m", "target_sim.node", *ros]))
+    return specs
+
+
+def child_env(domain_id: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        RMW_IMPLEMENTATION=env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
+        PYTHONUNBUFFERED="1",
+        MPLBACKEND="Agg",
+    )
+    return env
+
+
+class Progress:
+    """One updating line on a terminal; a line every 10 s otherwise (log files, CI)."""
+
+    def __init__(self, stream: IO[str], total_s: float) -> None:
+        self.stream, self.total_s = stream, total_s
+        self.tty = stream.isatty()
+        self._last_print = 0.0
+        self._width = 0
+
+    def show(self, sim_s: float, wall_s: float, visits: int) -> None:
+        rtf = sim_s / wall_s if wall_s > 0 else 0.0
+        text = (f"[run] sim {sim_s:7.2f}/{self.total_s:.0f} s  {rtf:5.2f}x real time  "
+                f"visits {visits}  wall {wall_s:6.1f} s")
+        now = time.monotonic()
+        if self.tty:
+            self.stream.write("\r" + text.ljust(self._width))
+            self._width = len(text)
+            self.stream.flush()
+        elif now - self._last_print >= 10.0:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+            self._last_print = now
+
+    def end_line(self) -> None:
+        if self.tty and self._width:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._width = 0
+
+
+class Mission:
+    def __init__(self, cfg: MissionConfig, stream: IO[str] = sys.stderr) -> None:
+        self.cfg = cfg
+        self.out = Path(cfg.out_dir)
+        self.stream = stream
+        self.bag_dir = self.out / "bag"
+        self.log_dir = self.out / "logs"
+        self.status_path = self.out / "recorder_status.json"
+        self.children: dict[str, Child] = {}
+        self.crashed: list[str] = []
+        self._reported: set[str] = set()
+
+    # -- reporting ---------------------------------------------------------------------------
+    def say(self, text: str) -> None:
+        self.stream.write(f"[run] {text}\n")
+        self.stream.flush()
+
+    def _report_crash(self, child: Child) -> None:
+        if child.name in self._reported:
+            return
+        self._reported.add(child.name)
+        self.crashed.append(child.name)
+        tail = "\n".join("    " + line for line in child.log_tail().splitlines())
+        self.say(f"{child.name} crashed (exit code {child.poll()}); last lines of {child.log_path}:\n{tail}")
+
+    # -- set-up ------------------------------------------------------------------------------
+    def prepare(self) -> Path:
+        s = self.cfg.settings
+        s.validate()
+        from ellipsoid_map.map_loading import load_map
+
+        load_map(s.map_file)  # a bad map is a one-line MapFileError here, not a crashed map node later
+        if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
+            raise ConfigError(f"{self.out}: already holds a run (bag/ exists); choose another --out")
+        params = base_params(s)
+        if self.cfg.params_file is not None:
+            params = merge_params(params, read_user_params(self.cfg.params_file), str(self.cfg.params_file))
+        return write_params(self.out / "params.yaml", params)
+
+    # -- the run -----------------------------------------------------------------------------
+    def _check(self, names: list[str]) -> str:
+        """Report new crashes among `names`; return a stop reason if an essential one died."""
+        for name in names:
+            child = self.children[name]
+            if child.poll() is not None and name not in self._reported:
+                if name == "world" and child.poll() == 0:
+                    continue
+                self._report_crash(child)
+                if child.spec.essential:
+                    return f"{name} crashed"
+        return ""
+
+    def _wait_ready(self, names: list[str], timeout_s: float) -> str:
+        deadline = time.monotonic() + timeout_s
+        pending = list(names)
+        while pending:
+            reason = self._check(list(self.children))
+            if reason:
+                return reason
+            pending = [n for n in pending if self.children[n].running and not self.children[n].is_ready()]
+            if not pending:
+                return ""
+            if time.monotonic() > deadline:
+                return f"not ready after {timeout_s:.0f} s: {', '.join(pending)}"
+            time.sleep(0.1)
+        return ""
+
+    def _wait_quiet(self) -> None:
+        """After the world finished: wait until the recorder got nothing new for QUIET_S."""
+        last, since = -1, time.monotonic()
+        deadline = since + QUIET_MAX_S
+        while time.monotonic() < deadline:
+            status = read_status(self.status_path)
+            count = status.messages if status else -1
+            if count != last:
+                last, since = count, time.monotonic()
+            elif time.monotonic() - since >= QUIET_S:
+                return
+            if not self.children["recorder"].running:
+                return
+            time.sleep(0.1)
+
+    def run(self) -> MissionResult:
+        params_path = self.prepare()
+        lock = DomainLock(self.cfg.domain_id)
+        env = child_env(lock.domain_id)
+        factory = self.cfg.spec_factory or node_specs
+        specs = {s.name: s for s in factory(self.cfg, params_path, self.bag_dir, self.status_path)}
+        s = self.cfg.settings
+        self.say(f"{s.method} on {s.map_file}: {s.num_trackers} trackers, {s.num_targets} targets, "
+                 f"{s.duration_s:g} s, seed {s.seed}, ROS domain {lock.domain_id}; logs in {self.log_dir}")
+        progress = Progress(self.stream, s.duration_s)
+        completed = interrupted = False
+        reason = ""
+        previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+        try:
+            try:
+                self.children["recorder"] = start_child(specs["recorder"], self.log_dir, env)
+                reason = self._wait_ready(["recorder"], self.cfg.recorder_ready_timeout_s)
+                middle = [n for n in specs if n not in ("recorder", "world")]
+                if not reason:
+                    for name in middle:
+                        self.children[name] = start_child(specs[name], self.log_dir, env)
+                    self.say(f"waiting for {', '.join(middle)} to be ready")
+                    reason = self._wait_ready(middle, self.cfg.ready_timeout_s)
+                if not reason:
+                    self.children["world"] = start_child(specs["world"], self.log_dir, env)
+                    self.say("all nodes ready; world started")
+                    reason, completed = self._supervise(progress)
+            except KeyboardInterrupt:
+                interrupted = True
+                reason = "interrupted"
+            progress.end_line()
+            # A second Ctrl-C (or a SIGTERM) must not cut the shutdown short and leave the bag open.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            self.say(f"stopping ({reason or 'run finished'})")
+            self._stop_all(completed)
+        finally:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGTERM, previous_term)
+            lock.release()
+        result = MissionResult(self.out, self.bag_dir, completed, interrupted, list(self.crashed),
+                               reason or "finished")
+        self._finish_bag(result)
+        if self.cfg.score and not interrupted:
+            self._score(result)
+        return result
+
+    def _supervise(self, progress: Progress) -> tuple[str, bool]:
+        world = self.children["world"]
+        started = time.monotonic()
+        while True:
+            reason = self._check(list(self.children))
+            if reason:
+                return reason, False
+            status = read_status(self.status_path)
+            if status is not None:
+                progress.show(status.sim_time_s, time.monotonic() - started, status.visits)
+            if world.poll() == 0:
+                progress.end_line()
+                self.say(f"world finished after {time.monotonic() - started:.1f} s wall")
+                self._wait_quiet()
+                return "", True
+            time.sleep(0.2)
+
+    def _stop_all(self, completed: bool) -> None:
+        t = self.cfg.stop_timeouts
+        others = [c for n, c in self.children.items() if n != "recorder"]
+        stop_children(others, t)
+        if "recorder" in self.children:
+            stop_children([self.children["recorder"]], t)
+        for c in self.children.values():
+            if c.signals_sent and c.poll() not in (0, None) and c.name not in self._reported:
+                if "SIGKILL" in c.signals_sent or "SIGTERM" in c.signals_sent:
+                    self.say(f"{c.name} did not stop on SIGINT ({', '.join(c.signals_sent)} sent)")
+
+    def _finish_bag(self, result: MissionResult) -> None:
+        from .bag_reading import open_bag
+        from .bag_recovery import recover_bag
+
+        if not any(self.bag_dir.glob("*.mcap")):
+            self.say("no bag was written")
+            return
+        if not (self.bag_dir / "metadata.yaml").exists():
+            report = recover_bag(self.bag_dir)
+            result.recovered = True
+            self.say(f"recorder did not close the bag: recovered {report.messages} messages")
+        try:
+            bag = open_bag(self.bag_dir)
+            self.say(f"bag {self.bag_dir}: {bag.message_count} messages on {len(bag.topics)} topics")
+        except BagError as exc:
+            self.say(f"bag problem: {exc}")
+
+    def _score(self, result: MissionResult) -> None:
+        from .score_outputs import score_paths
+
+        try:
+            result.score_outputs = score_paths([self.out], self.out / "score", animation=self.cfg.animation)
+        except EllipsoidGraphsError as exc:
+            result.score_error = str(exc)
+            self.say(f"score skipped: {exc}")
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def run_mission(cfg: MissionConfig, stream: IO[str] = sys.stderr) -> MissionResult:
+    return Mission(cfg, stream).run()

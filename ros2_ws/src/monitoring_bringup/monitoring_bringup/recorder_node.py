@@ -1,0 +1,161 @@
+"""`recorder` node: records every topic (raw CDR) into a rosbag2-layout MCAP bag.
+
+Contract topics (known from num_trackers) are subscribed at start-up with the
+contract QoS, so nothing from tick 0 is missed; other topics are found by
+polling the graph and subscribed with a QoS every publisher is compatible with
+(transient-local when all publishers are, so latched data is recorded).
+Logs "recorder ready" once subscribed.  SIGINT/SIGTERM close the bag; after a
+SIGKILL `scripts/recover_bag.py BAG` rebuilds it (the bag is flushed often).
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from pathlib import Path
+
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rcl_interfaces.msg import ParameterDescriptor
+
+from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
+from ellipsoid_map.ros_main import run_node
+
+from .bag_writer import BagWriter
+from .contract import TopicSpec, contract_topics
+from .contract_qos import profile_of
+from .msg_schema import message_class
+from .qos_yaml import QosDict, profile_to_dict, recording_profile
+from .recording import RecordingSession, write_status
+
+DEFAULT_EXCLUDED = ["/rosout", "/parameter_events"]  # wall-clock logs; not part of a run's data
+
+
+class RecorderNode(Node):
+    def __init__(self, context: Context, stop_requested: threading.Event | None = None) -> None:
+        super().__init__("recorder", context=context)
+        self._stop_requested = stop_requested or threading.Event()
+
+        def declare(name: str, value: object, text: str) -> Parameter:
+            return self.declare_parameter(name, value, ParameterDescriptor(description=text))
+
+        num_trackers = int(declare("num_trackers", 0, "trackers in the run (their topics are subscribed at start)").value)
+        bag_path = str(declare("bag_path", "", "bag directory to create (must not exist or be empty)").value)
+        self._excluded = set(
+            declare("exclude_topics", DEFAULT_EXCLUDED, "topics never recorded").value  # type: ignore[arg-type]
+        )
+        self._depth = int(declare("subscription_depth", 1000, "reader history per topic").value)
+        flush_s = float(declare("flush_period_s", 0.25, "wall seconds between flushes to disk").value)
+        discovery_s = float(declare("discovery_period_s", 0.5, "wall seconds between topic polls").value)
+        status = str(declare("status_file", "", "JSON progress file (empty: none)").value)
+        if not bag_path:
+            raise ConfigError("recorder: parameter bag_path is empty (give -p bag_path:=DIR)")
+        self._status_path = Path(status) if status else None
+        self._session = RecordingSession(BagWriter(bag_path))
+        self._closed = False
+        self._recorded_subs: dict[str, object] = {}
+        self._contract: dict[str, TopicSpec] = {}
+        for spec in contract_topics(num_trackers):
+            self._contract[spec.name] = spec
+            base = profile_of(spec.qos_kind)
+            sub_qos = QoSProfile(
+                history=base.history, depth=self._depth, reliability=base.reliability, durability=base.durability
+            )
+            self._subscribe(spec.name, spec.type_name, sub_qos)
+        # Wall-clock timers: with use_sim_time the node clock stands still until the world starts.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(flush_s, self._flush, clock=steady)
+        self.create_timer(discovery_s, self._discover, clock=steady)
+        self._discover()
+        self.get_logger().info(
+            f"recorder ready: recording {len(self._recorded_subs)} topics to {bag_path}"
+        )
+
+    def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
+        cls = message_class(type_name)
+        self._recorded_subs[topic] = self.create_subscription(
+            cls, topic, lambda data, t=topic, n=type_name: self._on_message(t, n, data), qos, raw=True
+        )
+
+    def _offered_profiles(self, topic: str) -> list[QosDict]:
+        spec = self._contract.get(topic)
+        infos = self.get_publishers_info_by_topic(topic)
+        profiles = []
+        for info in infos:
+            d = profile_to_dict(info.qos_profile)
+            if spec is not None:  # discovery carries no history/depth; the contract knows them
+                base = profile_of(spec.qos_kind)
+                d["history"] = profile_to_dict(base)["history"]
+                d["depth"] = int(base.depth)
+            profiles.append(d)
+        if not profiles and spec is not None:
+            profiles = [profile_to_dict(profile_of(spec.qos_kind))]
+        return profiles
+
+    def _on_message(self, topic: str, type_name: str, data: bytes) -> None:
+        if self._closed:
+            return
+        self._session.record(topic, type_name, data, lambda: self._offered_profiles(topic))
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded_subs or topic in self._excluded or not types:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # only subscribers so far: nothing to record yet
+            if len(types) > 1:
+                self.get_logger().warning(f"{topic} has several types {types}; recording {types[0]}")
+            try:
+                self._subscribe(topic, types[0], recording_profile([i.qos_profile for i in infos], self._depth))
+            except EllipsoidGraphsError as exc:
+                self._excluded.add(topic)
+                self.get_logger().warning(f"not recording {topic}: {exc}")
+                continue
+            self.get_logger().info(f"recording discovered topic {topic} ({types[0]})")
+
+    def _flush(self) -> None:
+        if self._stop_requested.is_set():
+            raise KeyboardInterrupt  # leave spin between callbacks; run_node then closes the bag
+        if self._closed:
+            return
+        self._session.flush()
+        if self._status_path is not None:
+            write_status(self._status_path, self._session.status)
+
+    def close_bag(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for spec in self._contract.values():
+            if not self._session.writer.has_topic(spec.name):
+                # Listed with 0 messages (like rosbag2), so the bag shows every contract topic.
+                self._session.writer.add_topic(spec.name, spec.type_name, [profile_to_dict(profile_of(spec.qos_kind))])
+        info = self._session.close()
+        if self._status_path is not None:
+            write_status(self._status_path, self._session.status)
+        print(
+            f"[recorder] closed bag {self._session.writer.bag_dir}: {info.message_count} messages "
+            f"on {len(info.topics)} topics",
+            flush=True,
+        )
+
+    def destroy_node(self) -> None:
+        self.close_bag()  # run_node calls this on every exit path (end, SIGINT, SIGTERM, errors)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    # SIGINT/SIGTERM only set a flag; the flush timer stops the node between callbacks, so a
+    # signal never lands in the middle of writing a record.
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    return run_node(lambda context: RecorderNode(context, stop), args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

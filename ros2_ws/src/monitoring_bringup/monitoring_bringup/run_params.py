@@ -1,0 +1,99 @@
+"""The params YAML of a run (docs/architecture.md §5): shared values under `/**`, node sections,
+and the user's `--params FILE` merged on top."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ellipsoid_map.errors import ConfigError
+
+METHODS = ("dynamic-ellipsoid", "static-ellipsoid", "dynamic-voronoi", "static-voronoi")
+SHARED = "/**"
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    map_file: str
+    method: str
+    num_trackers: int
+    num_targets: int
+    duration_s: float
+    seed: int
+    realtime: bool = False
+    lattice_spacing: float = 1.0
+
+    def validate(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError(f"--method {self.method!r}: expected one of {', '.join(METHODS)}")
+        if self.num_trackers < 1:
+            raise ConfigError(f"--trackers {self.num_trackers}: need at least 1")
+        if self.num_targets < 1:
+            raise ConfigError(f"--targets {self.num_targets}: need at least 1")
+        if not self.duration_s > 0:
+            raise ConfigError(f"--duration {self.duration_s}: must be > 0 s")
+        if not self.lattice_spacing > 0:
+            raise ConfigError(f"lattice_spacing {self.lattice_spacing}: must be > 0 m")
+
+
+def base_params(s: RunSettings) -> dict[str, Any]:
+    return {
+        SHARED: {
+            "ros__parameters": {
+                "map_file": s.map_file,
+                "lattice_spacing": float(s.lattice_spacing),
+                "num_trackers": int(s.num_trackers),
+                "num_targets": int(s.num_targets),
+                "seed": int(s.seed),
+                "method": s.method,
+                "duration_s": float(s.duration_s),
+                "use_sim_time": True,
+            }
+        },
+        "world": {"ros__parameters": {"realtime": bool(s.realtime)}},
+    }
+
+
+def read_user_params(path: Path) -> dict[str, Any]:
+    """A ROS 2 params file: {node or /**: {ros__parameters: {...}}}; ConfigError naming the problem."""
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc.__class__.__name__})") from None
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a mapping of node names to {{ros__parameters: ...}}")
+    for node, section in doc.items():
+        if not isinstance(section, dict) or set(section) != {"ros__parameters"}:
+            raise ConfigError(f"{path}: section {node!r} must contain exactly 'ros__parameters'")
+        if not isinstance(section["ros__parameters"], dict):
+            raise ConfigError(f"{path}: {node}.ros__parameters must be a mapping")
+    return doc
+
+
+CLI_OWNED = {"map_file": "--map", "num_trackers": "--trackers", "num_targets": "--targets", "seed": "--seed",
+             "method": "--method", "duration_s": "--duration", "use_sim_time": "(always true)"}
+
+
+def merge_params(base: dict[str, Any], user: dict[str, Any], source: str = "--params") -> dict[str, Any]:
+    """User values win, per node section and parameter name, except the run settings the command line owns."""
+    for node, sec in user.items():
+        for name in sec["ros__parameters"]:
+            if name in CLI_OWNED:
+                raise ConfigError(f"{source}: {node}.{name} is set by the launcher; use {CLI_OWNED[name]}")
+    out = {node: {"ros__parameters": dict(sec["ros__parameters"])} for node, sec in base.items()}
+    for node, sec in user.items():
+        out.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(sec["ros__parameters"])
+    return out
+
+
+def write_params(path: Path, params: dict[str, Any]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+    return path

@@ -1,0 +1,332 @@
+"""The `world` node: owns /clock, steps the World in lockstep with the trackers (docs/architecture.md §3).
+
+Thin: parameters -> `WorldConfig`, map from the map node's latched topics (`MapListener`), messages
+via `ellipsoid_map.codec.world_msgs`, protocol bookkeeping in `target_sim.lockstep`.  All waiting
+uses a steady wall clock (never ROS time: this node is the source of simulation time).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped, PoseArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import String
+
+from ellipsoid_map.codec import qos, sim_time, world_msgs
+from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.map_listener import MapListener
+from ellipsoid_map.ros_main import run_node
+
+from .config import TargetMotionConfig, WorldConfig, poses_from_flat
+from .lockstep import EventKind, LockstepGate, RealtimeHold, TrackerEvent
+from .world import World
+
+NODE_NAME = "world"
+_T = ParameterType
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any  # None: declared by type only (unset unless given)
+    type_: int
+    description: str
+
+
+PARAMS: tuple[Param, ...] = (
+    # Shared run parameters (params YAML under /**).
+    Param("map_file", "", _T.PARAMETER_STRING, "map name or file (recorded in /run/config; the map itself comes from /map/*)"),
+    Param("lattice_spacing", 1.0, _T.PARAMETER_DOUBLE, "decomposition lattice spacing in m (recorded in /run/config)"),
+    Param("num_trackers", 1, _T.PARAMETER_INTEGER, "number of tracker plants N"),
+    Param("num_targets", 1, _T.PARAMETER_INTEGER, "number of targets M"),
+    Param("seed", 0, _T.PARAMETER_INTEGER, "seed of the one random generator (initial poses, destinations)"),
+    Param("method", "", _T.PARAMETER_STRING, "assignment method (recorded in /run/config)"),
+    Param("duration_s", 60.0, _T.PARAMETER_DOUBLE, "simulated duration; the world logs 'finished' and exits 0"),
+    # Lockstep.
+    Param("cmd_timeout_s", 2.0, _T.PARAMETER_DOUBLE, "wall seconds to wait for each live tracker's cmd_accel k"),
+    Param("startup_timeout_s", 120.0, _T.PARAMETER_DOUBLE, "wall seconds to wait for the commands of tick 0"),
+    Param("lost_after", 3, _T.PARAMETER_INTEGER, "consecutive missed ticks after which a tracker is lost"),
+    Param("realtime", False, _T.PARAMETER_BOOL, "advance at wall rate with the newest command of each tracker"),
+    Param("realtime_rate", 1.0, _T.PARAMETER_DOUBLE, "realtime mode: simulated seconds per wall second"),
+    Param("progress_period_s", 10.0, _T.PARAMETER_DOUBLE, "simulated seconds between progress log lines"),
+    Param("finish_linger_s", 0.5, _T.PARAMETER_DOUBLE, "wall seconds to stay up after 'finished' (delivery)"),
+    # World model.
+    Param("plant_substeps", 4, _T.PARAMETER_INTEGER, "RK4 substeps per tick of the tracker plants"),
+    Param("initial_margin_m", 0.5, _T.PARAMETER_DOUBLE, "obstacle clearance of random initial positions"),
+    Param("view_distance_m", 1.0, _T.PARAMETER_DOUBLE, "desired viewing distance r (viewpoint = target + r eta)"),
+    Param("eta_offsets_rad", None, _T.PARAMETER_DOUBLE_ARRAY, "eta = heading + offset: unset -> 0, 1 value -> all, else one per target"),
+    Param("tracker_initial_poses", None, _T.PARAMETER_DOUBLE_ARRAY, "flat [x, y, theta] per tracker; unset -> random from the seed"),
+    Param("target_initial_poses", None, _T.PARAMETER_DOUBLE_ARRAY, "flat [x, y, heading] per target; unset -> random from the seed"),
+    Param("target_speed_mps", 0.3, _T.PARAMETER_DOUBLE, "constant target speed"),
+    Param("target_heading_kp", 2.0, _T.PARAMETER_DOUBLE, "PD heading controller: proportional gain (1/s)"),
+    Param("target_heading_kd", 0.1, _T.PARAMETER_DOUBLE, "PD heading controller: derivative gain"),
+    Param("target_max_turn_rate_rps", 2.0, _T.PARAMETER_DOUBLE, "target turn-rate bound"),
+    Param("waypoint_tolerance_m", 0.25, _T.PARAMETER_DOUBLE, "a target reaches a waypoint within this distance"),
+    Param("destination_margin_m", 0.5, _T.PARAMETER_DOUBLE, "obstacle clearance of random target destinations"),
+)
+
+
+def _steady_clock() -> Clock:
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+class WorldNode(Node):
+    def __init__(self, context: Context) -> None:
+        super().__init__(NODE_NAME, context=context)
+        self._p = self._declare_parameters()
+        self._cfg = self._world_config()
+        n = self._cfg.num_trackers
+        self._dt_s = self._cfg.dt_s
+        self._total_ticks = int(round(self._p["duration_s"] / self._dt_s))
+        self._progress_every = max(1, int(round(self._p["progress_period_s"] / self._dt_s)))
+        self._world: World | None = None
+        self._waiting = False
+        self._finished = False
+        self._wall_start = time.monotonic()
+
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        self._config_pub = self.create_publisher(String, "/run/config", qos.LATCHED)
+        self._poses_pub = self.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
+        self._view_pub = self.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
+        self._odom_pubs = [self.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(n)]
+        self._cmd_subs: list = []
+        self._gate = LockstepGate(n, self._p["lost_after"])
+        self._hold: RealtimeHold | None = None
+        steady = _steady_clock()
+        self._timeout_timer = self.create_timer(
+            self._p["cmd_timeout_s"], self._on_timeout, clock=steady, autostart=False
+        )
+        self._idle_timer = self.create_timer(1e-4, self._on_idle, clock=steady, autostart=False)
+        self._realtime_timer = None
+        self._map_listener = MapListener(self, self._on_map)
+        self.get_logger().info(f"waiting for the map on /map/* ({n} trackers, {self._cfg.num_targets} targets)")
+
+    # -- parameters ----------------------------------------------------------------------------
+    def _declare_parameters(self) -> dict[str, Any]:
+        values: dict[str, Any] = {}
+        for p in PARAMS:
+            desc = ParameterDescriptor(description=p.description, type=p.type_, read_only=True)
+            try:
+                if p.default is None:
+                    value = self.declare_parameter(p.name, _array_type(p.type_), desc).value
+                else:
+                    value = self.declare_parameter(p.name, p.default, desc).value
+            except ParameterException as exc:
+                raise ConfigError(f"world parameter '{p.name}': {exc}") from None
+            values[p.name] = list(value) if value is not None and p.type_ == _T.PARAMETER_DOUBLE_ARRAY else value
+        for name in ("cmd_timeout_s", "startup_timeout_s", "realtime_rate", "progress_period_s"):
+            if not values[name] > 0:
+                raise ConfigError(f"world parameter '{name}' = {values[name]!r}: must be > 0")
+        if values["lost_after"] < 1:
+            raise ConfigError(f"world parameter 'lost_after' = {values['lost_after']!r}: must be >= 1")
+        if not values["duration_s"] > 0:
+            raise ConfigError(f"world parameter 'duration_s' = {values['duration_s']!r}: must be > 0")
+        return values
+
+    def _world_config(self) -> WorldConfig:
+        p = self._p
+        n, m = int(p["num_trackers"]), int(p["num_targets"])
+        return WorldConfig(
+            num_trackers=n,
+            num_targets=m,
+            seed=int(p["seed"]),
+            dt_s=sim_time.DT_S,
+            plant_substeps=int(p["plant_substeps"]),
+            initial_margin_m=float(p["initial_margin_m"]),
+            view_distance_m=float(p["view_distance_m"]),
+            eta_offsets_rad=tuple(p["eta_offsets_rad"] or ()),
+            tracker_initial_poses=poses_from_flat("tracker_initial_poses", p["tracker_initial_poses"] or (), n),
+            target_initial_poses=poses_from_flat("target_initial_poses", p["target_initial_poses"] or (), m),
+            targets=TargetMotionConfig(
+                speed_mps=float(p["target_speed_mps"]),
+                heading_kp=float(p["target_heading_kp"]),
+                heading_kd=float(p["target_heading_kd"]),
+                max_turn_rate_rps=float(p["target_max_turn_rate_rps"]),
+                waypoint_tolerance_m=float(p["waypoint_tolerance_m"]),
+                destination_margin_m=float(p["destination_margin_m"]),
+            ),
+        )
+
+    def _run_config(self, world: World) -> dict[str, Any]:
+        config: dict[str, Any] = {"map": world.obstacle_map.name}
+        config.update(self._p)
+        config.update(
+            dt_s=self._dt_s,
+            total_ticks=self._total_ticks,
+            initial_tracker_poses=world.initial_tracker_poses,
+            initial_target_poses=world.initial_target_poses,
+        )
+        return config
+
+    # -- start-up ------------------------------------------------------------------------------
+    def _on_map(self, free_space: object) -> None:
+        if self._world is not None:
+            return
+        self._world = World.from_free_space(self._cfg, free_space)
+        self._config_pub.publish(world_msgs.encode_run_config(self._run_config(self._world)))
+        for i in range(self._cfg.num_trackers):
+            self._cmd_subs.append(
+                self.create_subscription(
+                    AccelStamped, f"/tracker_{i}/cmd_accel", lambda msg, i=i: self._on_cmd(i, msg), qos.LOCKSTEP
+                )
+            )
+        mode = "realtime" if self._p["realtime"] else "lockstep"
+        self.get_logger().info(
+            f"world ready: map '{self._world.obstacle_map.name}', {self._cfg.num_trackers} trackers, "
+            f"{self._cfg.num_targets} targets, seed {self._cfg.seed}, {mode}, {self._total_ticks} ticks"
+        )
+        self._wall_start = time.monotonic()
+        if self._p["realtime"]:
+            self._hold = RealtimeHold(
+                self._cfg.num_trackers,
+                self._p["cmd_timeout_s"],
+                self._p["startup_timeout_s"],
+                time.monotonic(),
+                self._p["lost_after"],
+            )
+            self._publish_tick(self._hold.live)
+            period = self._dt_s / self._p["realtime_rate"]
+            self._realtime_timer = self.create_timer(period, self._on_realtime_tick, clock=_steady_clock())
+        else:
+            self._publish_tick(self._gate.live)
+            self._await_commands()
+
+    # -- lockstep ------------------------------------------------------------------------------
+    def _await_commands(self) -> None:
+        assert self._world is not None
+        self._gate.begin_tick(self._world.tick)
+        self._waiting = True
+        if self._gate.complete:  # nobody to wait for: step on the next executor turn
+            self._idle_timer.reset()
+            return
+        timeout = self._p["startup_timeout_s"] if self._world.tick == 0 else self._p["cmd_timeout_s"]
+        self._timeout_timer.timer_period_ns = int(timeout * 1e9)
+        self._timeout_timer.reset()
+
+    def _on_cmd(self, tracker: int, msg: AccelStamped) -> None:
+        tick, accel = world_msgs.decode_cmd(msg)
+        if not np.all(np.isfinite(accel)):
+            self.get_logger().warning(f"tracker_{tracker}: non-finite cmd_accel for tick {tick} ignored")
+            return
+        if self._finished or self._world is None:
+            return
+        if self._hold is not None:
+            self._log_event(self._hold.on_command(tracker, tick, accel, time.monotonic()))
+            return
+        self._log_event(self._gate.on_command(tracker, tick, accel))
+        if self._waiting and self._gate.complete:
+            self._timeout_timer.cancel()
+            self._advance()
+
+    def _on_timeout(self) -> None:
+        self._timeout_timer.cancel()
+        if not self._waiting or self._finished:
+            return
+        for event in self._gate.expire():
+            self._log_event(event)
+        self._advance()
+
+    def _on_idle(self) -> None:
+        self._idle_timer.cancel()
+        if self._waiting and not self._finished:
+            self._advance()
+
+    def _advance(self) -> None:
+        assert self._world is not None
+        self._waiting = False
+        self._world.step(self._gate.commands())
+        self._publish_tick(self._gate.live)
+        if not self._check_finished():
+            self._await_commands()
+
+    # -- realtime ------------------------------------------------------------------------------
+    def _on_realtime_tick(self) -> None:
+        assert self._world is not None and self._hold is not None
+        if self._finished:
+            return
+        commands, events = self._hold.commands(self._world.tick, time.monotonic())
+        for event in events:
+            self._log_event(event)
+        self._world.step(commands)
+        self._publish_tick(self._hold.live)
+        self._check_finished()
+
+    # -- output --------------------------------------------------------------------------------
+    def _publish_tick(self, live: list[int]) -> None:
+        world = self._world
+        assert world is not None
+        k = world.tick
+        self._clock_pub.publish(sim_time.clock_of_tick(k))
+        states = world.tracker_states
+        for i in live:
+            self._odom_pubs[i].publish(world_msgs.encode_odom(i, k, states[i]))
+        self._poses_pub.publish(world_msgs.encode_target_poses(k, world.target_positions, world.target_headings))
+        self._view_pub.publish(
+            world_msgs.encode_viewpoints(k, world.target_positions, world.eta_angles, self._cfg.view_distance_m)
+        )
+        if k > 0 and k % self._progress_every == 0:
+            self.get_logger().info(
+                f"tick {k}, sim time {world.time_s:.3f} s, live trackers {len(live)}/{self._cfg.num_trackers}, "
+                f"wall {time.monotonic() - self._wall_start:.1f} s"
+            )
+
+    def _check_finished(self) -> bool:
+        assert self._world is not None
+        if self._world.tick < self._total_ticks:
+            return False
+        self._finished = True
+        self._waiting = False
+        if self._realtime_timer is not None:
+            self._realtime_timer.cancel()
+        self.get_logger().info(
+            f"finished: tick {self._world.tick}, sim time {self._world.time_s:.3f} s, "
+            f"wall {time.monotonic() - self._wall_start:.1f} s"
+        )
+        self._linger_timer = self.create_timer(self._p["finish_linger_s"], self._shutdown, clock=_steady_clock())
+        return True
+
+    def _shutdown(self) -> None:
+        self._linger_timer.cancel()
+        self.context.try_shutdown()
+
+    def _log_event(self, event: TrackerEvent | None) -> None:
+        if event is None:
+            return
+        log = self.get_logger()
+        i, k = event.tracker, event.tick
+        if event.kind is EventKind.MISSED:
+            log.warning(
+                f"tracker_{i} missed its cmd_accel for tick {k} ({event.consecutive_misses} in a row): braking"
+            )
+        elif event.kind is EventKind.LOST:
+            log.warning(
+                f"tracker_{i} lost after {event.consecutive_misses} missed ticks (tick {k}): "
+                "no longer waited for, odometry stopped, plant braking"
+            )
+        else:
+            log.info(f"tracker_{i} rejoined at tick {k}: odometry resumes next tick")
+
+
+def _array_type(type_: int):  # noqa: ANN202 - rclpy Parameter.Type
+    from rclpy.parameter import Parameter
+
+    return {_T.PARAMETER_DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}[type_]
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(WorldNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

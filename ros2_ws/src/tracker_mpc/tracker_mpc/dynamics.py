@@ -1,0 +1,129 @@
+"""Second-order unicycle of the trackers (paper Sec. V-A) and its RK4 plant integrator.
+
+State w = [x, y, theta, v, omega], control u = [a, alpha];
+dw/dt = f(w, u) = [v cos(theta), v sin(theta), omega, a, alpha].
+
+`unicycle_rhs` is the one definition of f: it works on numpy arrays and on
+casadi symbols alike (the MPC's collocation constraints and the plant
+integrator both call it).  `integrate_unicycle` is the plant: the world
+simulator steps every tracker with it, and the MPC's tests use it as ground
+truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+STATE_DIM = 5
+CONTROL_DIM = 2
+STATE_NAMES = ("x", "y", "theta", "v", "omega")
+CONTROL_NAMES = ("a", "alpha")
+
+
+@dataclass(frozen=True)
+class UnicycleLimits:
+    """Box bounds of the paper (SI units): v in [0, 3] m/s, |omega| <= 3 rad/s, |a| <= 1 m/s^2, |alpha| <= 2 rad/s^2."""
+
+    v_min: float = 0.0
+    v_max: float = 3.0
+    omega_max: float = 3.0
+    a_max: float = 1.0
+    alpha_max: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (self.v_min <= self.v_max and self.omega_max >= 0 and self.a_max >= 0 and self.alpha_max >= 0):
+            raise ValueError(f"inconsistent unicycle limits: {self}")
+
+    def clip_control(self, accel: ArrayLike) -> FloatArray:
+        u = np.asarray(accel, dtype=np.float64).reshape(CONTROL_DIM)
+        return np.array([np.clip(u[0], -self.a_max, self.a_max), np.clip(u[1], -self.alpha_max, self.alpha_max)])
+
+    def clip_state(self, state: FloatArray) -> FloatArray:
+        """Velocities clipped to their bounds (in place on a copy)."""
+        w = np.array(state, dtype=np.float64)
+        w[3] = np.clip(w[3], self.v_min, self.v_max)
+        w[4] = np.clip(w[4], -self.omega_max, self.omega_max)
+        return w
+
+    def state_within(self, state: ArrayLike, tol: float = 1e-9) -> bool:
+        w = np.asarray(state, dtype=np.float64)
+        return bool(self.v_min - tol <= w[3] <= self.v_max + tol and abs(w[4]) <= self.omega_max + tol)
+
+    def control_within(self, accel: ArrayLike, tol: float = 1e-9) -> bool:
+        u = np.asarray(accel, dtype=np.float64)
+        return bool(abs(u[0]) <= self.a_max + tol and abs(u[1]) <= self.alpha_max + tol)
+
+
+def unicycle_rhs(state: Any, accel: Any) -> Any:
+    """f(w, u) for numpy arrays (returns an array) or casadi SX/MX (returns a column vector)."""
+    if isinstance(state, np.ndarray) or isinstance(state, (list, tuple)):
+        w = np.asarray(state, dtype=np.float64)
+        u = np.asarray(accel, dtype=np.float64)
+        return np.array([w[3] * np.cos(w[2]), w[3] * np.sin(w[2]), w[4], u[0], u[1]])
+    import casadi as ca
+
+    return ca.vertcat(state[3] * ca.cos(state[2]), state[3] * ca.sin(state[2]), state[4], accel[0], accel[1])
+
+
+def _rk4_step(w: FloatArray, u: FloatArray, h: float) -> FloatArray:
+    k1 = unicycle_rhs(w, u)
+    k2 = unicycle_rhs(w + 0.5 * h * k1, u)
+    k3 = unicycle_rhs(w + 0.5 * h * k2, u)
+    k4 = unicycle_rhs(w + h * k3, u)
+    return w + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def integrate_unicycle_substeps(
+    state: ArrayLike,
+    accel: ArrayLike,
+    dt: float,
+    substeps: int = 10,
+    limits: UnicycleLimits | None = None,
+) -> FloatArray:
+    """The plant over one step of ``dt`` s with ``accel`` held: all ``substeps + 1`` states (first = ``state``).
+
+    ``accel`` is clipped to its bounds; after every RK4 substep v and omega are
+    clipped to theirs (the actuators saturate, so the plant never leaves the box
+    even when a command would push it out).
+    """
+    if substeps < 1:
+        raise ValueError(f"substeps must be >= 1, got {substeps}")
+    lim = limits or UnicycleLimits()
+    u = lim.clip_control(accel)
+    w = lim.clip_state(np.asarray(state, dtype=np.float64).reshape(STATE_DIM))
+    out = np.empty((substeps + 1, STATE_DIM))
+    out[0] = w
+    h = float(dt) / substeps
+    for s in range(substeps):
+        w = lim.clip_state(_rk4_step(w, u, h))
+        out[s + 1] = w
+    return out
+
+
+def integrate_unicycle(
+    state: ArrayLike,
+    accel: ArrayLike,
+    dt: float,
+    substeps: int = 10,
+    limits: UnicycleLimits | None = None,
+) -> FloatArray:
+    """The plant's state after ``dt`` s with ``accel`` = [a, alpha] held (see `integrate_unicycle_substeps`)."""
+    return integrate_unicycle_substeps(state, accel, dt, substeps, limits)[-1]
+
+
+def braking_command(state: ArrayLike, dt_s: float, limits: UnicycleLimits | None = None) -> FloatArray:
+    """[a, alpha] driving v and omega towards 0 as fast as the bounds allow, without overshoot in one step."""
+    lim = limits or UnicycleLimits()
+    w = np.asarray(state, dtype=np.float64)
+    return lim.clip_control([-w[3] / dt_s, -w[4] / dt_s])
+
+
+def wrap_angle(angle: ArrayLike) -> Any:
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi

@@ -1,0 +1,63 @@
+#!/usr/bin/env python3
+"""Run the whole system (map, world, coordinator, trackers, recorder), record it, score it.
+
+  python scripts/run_mission.py --map jagged --method dynamic-ellipsoid --trackers 4 --targets 15 \\
+      --duration 625 --seed 1 --out runs/demo [--realtime] [--params FILE]
+
+OUT gets params.yaml, logs/<node>.log, bag/ (rosbag2 MCAP), score/ (score.json, score.txt, figures,
+animation.gif).  Ctrl-C stops every node and leaves a closed bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ellipsoid_map.cli import cli_main
+from monitoring_bringup.launcher import MissionConfig, run_mission
+from monitoring_bringup.run_params import METHODS, RunSettings
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--map", required=True, help="jagged | spiral | depot | box3d | a map file")
+    parser.add_argument("--method", default="dynamic-ellipsoid", choices=METHODS)
+    parser.add_argument("--trackers", type=int, default=4)
+    parser.add_argument("--targets", type=int, default=15)
+    parser.add_argument("--duration", type=float, default=625.0, help="simulated seconds")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", required=True, type=Path, help="run directory (created)")
+    parser.add_argument("--realtime", action="store_true", help="advance at wall rate instead of lockstep")
+    parser.add_argument("--params", type=Path, default=None, help="ROS params YAML merged over the defaults")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
+    parser.add_argument("--no-score", action="store_true", help="do not score the run at the end")
+    parser.add_argument("--no-animation", action="store_true", help="score without animation.gif")
+    return parser.parse_args(argv)
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    a = parse_args(argv)
+    settings = RunSettings(map_file=a.map, method=a.method, num_trackers=a.trackers, num_targets=a.targets,
+                           duration_s=a.duration, seed=a.seed, realtime=a.realtime)
+    cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
+                        score=not a.no_score, animation=not a.no_animation)
+    result = run_mission(cfg)
+    print(f"bag:      {result.bag_dir}")
+    out = result.score_outputs
+    if out is not None:
+        print(out.table, end="")
+        print(f"score:    {out.json_path}  (table {out.table_path})")
+        for f in out.figures:
+            print(f"picture:  {f}")
+    elif result.interrupted:
+        print(f"score it: python scripts/score_run.py {result.out_dir}")
+    print(f"logs:     {result.out_dir / 'logs'}")
+    if result.crashed:
+        print(f"crashed:  {', '.join(result.crashed)}")
+    return result.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,3 @@
+name: nobounds
+obstacles:
+  - [[1, 1], [3, 1], [3, 3]]

@@ -1,0 +1,3 @@
+name: broken
+bounds: [[0, 10], [0, 10]
+obstacles: []

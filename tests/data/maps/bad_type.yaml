@@ -1,0 +1,3 @@
+name: typo
+bounds: [[0, 10], [0, "ten"]]
+obstacles: []

@@ -1,0 +1,249 @@
+"""The `coordinator` node as a real process, fed by an in-test rclpy node (own Context).
+
+The feeder publishes the map (latched /map/* via ellipsoid_map.codec.map_msgs),
+then plays the world's part of the lockstep: odometry, target poses and
+viewpoints per tick, and waits for the coordinator's assignments.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import Float64MultiArray, Int32MultiArray
+from visualization_msgs.msg import MarkerArray
+
+from coordinator import DEFAULT_PARAMS_FILE
+from coordinator.assignment import Method, build_static_regions
+from ellipsoid_map.codec import map_msgs, qos
+from ellipsoid_map.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
+from ellipsoid_map.codec.world_msgs import encode_odom, encode_target_poses, encode_viewpoints
+from ellipsoid_map.free_space import FreeSpace, build_free_space
+from ellipsoid_map.map_loading import load_map
+
+pytestmark = pytest.mark.ros
+
+WALL_MAP = Path(__file__).parent / "data" / "coord_wall.yaml"
+N_TRACKERS = 2
+N_TARGETS = 3
+
+
+class CoordinatorProcess:
+    """`python -m coordinator.node` with its output collected line by line."""
+
+    def __init__(self, env: dict[str, str], params: list[str]):
+        cmd = [sys.executable, "-m", "coordinator.node", "--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE)]
+        for p in params:
+            cmd += ["-p", p]
+        self.proc = subprocess.Popen(
+            cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1
+        )
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def output(self) -> str:
+        return "\n".join(self.lines)
+
+    def has(self, text: str) -> bool:
+        return any(text in line for line in self.lines)
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(2)  # SIGINT: run_node shuts down cleanly
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._reader.join(timeout=5)
+        return int(self.proc.returncode)
+
+
+class Feeder:
+    """The world's side of the lockstep plus the map node's latched topics."""
+
+    def __init__(self, free_space: FreeSpace, num_trackers: int):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("coordinator_test_feeder", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.assignments: dict[tuple[int, int], list[int]] = {}
+        self.visits: list[VisitEvent] = []
+        self.partition: np.ndarray | None = None
+        n = self.node
+        self.odom_pubs = [n.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(num_trackers)]
+        self.poses_pub = n.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
+        self.views_pub = n.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
+        for i in range(num_trackers):
+            n.create_subscription(
+                Int32MultiArray, f"/tracker_{i}/assignment", lambda m, i=i: self._on_assignment(i, m), qos.LOCKSTEP
+            )
+        n.create_subscription(Int32MultiArray, "/coordinator/visits", self._on_visit, qos.RELIABLE)
+        n.create_subscription(Int32MultiArray, "/coordinator/partition", self._on_partition, qos.LATCHED)
+        self._map_pubs = self._publish_map(free_space)
+
+    def _publish_map(self, fs: FreeSpace) -> list:
+        n = self.node
+        obstacles = n.create_publisher(MarkerArray, "/map/obstacles", qos.LATCHED)
+        ellipsoids = n.create_publisher(MarkerArray, "/map/ellipsoids", qos.LATCHED)
+        graph = n.create_publisher(Float64MultiArray, "/map/graph", qos.LATCHED)
+        obstacles.publish(map_msgs.encode_obstacles(fs.obstacle_map))
+        ellipsoids.publish(map_msgs.encode_ellipsoids(fs.graph.ellipsoids))
+        graph.publish(map_msgs.encode_graph(fs.graph))
+        return [obstacles, ellipsoids, graph]
+
+    def _on_assignment(self, tracker: int, msg: Int32MultiArray) -> None:
+        tick, ids = decode_assignment(msg)
+        self.assignments[(tracker, tick)] = ids
+
+    def _on_visit(self, msg: Int32MultiArray) -> None:
+        self.visits.append(decode_visit(msg))
+
+    def _on_partition(self, msg: Int32MultiArray) -> None:
+        self.partition = decode_partition(msg)
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def tick(self, tick: int, tracker_xy: dict[int, tuple[float, float]], targets: np.ndarray, eta: np.ndarray) -> None:
+        """Publish tick k like the world (odometry of the given trackers, then poses, viewpoints)."""
+        for i, (x, y) in tracker_xy.items():
+            self.odom_pubs[i].publish(encode_odom(i, tick, np.array([x, y, 0.0, 0.0, 0.0])))
+        self.poses_pub.publish(encode_target_poses(tick, targets, eta))
+        self.views_pub.publish(encode_viewpoints(tick, targets, eta, 1.0))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _free_space() -> FreeSpace:
+    return build_free_space(load_map(WALL_MAP), spacing=1.0)
+
+
+def _start(ros_env: dict[str, str], method: str, seed: int = 3) -> tuple[CoordinatorProcess, Feeder, FreeSpace]:
+    fs = _free_space()
+    proc = CoordinatorProcess(
+        ros_env,
+        [
+            f"method:={method}",
+            f"seed:={seed}",
+            f"num_trackers:={N_TRACKERS}",
+            f"num_targets:={N_TARGETS}",
+            "w_staleness_mps:=8",  # an integer for a float parameter is accepted
+        ],
+    )
+    feeder = Feeder(fs, N_TRACKERS)
+    try:
+        feeder.spin_until(lambda: proc.has("ready") or proc.proc.poll() is not None, 60, "coordinator ready")
+        assert proc.proc.poll() is None, proc.output()
+    except BaseException:
+        feeder.close()
+        proc.stop()
+        raise
+    return proc, feeder, fs
+
+
+def _run_tick(feeder: Feeder, tick: int, trackers: dict[int, tuple[float, float]], targets, eta) -> list[list[int]]:
+    feeder.tick(tick, trackers, targets, eta)
+    feeder.spin_until(
+        lambda: all((i, tick) in feeder.assignments for i in range(N_TRACKERS)), 10, f"assignments of tick {tick}"
+    )
+    return [feeder.assignments[(i, tick)] for i in range(N_TRACKERS)]
+
+
+TARGETS = np.array([[-4.0, -1.5], [-6.0, 4.0], [5.0, 3.0]])
+ETA_DOWN = np.full(N_TARGETS, -math.pi / 2)
+ABOVE, BELOW = (-4.0, 1.5), (2.0, -4.0)
+
+
+def test_liveness_visits_and_path_based_assignment(ros_env: dict[str, str]) -> None:
+    proc, feeder, _fs = _start(ros_env, "dynamic-ellipsoid")
+    try:
+        feeder.spin_until(lambda: feeder.partition is not None, 10, "latched partition")
+        assert feeder.partition is not None and (feeder.partition == -1).all()
+        both = {0: ABOVE, 1: BELOW}
+        for k in range(4):
+            a = _run_tick(feeder, k, both, TARGETS, ETA_DOWN)
+            # target 0 is below the wall: tracker 1 is nearer by path although tracker 0 is nearer in a line
+            assert 0 in a[1] and sorted(a[0] + a[1]) == [0, 1, 2]
+        # tracker 1 goes silent after tick 3: with odom_timeout_s = 0.5 (4 ticks) it is live up to tick 7
+        for k in range(4, 8):
+            a = _run_tick(feeder, k, {0: ABOVE}, TARGETS, ETA_DOWN)
+            assert 0 in a[1]
+        for k in range(8, 11):
+            a = _run_tick(feeder, k, {0: ABOVE}, TARGETS, ETA_DOWN)
+            assert a[1] == [] and sorted(a[0]) == [0, 1, 2]
+        feeder.spin_until(lambda: proc.has("tracker_1 not live at tick 8"), 5, "the not-live warning")
+        # it returns: work again from that tick
+        below_target0 = (-4.0, -2.5)  # 1 m below target 0, inside its cone (eta points down)
+        a = _run_tick(feeder, 11, {0: ABOVE, 1: below_target0}, TARGETS, ETA_DOWN)
+        assert 0 in a[1] and sorted(a[0] + a[1]) == [0, 1, 2]
+        feeder.spin_until(lambda: any(v.tick == 11 for v in feeder.visits), 5, "visit event of tick 11")
+        assert [v for v in feeder.visits if v.tick == 11] == [VisitEvent(tick=11, tracker=1, target=0)]
+        assert all(v.tick == 11 for v in feeder.visits), "no visit before tracker 1 came below target 0"
+        feeder.spin_until(lambda: proc.has("tracker_1 live at tick 11"), 5, "the live-again message")
+    finally:
+        feeder.close()
+        code = proc.stop()
+    assert code == 0, proc.output()
+
+
+def test_static_partition_matches_the_core(ros_env: dict[str, str]) -> None:
+    proc, feeder, fs = _start(ros_env, "static-ellipsoid", seed=5)
+    try:
+        feeder.spin_until(lambda: feeder.partition is not None, 10, "latched partition")
+        expected = build_static_regions(fs.graph, Method.STATIC_ELLIPSOID, N_TRACKERS, seed=5)
+        np.testing.assert_array_equal(feeder.partition, expected.owner_of_ellipsoid)
+        a = _run_tick(feeder, 0, {0: ABOVE, 1: BELOW}, TARGETS, ETA_DOWN)
+        assert sorted(a[0] + a[1]) == [0, 1, 2]
+    finally:
+        feeder.close()
+        code = proc.stop()
+    assert code == 0, proc.output()
+
+
+@pytest.mark.parametrize(
+    "param, message",
+    [
+        ("method:=voronoi", "error: parameter method: 'voronoi' is not one of dynamic-ellipsoid"),
+        ("w_staleness_mps:=fast", "error: parameter w_staleness_mps: 'fast' is not a number"),
+        ("r_max_m:=-1.0", "error: parameter r_max_m: -1.0 must be positive"),
+        ("num_trackers:=two", "error: parameter num_trackers: expected int"),
+    ],
+)
+def test_bad_parameter_is_one_line_and_exit_2(ros_env: dict[str, str], param: str, message: str) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "coordinator.node", "--ros-args", "-p", param],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr

@@ -1,0 +1,333 @@
+"""The `world` node with real processes: map node, stub controllers, an observer; lockstep, kill, rejoin."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from helpers.stub_controller import stub_command
+
+from ellipsoid_map.codec import qos, sim_time, world_msgs
+from target_sim.plants import braking_command, step_plant
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[1]
+STUB = REPO / "tests" / "helpers" / "stub_controller.py"
+DT = sim_time.DT_S
+SUBSTEPS = 4
+
+
+class Processes:
+    """Child processes of one test, each logging to its own file; stopped by pid at teardown."""
+
+    def __init__(self, env: dict[str, str], log_dir: Path) -> None:
+        self.env = env
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, argv: list[str]) -> subprocess.Popen:
+        log = open(self.log_dir / f"{name}.log", "w")
+        proc = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT, cwd=REPO)
+        self.procs[name] = proc
+        return proc
+
+    def log(self, name: str) -> str:
+        return (self.log_dir / f"{name}.log").read_text()
+
+    def stop_all(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture
+def procs(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Processes]:
+    p = Processes(ros_env, tmp_path)
+    try:
+        yield p
+    finally:
+        p.stop_all()
+
+
+class Observer:
+    """In-test rclpy node (own Context) recording everything the world publishes."""
+
+    def __init__(self, num_trackers: int) -> None:
+        import rclpy
+        from geometry_msgs.msg import PoseArray
+        from nav_msgs.msg import Odometry
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("world_test_observer", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.clock: list[int] = []
+        self.odom: list[dict[int, np.ndarray]] = [{} for _ in range(num_trackers)]
+        self.poses: dict[int, np.ndarray] = {}
+        self.viewpoints: dict[int, np.ndarray] = {}
+        self.run_config: dict | None = None
+        n = self.node
+        n.create_subscription(Clock, "/clock", lambda m: self.clock.append(sim_time.tick_of_stamp(m.clock)), 1000)
+        for i in range(num_trackers):
+            n.create_subscription(Odometry, f"/tracker_{i}/odom", lambda m, i=i: self._odom(i, m), qos.LOCKSTEP)
+        n.create_subscription(PoseArray, "/targets/poses", self._poses, qos.LOCKSTEP)
+        n.create_subscription(PoseArray, "/targets/viewpoints", self._viewpoints, qos.LOCKSTEP)
+        n.create_subscription(String, "/run/config", self._config, qos.LATCHED)
+
+    def _odom(self, i: int, msg) -> None:  # noqa: ANN001
+        tick, state = world_msgs.decode_odom(msg)
+        self.odom[i][tick] = state
+
+    def _poses(self, msg) -> None:  # noqa: ANN001
+        tick, pos, _ = world_msgs.decode_target_poses(msg)
+        self.poses[tick] = pos
+
+    def _viewpoints(self, msg) -> None:  # noqa: ANN001
+        tick, view, _ = world_msgs.decode_viewpoints(msg)
+        self.viewpoints[tick] = view
+
+    def _config(self, msg) -> None:  # noqa: ANN001
+        self.run_config = world_msgs.decode_run_config(msg)
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def observer_factory(ros_env: dict[str, str]) -> Iterator[Callable[[int], Observer]]:
+    made: list[Observer] = []
+
+    def make(num_trackers: int) -> Observer:
+        made.append(Observer(num_trackers))
+        return made[-1]
+
+    try:
+        yield make
+    finally:
+        for o in made:
+            o.close()
+
+
+def write_map(tmp_path: Path) -> Path:
+    path = tmp_path / "wall.yaml"
+    path.write_text(
+        "name: wall\nbounds: [[-6, 6], [-3, 3]]\nobstacles:\n  - [[-0.5, -3], [0.5, -3], [0.5, 1], [-0.5, 1]]\n"
+    )
+    return path
+
+
+def write_params(tmp_path: Path, shared: dict, world: dict) -> Path:
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": shared}, "world": {"ros__parameters": world}}))
+    return path
+
+
+def world_argv(params: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "target_sim.node", "--ros-args", "--params-file", str(params), *extra]
+
+
+def wait_for_log(procs: Processes, name: str, text: str, observer: Observer, timeout_s: float) -> None:
+    observer.spin_until(lambda: text in procs.log(name), timeout_s, f"'{text}' in the {name} log")
+
+
+def contiguous(ticks: list[int]) -> bool:
+    return ticks == list(range(ticks[0], ticks[0] + len(ticks)))
+
+
+def transition_kind(before: np.ndarray, after: np.ndarray, tick: int, index: int) -> str:
+    """Which command took the plant from odom k to odom k+1: 'stub', 'brake', or 'other'."""
+    for kind, u in (("stub", stub_command(tick, index)), ("brake", braking_command(before, DT))):
+        expected = step_plant(before, u, DT, SUBSTEPS)
+        d = after - expected
+        d[2] = math.remainder(d[2], 2 * math.pi)
+        if np.max(np.abs(d)) < 1e-9:
+            return kind
+    return "other"
+
+
+def runs(ticks: list[int]) -> list[list[int]]:
+    out: list[list[int]] = [[ticks[0]]]
+    for t in ticks[1:]:
+        if t == out[-1][-1] + 1:
+            out[-1].append(t)
+        else:
+            out.append([t])
+    return out
+
+
+def run_kill_scenario(
+    procs: Processes, obs: Observer, tmp_path: Path, duration_s: float, stub0_delay_s: float, rejoin: bool
+) -> None:
+    """2 stub controllers; SIGKILL tracker 1's at tick >= 24; optionally restart it once it is lost."""
+    seed = 11
+    total = int(duration_s / DT)
+    map_file = write_map(tmp_path)
+    params = write_params(
+        tmp_path,
+        {"map_file": str(map_file), "num_trackers": 2, "num_targets": 3, "seed": seed, "method": "dynamic",
+         "duration_s": duration_s},
+        {"cmd_timeout_s": 0.5, "startup_timeout_s": 60.0, "lost_after": 2, "progress_period_s": 5.0,
+         "plant_substeps": SUBSTEPS},
+    )
+    procs.start("map", [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={map_file}"])
+    # Tracker 0 answers after a delay: paces the run so the kill (and a restart) land mid-run.
+    procs.start("stub0", [sys.executable, str(STUB), "0", "--delay-s", str(stub0_delay_s)])
+    stub1 = procs.start("stub1", [sys.executable, str(STUB), "1"])
+    world = procs.start("world", world_argv(params))
+
+    obs.spin_until(lambda: len(obs.clock) > 0 and obs.clock[-1] >= 24, 90, "tick 24 on /clock")
+    stub1.send_signal(signal.SIGKILL)
+    stub1.wait(timeout=10)
+    killed_at = obs.clock[-1]
+    wait_for_log(procs, "world", "tracker_1 lost", obs, 30)
+    if rejoin:
+        lost_clock = obs.clock[-1]
+        obs.spin_until(lambda: obs.clock[-1] >= lost_clock + 8, 30, "the clock to keep going without tracker_1")
+        procs.start("stub1_again", [sys.executable, str(STUB), "1"])
+        wait_for_log(procs, "world", "tracker_1 rejoined", obs, 60)
+    obs.spin_until(lambda: world.poll() is not None, 120, "the world to finish")
+    obs.spin_for(0.5)  # drain
+
+    log = procs.log("world")
+    assert world.returncode == 0, log
+    assert f"finished: tick {total}" in log
+    assert "world ready" in log and "tick 40, sim time 5.000 s" in log
+    assert log.count("tracker_1 missed its cmd_accel") >= 2
+    assert "tracker_0 missed" not in log and "tracker_0 lost" not in log
+
+    # The clock ran to the end in contiguous ticks, through the kill.
+    assert contiguous(obs.clock) and obs.clock[0] <= 1 and obs.clock[-1] == total
+    assert killed_at < total - 8
+    assert sorted(obs.poses) == list(range(total + 1)) == sorted(obs.viewpoints)
+
+    # Tracker 0: every tick's odometry, and each step applied exactly its stub's command.
+    t0 = sorted(obs.odom[0])
+    assert t0 == list(range(total + 1))
+    kinds0 = [transition_kind(obs.odom[0][k], obs.odom[0][k + 1], k, 0) for k in t0[:-1]]
+    assert kinds0 == ["stub"] * total
+
+    # Tracker 1: odometry until lost (then none while lost), again after a rejoin.
+    segments = runs(sorted(obs.odom[1]))
+    assert len(segments) == (2 if rejoin else 1), segments
+    before = segments[0]
+    assert before[0] == 0 and killed_at <= before[-1] < total
+    kinds_before = [transition_kind(obs.odom[1][k], obs.odom[1][k + 1], k, 1) for k in before[:-1]]
+    assert "other" not in kinds_before
+    # /clock k was out, so every command before k had arrived: all applied up to the kill.
+    assert kinds_before[:killed_at] == ["stub"] * killed_at
+    assert kinds_before[-1] == "brake"  # the missed ticks brake
+    if rejoin:
+        after = segments[1]
+        assert after[-1] == total
+        kinds_after = [transition_kind(obs.odom[1][k], obs.odom[1][k + 1], k, 1) for k in after[:-1]]
+        assert kinds_after and set(kinds_after) == {"stub"}  # waited for again and its commands applied
+
+    cfg = obs.run_config
+    assert cfg is not None
+    assert cfg["map"] == "wall" and cfg["seed"] == seed and cfg["num_trackers"] == 2 and cfg["num_targets"] == 3
+    assert cfg["method"] == "dynamic" and cfg["dt_s"] == DT and cfg["cmd_timeout_s"] == 0.5
+    assert cfg["total_ticks"] == total and len(cfg["initial_tracker_poses"]) == 2
+    np.testing.assert_array_equal(
+        np.array(cfg["initial_tracker_poses"])[:, :2], [obs.odom[0][0][:2], obs.odom[1][0][:2]]
+    )
+
+
+def test_lockstep_with_stub_controllers_survives_a_killed_controller(
+    procs: Processes, observer_factory: Callable[[int], Observer], tmp_path: Path
+) -> None:
+    run_kill_scenario(procs, observer_factory(2), tmp_path, duration_s=12.0, stub0_delay_s=0.01, rejoin=False)
+
+
+@pytest.mark.slow
+def test_killed_controller_restarted_rejoins(
+    procs: Processes, observer_factory: Callable[[int], Observer], tmp_path: Path
+) -> None:
+    run_kill_scenario(procs, observer_factory(2), tmp_path, duration_s=30.0, stub0_delay_s=0.03, rejoin=True)
+
+
+def test_bad_parameter_is_one_line_error_exit_2(ros_env: dict[str, str]) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "target_sim.node", "--ros-args", "-p", "num_targets:=-2"],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert "error: world parameter 'num_targets' = -2: must be >= 0" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_realtime_mode_advances_at_wall_rate_with_the_newest_commands(
+    procs: Processes, observer_factory: Callable[[int], Observer], tmp_path: Path
+) -> None:
+    duration_s, rate = 10.0, 2.0
+    total = int(duration_s / DT)
+    map_file = write_map(tmp_path)
+    params = write_params(
+        tmp_path,
+        {"map_file": str(map_file), "num_trackers": 2, "num_targets": 2, "seed": 3, "duration_s": duration_s},
+        {"realtime": True, "realtime_rate": rate, "cmd_timeout_s": 0.5, "startup_timeout_s": 3.0, "lost_after": 2},
+    )
+    obs = observer_factory(2)
+    procs.start("map", [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={map_file}"])
+    procs.start("stub0", [sys.executable, str(STUB), "0"])  # no controller for tracker 1
+    wait_for_log(procs, "stub0", "ready", obs, 60)
+    world = procs.start("world", world_argv(params))
+    wait_for_log(procs, "world", "world ready", obs, 60)
+    started = time.monotonic()
+    obs.spin_until(lambda: world.poll() is not None, 60, "the world to finish")
+    wall = time.monotonic() - started
+    obs.spin_for(0.3)
+    log = procs.log("world")
+    assert world.returncode == 0 and "finished" in log
+    assert wall >= 0.9 * duration_s / rate  # paced by the wall clock, not by the controllers
+    assert "tracker_1 lost" in log and "tracker_0 lost" not in log
+    assert obs.clock[-1] == total
+    # Zero-order hold: each step of tracker 0 used one of its stub's commands (or braked before the first).
+    t0 = sorted(obs.odom[0])
+    for k in t0[:-1]:
+        before, after = obs.odom[0][k], obs.odom[0][k + 1]
+        ok = any(
+            np.max(np.abs(np.r_[d[:2], math.remainder(d[2], 2 * math.pi), d[3:]])) < 1e-9
+            for u in [braking_command(before, DT)] + [stub_command(j, 0) for j in range(k + 1)]
+            for d in [after - step_plant(before, u, DT, 4)]
+        )
+        assert ok, k
+    assert "tracker_0 missed" not in log
