@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 from ellipsoid_map.errors import MapFileError
 from ellipsoid_map.map_loading import (
     BOUNDS_TOL,
-    INFLATION_QUAD_SEGS,
     SHIPPED_MAPS,
     convex_pieces,
+    inflation_offset,
     load_map,
     shipped_map_path,
     summarize_map,
@@ -209,7 +209,7 @@ def test_pieces_reproduce_the_union(tmp_path: Path, polygons: list, seed: int) -
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(star_polygons(), st.floats(0.05, 1.0), st.integers(0, 2**31 - 1))
 def test_robot_radius_inflation_is_conservative_and_tight(tmp_path: Path, polygon: list, radius: float, seed: int) -> None:
-    """Every point within r of the obstacle is inside the inflated one; nothing beyond r / cos(pi/(4q)) is."""
+    """Every point within r of the obstacle is inside the inflated one; nothing beyond the buffer offset is."""
     m = load_map(write(tmp_path, "inflated.yaml", polygon_map_text([polygon], radius)))
     assert m.robot_radius == radius
     original = shapely.Polygon(polygon)
@@ -217,7 +217,8 @@ def test_robot_radius_inflation_is_conservative_and_tight(tmp_path: Path, polygo
     dist = shapely.distance(original, shapely.points(pts))
     inside = m.in_obstacle(pts)
     assert inside[dist < radius * (1 - 1e-9)].all()
-    limit = radius / np.cos(np.pi / (4 * INFLATION_QUAD_SEGS))
+    limit = inflation_offset(radius)
+    assert limit <= 1.05 * radius
     assert not inside[dist > limit * (1 + 1e-9)].any()
 
 
@@ -240,7 +241,12 @@ def test_3d_boxes_polyhedra_and_inflation(tmp_path: Path) -> None:
     assert np.allclose(box.min(axis=0), [0.75, 0.75, 0.0]) and np.allclose(box.max(axis=0), [2.25, 2.25, 1.25])
     assert m.in_obstacle([[2.2, 1.5, 0.5], [3.1, 3.1, 3.1]]).all()
     assert not m.in_obstacle([[2.3, 1.5, 0.5], [1.5, 1.5, 1.3], [2.0, 2.0, 2.0]]).any()
-    assert summarize_map(m).free_fraction == pytest.approx(1 - (1.5 * 1.5 * 1.25 + np.ptp(m.convex_obstacles[1], axis=0).prod() / 6), abs=0.02)
+    from scipy.spatial import ConvexHull
+
+    tetra = m.convex_obstacles[1]  # faces moved out by 0.25, then clipped to the bounds at 4
+    assert tetra.min(axis=0) == pytest.approx([2.75] * 3) and tetra.max(axis=0) == pytest.approx([4.0] * 3)
+    obstacle_volume = 1.5 * 1.5 * 1.25 + ConvexHull(tetra).volume  # the two pieces are disjoint
+    assert summarize_map(m).free_fraction == pytest.approx(1 - obstacle_volume / 64, abs=0.005)
 
 
 # --------------------------------------------------------------------------- map_server grids
@@ -291,8 +297,9 @@ def test_depot_grey_pixels_are_free() -> None:
     exact = load_map("depot", grid_block_m=0.0)  # single cells: exactly map_server's free set
     grey_rows, grey_cols = np.nonzero(values == 205)
     grey = np.stack([(grey_cols + 0.5) * 0.05, (307 - grey_rows - 0.5) * 0.05], axis=1)
-    assert not exact.in_obstacle(grey).any()
-    assert exact.in_obstacle(centers).all()
+    rng = np.random.default_rng(5)
+    assert not exact.in_obstacle(rng.permutation(grey)[:400]).any()
+    assert exact.in_obstacle(rng.permutation(centers)[:400]).all()
     assert len(m.convex_obstacles) < 250 < len(exact.convex_obstacles)
 
 

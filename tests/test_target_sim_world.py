@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers.target_sim_worlds import blocks_free_space, wall_free_space
+from helpers.target_sim_worlds import blocks_free_space, wall_free_space, wall_with_island_free_space
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -20,7 +20,8 @@ DT = 0.125
 
 
 def make_world(seed: int = 0, n: int = 2, m: int = 3, fs=None, **kw) -> World:
-    return World.from_free_space(WorldConfig(num_trackers=n, num_targets=m, seed=seed, **kw), fs or wall_free_space())
+    config = WorldConfig(num_trackers=n, num_targets=m, seed=seed, **kw)
+    return World.from_free_space(config, fs or wall_free_space())
 
 
 def command_schedule(k: int, n: int) -> dict[int, np.ndarray]:
@@ -64,6 +65,19 @@ def test_initial_state_from_seed_is_free_at_rest_and_in_ellipsoids() -> None:
     assert w.destinations_drawn == 6
 
 
+def test_random_starts_avoid_cut_off_components() -> None:
+    fs = wall_with_island_free_space()
+    assert len(fs.graph.components()) == 2
+    starts = []
+    for seed in range(10):
+        w = make_world(seed, 30, 30, fs, initial_margin_m=0.0)
+        starts.extend(w.tracker_states[:, :2])
+        starts.extend(w.target_positions)
+    for p in starts:
+        inside = set(fs.planner.containing(p).tolist())
+        assert inside and inside != {3}, p  # never only in the island (ellipsoid 3)
+
+
 def test_state_accessors_are_read_only_snapshots() -> None:
     w = make_world()
     states = w.tracker_states
@@ -85,8 +99,9 @@ def test_commands_are_applied_through_the_shared_plant() -> None:
         w.step(cmds)
         for i in range(2):
             expected = integrate_unicycle(before[i], cmds[i], DT, 4)
-            np.testing.assert_allclose(w.tracker_states[i, [0, 1, 3, 4]], expected[[0, 1, 3, 4]], rtol=0, atol=0)
-            assert math.remainder(w.tracker_states[i, 2] - expected[2], 2 * math.pi) == pytest.approx(0, abs=1e-12)
+            got = w.tracker_states[i]
+            np.testing.assert_array_equal(got[[0, 1, 3, 4]], expected[[0, 1, 3, 4]])
+            assert math.remainder(got[2] - expected[2], 2 * math.pi) == pytest.approx(0, abs=1e-12)
             np.testing.assert_array_equal(w.last_commands[i], cmds[i])
         lim = UnicycleLimits()
         assert all(lim.state_within(s) for s in w.tracker_states)

@@ -88,12 +88,17 @@ class Observer:
         self.viewpoints: dict[int, np.ndarray] = {}
         self.run_config: dict | None = None
         n = self.node
-        n.create_subscription(Clock, "/clock", lambda m: self.clock.append(sim_time.tick_of_stamp(m.clock)), 1000)
+        n.create_subscription(Clock, "/clock", self._clock, 1000)
         for i in range(num_trackers):
-            n.create_subscription(Odometry, f"/tracker_{i}/odom", lambda m, i=i: self._odom(i, m), qos.LOCKSTEP)
+            n.create_subscription(
+                Odometry, f"/tracker_{i}/odom", lambda m, i=i: self._odom(i, m), qos.LOCKSTEP
+            )
         n.create_subscription(PoseArray, "/targets/poses", self._poses, qos.LOCKSTEP)
         n.create_subscription(PoseArray, "/targets/viewpoints", self._viewpoints, qos.LOCKSTEP)
         n.create_subscription(String, "/run/config", self._config, qos.LATCHED)
+
+    def _clock(self, msg) -> None:  # noqa: ANN001
+        self.clock.append(sim_time.tick_of_stamp(msg.clock))
 
     def _odom(self, i: int, msg) -> None:  # noqa: ANN001
         tick, state = world_msgs.decode_odom(msg)
@@ -146,7 +151,8 @@ def observer_factory(ros_env: dict[str, str]) -> Iterator[Callable[[int], Observ
 def write_map(tmp_path: Path) -> Path:
     path = tmp_path / "wall.yaml"
     path.write_text(
-        "name: wall\nbounds: [[-6, 6], [-3, 3]]\nobstacles:\n  - [[-0.5, -3], [0.5, -3], [0.5, 1], [-0.5, 1]]\n"
+        "name: wall\nbounds: [[-6, 6], [-3, 3]]\n"
+        "obstacles:\n  - [[-0.5, -3], [0.5, -3], [0.5, 1], [-0.5, 1]]\n"
     )
     return path
 
@@ -155,6 +161,10 @@ def write_params(tmp_path: Path, shared: dict, world: dict) -> Path:
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump({"/**": {"ros__parameters": shared}, "world": {"ros__parameters": world}}))
     return path
+
+
+def map_argv(map_file: Path) -> list[str]:
+    return [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={map_file}"]
 
 
 def world_argv(params: Path, *extra: str) -> list[str]:
@@ -199,12 +209,13 @@ def run_kill_scenario(
     map_file = write_map(tmp_path)
     params = write_params(
         tmp_path,
+        # use_sim_time as the launcher sets it for every node: the world must still time out on wall time.
         {"map_file": str(map_file), "num_trackers": 2, "num_targets": 3, "seed": seed, "method": "dynamic",
-         "duration_s": duration_s},
+         "duration_s": duration_s, "use_sim_time": True},
         {"cmd_timeout_s": 0.5, "startup_timeout_s": 60.0, "lost_after": 2, "progress_period_s": 5.0,
          "plant_substeps": SUBSTEPS},
     )
-    procs.start("map", [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={map_file}"])
+    procs.start("map", map_argv(map_file))
     # Tracker 0 answers after a delay: paces the run so the kill (and a restart) land mid-run.
     procs.start("stub0", [sys.executable, str(STUB), "0", "--delay-s", str(stub0_delay_s)])
     stub1 = procs.start("stub1", [sys.executable, str(STUB), "1"])
@@ -217,7 +228,7 @@ def run_kill_scenario(
     wait_for_log(procs, "world", "tracker_1 lost", obs, 30)
     if rejoin:
         lost_clock = obs.clock[-1]
-        obs.spin_until(lambda: obs.clock[-1] >= lost_clock + 8, 30, "the clock to keep going without tracker_1")
+        obs.spin_until(lambda: obs.clock[-1] >= lost_clock + 8, 30, "the clock to go on without tracker_1")
         procs.start("stub1_again", [sys.executable, str(STUB), "1"])
         wait_for_log(procs, "world", "tracker_1 rejoined", obs, 60)
     obs.spin_until(lambda: world.poll() is not None, 120, "the world to finish")
@@ -259,7 +270,8 @@ def run_kill_scenario(
 
     cfg = obs.run_config
     assert cfg is not None
-    assert cfg["map"] == "wall" and cfg["seed"] == seed and cfg["num_trackers"] == 2 and cfg["num_targets"] == 3
+    assert cfg["map"] == "wall" and cfg["seed"] == seed
+    assert cfg["num_trackers"] == 2 and cfg["num_targets"] == 3
     assert cfg["method"] == "dynamic" and cfg["dt_s"] == DT and cfg["cmd_timeout_s"] == 0.5
     assert cfg["total_ticks"] == total and len(cfg["initial_tracker_poses"]) == 2
     np.testing.assert_array_equal(
@@ -303,10 +315,11 @@ def test_realtime_mode_advances_at_wall_rate_with_the_newest_commands(
     params = write_params(
         tmp_path,
         {"map_file": str(map_file), "num_trackers": 2, "num_targets": 2, "seed": 3, "duration_s": duration_s},
-        {"realtime": True, "realtime_rate": rate, "cmd_timeout_s": 0.5, "startup_timeout_s": 3.0, "lost_after": 2},
+        {"realtime": True, "realtime_rate": rate, "cmd_timeout_s": 0.5, "startup_timeout_s": 3.0,
+         "lost_after": 2},
     )
     obs = observer_factory(2)
-    procs.start("map", [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={map_file}"])
+    procs.start("map", map_argv(map_file))
     procs.start("stub0", [sys.executable, str(STUB), "0"])  # no controller for tracker 1
     wait_for_log(procs, "stub0", "ready", obs, 60)
     world = procs.start("world", world_argv(params))

@@ -44,3 +44,12 @@ def blocks_map() -> ObstacleMap:
 def blocks_free_space() -> FreeSpace:
     """The real decomposition (paper Alg. 1) of `blocks_map`."""
     return build_free_space(blocks_map(), spacing=1.0)
+
+
+@lru_cache(maxsize=None)
+def wall_with_island_free_space() -> FreeSpace:
+    """`wall_free_space` plus a small ellipsoid in a corner touching no other: a cut-off component."""
+    from ellipsoid_map.ellipsoid import Ellipsoid as E
+
+    ellipsoids = list(wall_free_space().graph.ellipsoids) + [E.from_axes([-5.6, -2.6], [0.4, 0.4])]
+    return FreeSpace.from_graph(wall_map(), build_graph(ellipsoids))

@@ -97,7 +97,10 @@ def _draw_polygons_2d(ax: Any, obstacle_map: ObstacleMap, kw: dict, show_pieces:
     patches = []
     geoms = obstacle_map.obstacle_polygons or ()
     if geoms:
+        import shapely
+
         for polygon in geoms:
+            polygon = shapely.orient_polygons(polygon)  # holes clockwise: the nonzero fill rule leaves them empty
             rings = [np.asarray(polygon.exterior.coords)] + [np.asarray(r.coords) for r in polygon.interiors]
             verts = np.concatenate(rings)
             codes = np.concatenate(

@@ -86,6 +86,43 @@ class _MvieBarrier:
             return np.inf
         return float(-2.0 * t * np.sum(np.log(np.diag(chol))) - np.sum(np.log(slack)))
 
+    def max_step(self, x: FloatArray, step: FloatArray) -> float:
+        """Largest alpha keeping x + alpha * step strictly feasible (closed form).
+
+        Slack i along the step is beta - alpha gamma - ||u + alpha w||, which
+        stays >= 0 up to the smallest positive root of
+        (gamma^2 - w.w) alpha^2 - 2 (beta gamma + u.w) alpha + (beta^2 - u.u);
+        C + alpha dC stays positive definite while 1 + alpha mu_min > 0 for the
+        eigenvalues mu of C^-1/2 dC C^-1/2.
+        """
+        c, d = self.unpack(x)
+        dc, dd = self.unpack(step)
+        u = self.a @ c
+        w = self.a @ dc
+        beta = self.b - self.a @ d
+        gamma = self.a @ dd
+        qa = gamma**2 - np.einsum("ij,ij->i", w, w)
+        qb = -2.0 * (beta * gamma + np.einsum("ij,ij->i", u, w))
+        qc = beta**2 - np.einsum("ij,ij->i", u, u)
+        limit = np.full(qa.shape, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            disc = qb**2 - 4.0 * qa * qc
+            sq = np.sqrt(np.maximum(disc, 0.0))
+            roots = np.stack([(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)])
+            linear = np.abs(qa) < 1e-300
+            roots[:, linear] = np.where(qb[linear] < 0, -qc[linear] / qb[linear], np.inf)
+            roots[:, disc < 0] = np.inf
+            roots[roots <= 0] = np.inf
+            limit = np.minimum(limit, roots.min(axis=0))
+            limit = np.where(gamma > 0, np.minimum(limit, beta / gamma), limit)
+        evals, evecs = np.linalg.eigh(c)
+        half_inv = evecs @ np.diag(evals**-0.5) @ evecs.T
+        mu_min = float(np.linalg.eigvalsh(half_inv @ dc @ half_inv).min())
+        alpha = float(limit.min())
+        if mu_min < 0:
+            alpha = min(alpha, -1.0 / mu_min)
+        return alpha
+
     def newton(self, x: FloatArray, t: float) -> tuple[float, FloatArray, FloatArray]:
         c, d = self.unpack(x)
         n_c = self.n_c
@@ -158,7 +195,7 @@ def max_volume_inscribed_ellipsoid(
             decrement = -float(grad @ step)
             if decrement < (1e-9 if final else 1e-2):  # coarse centring until the last stage
                 break
-            alpha = 1.0
+            alpha = min(1.0, 0.99 * barrier.max_step(x, step))
             while alpha > 1e-10:
                 cand = x + alpha * step
                 if barrier.probe(cand, t) <= phi - 0.25 * alpha * decrement:

@@ -17,10 +17,11 @@ Polygon map (``.yaml``/``.yml``/``.json`` without an ``image`` key)::
   one that does not is an error.  2D obstacles may overlap: they are united,
   inflated, clipped to the bounds, then split into convex pieces (constrained
   Delaunay triangulation merged greedily, Hertel-Mehlhorn, so a convex obstacle
-  stays one piece).  Inflation by r uses a round offset whose arcs are
-  circumscribed polygons (offset distance r / cos(pi / (4 * INFLATION_QUAD_SEGS))),
-  so the inflated obstacle always contains every point within r of the
-  original (it over-inflates straight edges by at most 3.5 %).  3D pieces are
+  stays one piece).  Inflation by r is a round offset by r / cos(3 pi / (8 q)),
+  q = INFLATION_QUAD_SEGS: GEOS approximates each arc by chords spanning at
+  most 1.5 quarter-circle quanta (pi / (2 q)), whose midpoints then lie at
+  distance >= r, so the inflated obstacle contains every point within r of
+  the original and over-inflates by at most 4.5 %.  3D pieces are
   kept as given (they may overlap); inflation shifts every face outwards by r
   (a superset of the exact Minkowski sum with the ball), then clips to bounds.
 
@@ -73,7 +74,7 @@ MAPS_DIR = Path(__file__).resolve().parent / "maps"
 
 BOUNDS_TOL = 1e-9  # an obstacle vertex further than this outside the bounds is an error
 GRID_BLOCK_M = 0.2  # map_server obstacle cells are coarsened (conservatively) to blocks of about this size
-INFLATION_QUAD_SEGS = 3  # arc segments per quarter circle when inflating 2D obstacles
+INFLATION_QUAD_SEGS = 4  # arc segments per quarter circle when inflating 2D obstacles
 _CONVEX_TOL = 1e-9  # cross products above -_CONVEX_TOL * |e1| |e2| count as convex turns
 _POLYGON_KEYS = {"name", "bounds", "robot_radius", "obstacles", "description"}
 _GRID_KEYS = {"image", "resolution", "origin", "occupied_thresh", "free_thresh", "negate", "mode"}
@@ -325,8 +326,7 @@ def _polygon_map_2d(path: Path, name: str, bounds: FloatArray, radius: float, po
     box = shapely.box(bounds[0, 0], bounds[1, 0], bounds[0, 1], bounds[1, 1])
     union = shapely.union_all(polygons) if polygons else shapely.Polygon()
     if radius > 0 and not union.is_empty:
-        # circumscribed arcs: the polygonal offset contains the exact offset by `radius`
-        offset = radius / math.cos(math.pi / (4 * INFLATION_QUAD_SEGS))
+        offset = inflation_offset(radius)
         union = union.buffer(offset, quad_segs=INFLATION_QUAD_SEGS, join_style="round")
     union = shapely.intersection(union, box)
     parts = _polygon_parts(union)
@@ -334,6 +334,11 @@ def _polygon_map_2d(path: Path, name: str, bounds: FloatArray, radius: float, po
         raise MapFileError(f"{path}: no free space: the obstacles cover the whole bounds")
     pieces = [piece for part in parts for piece in convex_pieces(part)]
     return ObstacleMap(name, bounds, tuple(pieces), radius, tuple(parts), str(path))
+
+
+def inflation_offset(radius: float) -> float:
+    """Buffer distance whose polygonal round offset contains the exact offset by ``radius`` (see module doc)."""
+    return radius / math.cos(3.0 * math.pi / (8 * INFLATION_QUAD_SEGS))
 
 
 def _polygon_parts(geometry: Any) -> list:

@@ -54,10 +54,12 @@ def _salvage(path: Path) -> tuple[list[Schema], list[Channel], list[Message], in
         elif isinstance(record, Message):
             messages.append(record)
 
+    header_seen = False
     with open(path, "rb") as stream:
         reader = StreamReader(stream, emit_chunks=True)
         try:
             for record in reader.records:
+                header_seen = True
                 if isinstance(record, Chunk):
                     try:
                         inner = breakup_chunk(record, validate_crc=True)
@@ -76,8 +78,8 @@ def _salvage(path: Path) -> tuple[list[Schema], list[Channel], list[Message], in
         except BagError:
             raise
         except Exception as exc:
-            if not messages and not channels:
-                raise BagError(f"{path}: nothing recoverable ({exc.__class__.__name__}: {exc})") from None
+            if not header_seen:  # not even the magic and header: not a bag we wrote
+                raise BagError(f"{path}: not an MCAP file ({exc.__class__.__name__}: {exc})") from None
             stopped = (
                 "file ends inside a record (truncated)"
                 if is_truncation(exc)

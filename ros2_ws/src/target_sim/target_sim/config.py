@@ -98,7 +98,8 @@ def poses_from_flat(name: str, flat: Sequence[float], count: int) -> tuple[tuple
     values = [float(v) for v in flat]
     if not values:
         return ()
-    _require(len(values) == 3 * count, name, len(values), f"values given, need 3 * {count} ([x, y, heading] each)")
+    problem = f"values given, need 3 * {count} ([x, y, heading] each)"
+    _require(len(values) == 3 * count, name, len(values), problem)
     return tuple(tuple(values[3 * k : 3 * k + 3]) for k in range(count))
 
 

@@ -136,7 +136,10 @@ class RealtimeHold:
                 if i in self._newest:
                     out[i] = self._newest[i]
                 continue
-            misses = int(age // limit) if i in self._received_s else 1 + int((age - limit) // self.cmd_timeout_s)
+            if i in self._received_s:
+                misses = int(age // limit)
+            else:  # past the start-up timeout, then one more miss per command timeout
+                misses = 1 + int((age - limit) // self.cmd_timeout_s)
             if misses > self._misses.get(i, 0):
                 self._misses[i] = misses
                 events.append(TrackerEvent(EventKind.MISSED, i, tick, misses))

@@ -44,36 +44,39 @@ class Param:
     description: str
 
 
+_STR, _DBL, _INT = _T.PARAMETER_STRING, _T.PARAMETER_DOUBLE, _T.PARAMETER_INTEGER
+_BOOL, _ARR = _T.PARAMETER_BOOL, _T.PARAMETER_DOUBLE_ARRAY
+
 PARAMS: tuple[Param, ...] = (
     # Shared run parameters (params YAML under /**).
-    Param("map_file", "", _T.PARAMETER_STRING, "map name or file (recorded in /run/config; the map itself comes from /map/*)"),
-    Param("lattice_spacing", 1.0, _T.PARAMETER_DOUBLE, "decomposition lattice spacing in m (recorded in /run/config)"),
-    Param("num_trackers", 1, _T.PARAMETER_INTEGER, "number of tracker plants N"),
-    Param("num_targets", 1, _T.PARAMETER_INTEGER, "number of targets M"),
-    Param("seed", 0, _T.PARAMETER_INTEGER, "seed of the one random generator (initial poses, destinations)"),
-    Param("method", "", _T.PARAMETER_STRING, "assignment method (recorded in /run/config)"),
-    Param("duration_s", 60.0, _T.PARAMETER_DOUBLE, "simulated duration; the world logs 'finished' and exits 0"),
+    Param("map_file", "", _STR, "map name or file (recorded in /run/config; the map comes from /map/*)"),
+    Param("lattice_spacing", 1.0, _DBL, "decomposition lattice spacing in m (recorded in /run/config)"),
+    Param("num_trackers", 1, _INT, "number of tracker plants N"),
+    Param("num_targets", 1, _INT, "number of targets M"),
+    Param("seed", 0, _INT, "seed of the one random generator (initial poses, destinations)"),
+    Param("method", "", _STR, "assignment method (recorded in /run/config)"),
+    Param("duration_s", 60.0, _DBL, "simulated duration; the world then logs 'finished' and exits 0"),
     # Lockstep.
-    Param("cmd_timeout_s", 2.0, _T.PARAMETER_DOUBLE, "wall seconds to wait for each live tracker's cmd_accel k"),
-    Param("startup_timeout_s", 120.0, _T.PARAMETER_DOUBLE, "wall seconds to wait for the commands of tick 0"),
-    Param("lost_after", 3, _T.PARAMETER_INTEGER, "consecutive missed ticks after which a tracker is lost"),
-    Param("realtime", False, _T.PARAMETER_BOOL, "advance at wall rate with the newest command of each tracker"),
-    Param("realtime_rate", 1.0, _T.PARAMETER_DOUBLE, "realtime mode: simulated seconds per wall second"),
-    Param("progress_period_s", 10.0, _T.PARAMETER_DOUBLE, "simulated seconds between progress log lines"),
-    Param("finish_linger_s", 0.5, _T.PARAMETER_DOUBLE, "wall seconds to stay up after 'finished' (delivery)"),
+    Param("cmd_timeout_s", 2.0, _DBL, "wall seconds to wait for each live tracker's cmd_accel k"),
+    Param("startup_timeout_s", 120.0, _DBL, "wall seconds to wait for the commands of tick 0"),
+    Param("lost_after", 3, _INT, "consecutive missed ticks after which a tracker is lost"),
+    Param("realtime", False, _BOOL, "advance at wall rate with the newest command of each tracker"),
+    Param("realtime_rate", 1.0, _DBL, "realtime mode: simulated seconds per wall second"),
+    Param("progress_period_s", 10.0, _DBL, "simulated seconds between progress log lines"),
+    Param("finish_linger_s", 0.5, _DBL, "wall seconds to stay up after 'finished' (message delivery)"),
     # World model.
-    Param("plant_substeps", 4, _T.PARAMETER_INTEGER, "RK4 substeps per tick of the tracker plants"),
-    Param("initial_margin_m", 0.5, _T.PARAMETER_DOUBLE, "obstacle clearance of random initial positions"),
-    Param("view_distance_m", 1.0, _T.PARAMETER_DOUBLE, "desired viewing distance r (viewpoint = target + r eta)"),
-    Param("eta_offsets_rad", None, _T.PARAMETER_DOUBLE_ARRAY, "eta = heading + offset: unset -> 0, 1 value -> all, else one per target"),
-    Param("tracker_initial_poses", None, _T.PARAMETER_DOUBLE_ARRAY, "flat [x, y, theta] per tracker; unset -> random from the seed"),
-    Param("target_initial_poses", None, _T.PARAMETER_DOUBLE_ARRAY, "flat [x, y, heading] per target; unset -> random from the seed"),
-    Param("target_speed_mps", 0.3, _T.PARAMETER_DOUBLE, "constant target speed"),
-    Param("target_heading_kp", 2.0, _T.PARAMETER_DOUBLE, "PD heading controller: proportional gain (1/s)"),
-    Param("target_heading_kd", 0.1, _T.PARAMETER_DOUBLE, "PD heading controller: derivative gain"),
-    Param("target_max_turn_rate_rps", 2.0, _T.PARAMETER_DOUBLE, "target turn-rate bound"),
-    Param("waypoint_tolerance_m", 0.25, _T.PARAMETER_DOUBLE, "a target reaches a waypoint within this distance"),
-    Param("destination_margin_m", 0.5, _T.PARAMETER_DOUBLE, "obstacle clearance of random target destinations"),
+    Param("plant_substeps", 4, _INT, "RK4 substeps per tick of the tracker plants"),
+    Param("initial_margin_m", 0.5, _DBL, "clearance of random initial positions from obstacles and bounds"),
+    Param("view_distance_m", 1.0, _DBL, "desired viewing distance r (viewpoint = target + r eta)"),
+    Param("eta_offsets_rad", None, _ARR, "eta = heading + offset: unset -> 0, one value -> all, or M"),
+    Param("tracker_initial_poses", None, _ARR, "flat [x, y, theta] per tracker; unset -> random (seed)"),
+    Param("target_initial_poses", None, _ARR, "flat [x, y, heading] per target; unset -> random (seed)"),
+    Param("target_speed_mps", 0.3, _DBL, "constant target speed"),
+    Param("target_heading_kp", 2.0, _DBL, "PD heading controller: proportional gain (1/s)"),
+    Param("target_heading_kd", 0.1, _DBL, "PD heading controller: derivative gain"),
+    Param("target_max_turn_rate_rps", 2.0, _DBL, "target turn-rate bound"),
+    Param("waypoint_tolerance_m", 0.25, _DBL, "a target reaches a waypoint within this distance"),
+    Param("destination_margin_m", 0.5, _DBL, "clearance of target destinations from obstacles and bounds"),
 )
 
 
@@ -99,7 +102,9 @@ class WorldNode(Node):
         self._config_pub = self.create_publisher(String, "/run/config", qos.LATCHED)
         self._poses_pub = self.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
         self._view_pub = self.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
-        self._odom_pubs = [self.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(n)]
+        self._odom_pubs = [
+            self.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(n)
+        ]
         self._cmd_subs: list = []
         self._gate = LockstepGate(n, self._p["lost_after"])
         self._hold: RealtimeHold | None = None
@@ -110,7 +115,9 @@ class WorldNode(Node):
         self._idle_timer = self.create_timer(1e-4, self._on_idle, clock=steady, autostart=False)
         self._realtime_timer = None
         self._map_listener = MapListener(self, self._on_map)
-        self.get_logger().info(f"waiting for the map on /map/* ({n} trackers, {self._cfg.num_targets} targets)")
+        self.get_logger().info(
+            f"waiting for the map on /map/* ({n} trackers, {self._cfg.num_targets} targets)"
+        )
 
     # -- parameters ----------------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, Any]:
@@ -124,7 +131,7 @@ class WorldNode(Node):
                     value = self.declare_parameter(p.name, p.default, desc).value
             except ParameterException as exc:
                 raise ConfigError(f"world parameter '{p.name}': {exc}") from None
-            values[p.name] = list(value) if value is not None and p.type_ == _T.PARAMETER_DOUBLE_ARRAY else value
+            values[p.name] = list(value) if value is not None and p.type_ == _ARR else value
         for name in ("cmd_timeout_s", "startup_timeout_s", "realtime_rate", "progress_period_s"):
             if not values[name] > 0:
                 raise ConfigError(f"world parameter '{name}' = {values[name]!r}: must be > 0")
@@ -146,7 +153,9 @@ class WorldNode(Node):
             initial_margin_m=float(p["initial_margin_m"]),
             view_distance_m=float(p["view_distance_m"]),
             eta_offsets_rad=tuple(p["eta_offsets_rad"] or ()),
-            tracker_initial_poses=poses_from_flat("tracker_initial_poses", p["tracker_initial_poses"] or (), n),
+            tracker_initial_poses=poses_from_flat(
+                "tracker_initial_poses", p["tracker_initial_poses"] or (), n
+            ),
             target_initial_poses=poses_from_flat("target_initial_poses", p["target_initial_poses"] or (), m),
             targets=TargetMotionConfig(
                 speed_mps=float(p["target_speed_mps"]),
@@ -178,7 +187,10 @@ class WorldNode(Node):
         for i in range(self._cfg.num_trackers):
             self._cmd_subs.append(
                 self.create_subscription(
-                    AccelStamped, f"/tracker_{i}/cmd_accel", lambda msg, i=i: self._on_cmd(i, msg), qos.LOCKSTEP
+                    AccelStamped,
+                    f"/tracker_{i}/cmd_accel",
+                    lambda msg, i=i: self._on_cmd(i, msg),
+                    qos.LOCKSTEP,
                 )
             )
         mode = "realtime" if self._p["realtime"] else "lockstep"
@@ -271,13 +283,15 @@ class WorldNode(Node):
         states = world.tracker_states
         for i in live:
             self._odom_pubs[i].publish(world_msgs.encode_odom(i, k, states[i]))
-        self._poses_pub.publish(world_msgs.encode_target_poses(k, world.target_positions, world.target_headings))
+        positions = world.target_positions
+        self._poses_pub.publish(world_msgs.encode_target_poses(k, positions, world.target_headings))
         self._view_pub.publish(
-            world_msgs.encode_viewpoints(k, world.target_positions, world.eta_angles, self._cfg.view_distance_m)
+            world_msgs.encode_viewpoints(k, positions, world.eta_angles, self._cfg.view_distance_m)
         )
         if k > 0 and k % self._progress_every == 0:
             self.get_logger().info(
-                f"tick {k}, sim time {world.time_s:.3f} s, live trackers {len(live)}/{self._cfg.num_trackers}, "
+                f"tick {k}, sim time {world.time_s:.3f} s, "
+                f"live trackers {len(live)}/{self._cfg.num_trackers}, "
                 f"wall {time.monotonic() - self._wall_start:.1f} s"
             )
 
@@ -293,7 +307,9 @@ class WorldNode(Node):
             f"finished: tick {self._world.tick}, sim time {self._world.time_s:.3f} s, "
             f"wall {time.monotonic() - self._wall_start:.1f} s"
         )
-        self._linger_timer = self.create_timer(self._p["finish_linger_s"], self._shutdown, clock=_steady_clock())
+        self._linger_timer = self.create_timer(
+            self._p["finish_linger_s"], self._shutdown, clock=_steady_clock()
+        )
         return True
 
     def _shutdown(self) -> None:
@@ -307,7 +323,8 @@ class WorldNode(Node):
         i, k = event.tracker, event.tick
         if event.kind is EventKind.MISSED:
             log.warning(
-                f"tracker_{i} missed its cmd_accel for tick {k} ({event.consecutive_misses} in a row): braking"
+                f"tracker_{i} missed its cmd_accel for tick {k} "
+                f"({event.consecutive_misses} in a row): braking"
             )
         elif event.kind is EventKind.LOST:
             log.warning(

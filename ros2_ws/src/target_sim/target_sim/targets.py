@@ -64,6 +64,11 @@ class Route:
         return self.index == self.waypoints.shape[0] - 1
 
 
+def bounds_clearance(obstacle_map: ObstacleMap, point: FloatArray) -> float:
+    """Distance from a point to the map's bounding box walls (negative outside)."""
+    return float(np.min(np.r_[point - obstacle_map.bounds[:, 0], obstacle_map.bounds[:, 1] - point]))
+
+
 def draw_destination(
     obstacle_map: ObstacleMap,
     planner: PlannerLike,
@@ -71,12 +76,15 @@ def draw_destination(
     start: FloatArray,
     cfg: TargetMotionConfig,
 ) -> FloatArray:
-    """A random free destination with clearance, in the ellipsoid union, reachable from ``start``."""
+    """A random free destination with clearance (from obstacles and the bounds), in the ellipsoid
+    union, reachable from ``start``."""
     for _ in range(cfg.max_destination_draws):
         try:
             cand = obstacle_map.sample_free(rng, 1, margin=cfg.destination_margin_m)[0]
         except DecompositionError:
             break  # no free point with that clearance at all
+        if bounds_clearance(obstacle_map, cand) <= cfg.destination_margin_m:
+            continue
         if np.linalg.norm(cand - start) <= cfg.waypoint_tolerance_m:
             continue  # would count as arrived immediately
         if not in_ellipsoid_union(planner, cand):
@@ -86,7 +94,8 @@ def draw_destination(
         return cand
     raise PlanningError(
         f"map '{obstacle_map.name}': no reachable destination with clearance "
-        f"{cfg.destination_margin_m} m from {np.round(start, 3).tolist()} in {cfg.max_destination_draws} draws"
+        f"{cfg.destination_margin_m} m from {np.round(start, 3).tolist()} "
+        f"in {cfg.max_destination_draws} draws"
     )
 
 

@@ -21,7 +21,7 @@ from tracker_mpc.dynamics import wrap_angle
 
 from .config import WorldConfig
 from .plants import braking_command, step_plant
-from .targets import PlannerLike, TargetFleet
+from .targets import PlannerLike, TargetFleet, bounds_clearance
 
 FloatArray = NDArray[np.float64]
 
@@ -40,7 +40,9 @@ class World:
 
     def __init__(self, config: WorldConfig, obstacle_map: ObstacleMap, planner: PlannerLike) -> None:
         if obstacle_map.dim != 2:
-            raise ConfigError(f"map '{obstacle_map.name}': the world simulates 2D maps only (dim {obstacle_map.dim})")
+            raise ConfigError(
+                f"map '{obstacle_map.name}': the world simulates 2D maps only (dim {obstacle_map.dim})"
+            )
         self._cfg = config
         self._map = obstacle_map
         self._planner = planner
@@ -63,7 +65,13 @@ class World:
         self._last_commands = _frozen(np.zeros((n, 2)))
         self._eta_offsets = config.eta_offsets()
         self._targets = TargetFleet(
-            config.targets, obstacle_map, planner, self._rng, target_poses[:, :2], target_poses[:, 2], config.dt_s
+            config.targets,
+            obstacle_map,
+            planner,
+            self._rng,
+            target_poses[:, :2],
+            target_poses[:, 2],
+            config.dt_s,
         )
 
     @classmethod
@@ -88,9 +96,12 @@ class World:
         return np.column_stack([positions, headings])
 
     def _random_start(self) -> FloatArray:
-        """A free point with the initial clearance margin, inside an ellipsoid of the main component."""
+        """A free point with the initial clearance margin (from obstacles and bounds), inside an
+        ellipsoid of the main graph component."""
         for _ in range(_MAX_INITIAL_DRAWS):
             p = self._map.sample_free(self._rng, 1, margin=self._cfg.initial_margin_m)[0]
+            if bounds_clearance(self._map, p) <= self._cfg.initial_margin_m:
+                continue
             if np.intersect1d(self._planner.containing(p), self._main_component).size:
                 return p
         raise PlanningError(
@@ -203,7 +214,9 @@ class World:
         for i, u in commands.items():
             cmd = np.asarray(u, dtype=np.float64).reshape(-1)
             if cmd.shape != (2,) or not np.all(np.isfinite(cmd)):
-                raise ValueError(f"tracker {i}: command must be 2 finite numbers [a, alpha], got {cmd.tolist()}")
+                raise ValueError(
+                    f"tracker {i}: command must be 2 finite numbers [a, alpha], got {cmd.tolist()}"
+                )
             applied[self._check_tracker(i)] = cmd
         new_states = np.empty_like(self._states)
         for i in range(n):

@@ -103,9 +103,9 @@ class CollocationScheme:
         cols = [x] + [z[STATE_DIM * j : STATE_DIM * (j + 1)] for j in range(3)]
         defects = []
         for j in range(1, 4):
-            slope = sum(self._c[r, j] * cols[r] for r in range(4))
+            slope = sum(float(self._c[r, j]) * cols[r] for r in range(4))
             defects.append(slope - h * unicycle_rhs(cols[j], u))
-        x_end = cols[3] if self.name == "radau3" else sum(self._d[r] * cols[r] for r in range(4))
+        x_end = cols[3] if self.name == "radau3" else sum(float(self._d[r]) * cols[r] for r in range(4))
         inner = [cols[j][0:2] for j in (1, 2)] + ([] if self.name == "radau3" else [cols[3][0:2]])
         return IntervalExpressions(x_end, ca.vertcat(*defects), inner)
 

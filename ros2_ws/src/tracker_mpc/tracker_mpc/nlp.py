@@ -63,7 +63,7 @@ class MpcConfig:
     dt_s: float = 0.125
     limits: UnicycleLimits = field(default_factory=UnicycleLimits)
     weights: CostWeights = field(default_factory=CostWeights)
-    collocation: str = "hermite_simpson"
+    collocation: str = "hermite_simpson_explicit"
     level_max: float = 0.98  # ellipsoid rows: level <= level_max (< 1 leaves room for the plant between points)
     view_distance_m: float = 1.0
     solver: str = "fatrop"

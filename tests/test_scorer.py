@@ -1,0 +1,241 @@
+"""Scorer: the age/gap metrics (properties + a worked example), visits from the topic vs
+recomputed, safety, figures, and bad input (missing/truncated/corrupt bag, missing topic)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from PIL import Image
+from rclpy.serialization import serialize_message
+
+from ellipsoid_map.codec import coordinator_msgs, map_msgs, qos, world_msgs
+from ellipsoid_map.codec.sim_time import DT_NS, clock_of_tick
+from ellipsoid_map.ellipsoid import Ellipsoid
+from ellipsoid_map.errors import BagError
+from ellipsoid_map.obstacle_map import ObstacleMap
+from monitoring_bringup.bag_writer import BagWriter
+from monitoring_bringup.contract_qos import CLOCK_QOS
+from monitoring_bringup.qos_yaml import profile_to_dict
+from monitoring_bringup.run_data import load_run
+from monitoring_bringup.score_outputs import score_paths
+from monitoring_bringup.scoring import (
+    age_series,
+    method_summary,
+    monitoring_score,
+    revisit_gaps,
+    score_run,
+    visit_episodes,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+SCORE = REPO / "scripts" / "score_run.py"
+DT = 0.125
+
+
+def _score_main() -> object:
+    spec = importlib.util.spec_from_file_location("score_run_script", SCORE)
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module.main
+
+
+# ------------------------------------------------------------------ metric core
+
+
+def test_episodes_merge_consecutive_ticks() -> None:
+    assert visit_episodes([3, 4, 5, 9, 11, 12, 4]) == [(3, 5), (9, 9), (11, 12)]
+    assert visit_episodes([]) == []
+
+
+def test_worked_example() -> None:
+    # 24 ticks; target 0 visited at ticks 5..8, target 1 never.
+    score = monitoring_score([[5, 6, 7, 8], []], 0, 23, DT)
+    t0, t1 = score.per_target
+    assert t0.age_mean_s == pytest.approx((0 + 1 + 2 + 3 + 4 + sum(range(1, 16))) / 24 * DT)
+    assert (t0.age_max_s, t0.gap_mean_s, t0.gap_max_s) == pytest.approx((15 * DT, (5 + 15) / 2 * DT, 15 * DT))
+    assert (t0.visit_episodes, t0.visited_ticks, t0.first_visit_s) == (1, 4, 5 * DT)
+    assert (t1.age_mean_s, t1.age_max_s, t1.gap_mean_s, t1.gap_max_s) == pytest.approx(
+        (11.5 * DT, 23 * DT, 23 * DT, 23 * DT))
+    assert t1.first_visit_s is None
+    assert score.age_mean_s == pytest.approx((130 + 276) / 48 * DT)
+    assert score.gap_mean_s == pytest.approx((5 + 15 + 23) / 3 * DT)
+    assert (score.age_max_s, score.gap_max_s, score.targets_never_visited) == (23 * DT, 23 * DT, 1)
+
+
+@given(
+    visits=st.lists(st.integers(0, 300), max_size=60),
+    first=st.integers(0, 20),
+    length=st.integers(1, 300),
+)
+def test_age_and_gap_properties(visits: list[int], first: int, length: int) -> None:
+    last = first + length
+    ages = age_series(visits, first, last, DT)
+    gaps = revisit_gaps(visits, first, last, DT)
+    inside = sorted({v for v in visits if first <= v <= last})
+    assert ages.shape == (length + 1,) and ages[0] == 0.0 and np.all(ages >= 0)
+    assert np.all(ages[np.array(inside, dtype=int) - first] == 0.0)
+    steps = np.diff(ages)
+    assert np.all((np.isclose(steps, DT)) | (ages[1:] == 0.0))  # grows one tick at a time or resets
+    assert np.all(gaps > 0)
+    if gaps.size:
+        assert gaps.max() == pytest.approx(ages.max())  # the peaks of the age saw-tooth
+    else:
+        assert ages.max() == 0.0
+    if not inside:
+        assert gaps.tolist() == pytest.approx([length * DT])
+
+
+# ------------------------------------------------------------------ a synthetic run bag
+
+
+OBSTACLE = np.array([[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]])
+ELLIPSOIDS = [Ellipsoid.from_axes([-2.5, 0.0], [2.6, 5.2]), Ellipsoid.from_axes([2.5, 0.0], [2.6, 5.2])]
+TICKS = 24
+
+
+def tracker_positions(k: int) -> list[tuple[float, float]]:
+    t0 = (1.0, 0.0) if 5 <= k <= 9 else (-4.0, -4.0)  # in target 0's cone at ticks 5..9
+    t1 = {10: (1.5, 1.5), 11: (1.5, 1.5), 12: (0.0, 4.9)}.get(k, (-4.0, 4.0))  # 2 in the obstacle, 1 outside
+    return [t0, t1]
+
+
+def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int = 1,
+                  skip_topic: str | None = None) -> None:
+    omap = ObstacleMap("box", [[-5, 5], [-5, 5]], [OBSTACLE])
+    w = BagWriter(bag_dir)
+
+    def put(topic: str, type_name: str, profile: object, tick: int, msg: object) -> None:
+        if topic == skip_topic:
+            return
+        if not w.has_topic(topic):
+            w.add_topic(topic, type_name, [profile_to_dict(profile)])  # type: ignore[arg-type]
+        w.write(topic, tick * DT_NS, serialize_message(msg))
+
+    config = {"method": method, "seed": seed, "map": "box", "num_trackers": 2, "num_targets": 2, "dt_s": DT}
+    put("/run/config", "std_msgs/msg/String", qos.LATCHED, 0, world_msgs.encode_run_config(config))
+    put("/map/obstacles", "visualization_msgs/msg/MarkerArray", qos.LATCHED, 0, map_msgs.encode_obstacles(omap))
+    put("/map/ellipsoids", "visualization_msgs/msg/MarkerArray", qos.LATCHED, 0,
+        map_msgs.encode_ellipsoids(ELLIPSOIDS))
+    put("/coordinator/partition", "std_msgs/msg/Int32MultiArray", qos.LATCHED, 0,
+        coordinator_msgs.encode_partition(np.array([0, 1])))
+    targets = np.array([[0.0, 0.0], [3.0, 3.0]])
+    headings = np.array([0.0, np.pi / 2])
+    for k in range(TICKS):
+        put("/clock", "rosgraph_msgs/msg/Clock", CLOCK_QOS, k, clock_of_tick(k))
+        for i, (x, y) in enumerate(tracker_positions(k)):
+            put(f"/tracker_{i}/odom", "nav_msgs/msg/Odometry", qos.LOCKSTEP, k,
+                world_msgs.encode_odom(i, k, [x, y, 0.0, 0.0, 0.0]))
+            put(f"/tracker_{i}/assignment", "std_msgs/msg/Int32MultiArray", qos.LOCKSTEP, k,
+                coordinator_msgs.encode_assignment(k, [i]))
+        put("/targets/poses", "geometry_msgs/msg/PoseArray", qos.LOCKSTEP, k,
+            world_msgs.encode_target_poses(k, targets, headings))
+        put("/targets/viewpoints", "geometry_msgs/msg/PoseArray", qos.LOCKSTEP, k,
+            world_msgs.encode_viewpoints(k, targets, headings, 1.0))
+        if 5 <= k <= 8:  # the topic misses tick 9 on purpose: the comparison must see it
+            put("/coordinator/visits", "std_msgs/msg/Int32MultiArray", qos.RELIABLE, k,
+                coordinator_msgs.encode_visit(k, 0, 0))
+    w.close()
+
+
+@pytest.fixture(scope="module")
+def run_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    bag = tmp_path_factory.mktemp("run") / "bag"
+    write_run_bag(bag)
+    return bag
+
+
+def test_score_of_the_synthetic_run(run_bag: Path) -> None:
+    score = score_run(load_run(run_bag))
+    assert (score.method, score.seed, score.num_trackers, score.num_targets) == ("static-ellipsoid", 1, 2, 2)
+    assert (score.first_tick, score.last_tick, score.missing_ticks) == (0, TICKS - 1, [])
+    assert score.monitoring.per_target[0].visited_ticks == 4
+    assert score.monitoring_recomputed.per_target[0].visited_ticks == 5
+    assert score.monitoring.per_target[1].visited_ticks == 0
+    assert score.visits.matching == 4 and score.visits.only_recomputed == [(9, 0, 0)]
+    assert score.visits.only_in_topic == []
+    assert score.monitoring.age_max_s == pytest.approx((TICKS - 1) * DT)
+    s = score.safety
+    assert s.tracker_samples == 2 * TICKS
+    assert s.samples_inside_obstacles == 2 and s.samples_outside_ellipsoids == 1
+    assert s.min_clearance_m == 0.0 and s.min_clearance_per_tracker_m[0] == pytest.approx(1.0)
+    assert score.mpc[-1].solves == 0  # no /tracker_<i>/mpc_stats recorded in this bag
+
+
+def test_outputs_json_table_and_pictures(run_bag: Path, tmp_path: Path) -> None:
+    out = score_paths([run_bag], tmp_path / "score", max_frames=12)
+    data = json.loads(out.json_path.read_text())
+    assert data["monitoring"]["per_target"][0]["gap_max_s"] == pytest.approx(14 * DT)
+    assert data["safety"]["samples_inside_obstacles"] == 2
+    text = out.table_path.read_text()
+    assert "age mean" in text and "gap max" in text and "inside obstacles 2" in text
+    names = sorted(p.name for p in out.figures)
+    assert names == ["ages.png", "animation.gif", "boxplots.png", "trajectories.png"]
+    with Image.open(out.out_dir / "animation.gif") as gif:
+        assert gif.n_frames == 12 or gif.n_frames == 13
+    with Image.open(out.out_dir / "trajectories.png") as png:
+        assert png.size[0] > 500
+
+
+def test_several_runs_give_a_per_method_summary(tmp_path: Path) -> None:
+    bags = []
+    for k, method in enumerate(["static-ellipsoid", "static-ellipsoid", "dynamic-voronoi"]):
+        bags.append(tmp_path / f"r{k}" / "bag")
+        write_run_bag(bags[-1], method=method, seed=k)
+    out = score_paths(bags, tmp_path / "summary", figures=False)
+    summary = json.loads(out.json_path.read_text())["by_method"]
+    assert summary["static-ellipsoid"]["runs"] == 2 and summary["dynamic-voronoi"]["runs"] == 1
+    assert summary["static-ellipsoid"]["age_max_s"]["std"] == 0.0  # same trajectories, other seeds
+    assert method_summary(out.scores) == summary
+    assert sorted(p.name for p in (tmp_path / "summary").iterdir() if p.is_dir()) == [
+        "000_static-ellipsoid_seed0", "001_static-ellipsoid_seed1", "002_dynamic-voronoi_seed2"]
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def test_truncated_bag_is_one_line_exit_2(run_bag: Path, tmp_path: Path) -> None:
+    bag = tmp_path / "cut"
+    bag.mkdir()
+    data = (run_bag / "bag_0.mcap").read_bytes()
+    (bag / "bag_0.mcap").write_bytes(data[: len(data) // 2])
+    (bag / "metadata.yaml").write_text((run_bag / "metadata.yaml").read_text().replace("bag_0", "bag_0"))
+    res = subprocess.run([sys.executable, str(SCORE), str(bag), "--no-figures"], capture_output=True, text=True)
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
+    assert str(bag / "bag_0.mcap") in res.stderr and "truncated" in res.stderr
+
+
+def test_flipped_bytes_are_reported(run_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / "flip"
+    bag.mkdir()
+    data = bytearray((run_bag / "bag_0.mcap").read_bytes())
+    mid = len(data) // 3
+    data[mid: mid + 8] = bytes(b ^ 0x5A for b in data[mid: mid + 8])
+    (bag / "bag_0.mcap").write_bytes(bytes(data))
+    (bag / "metadata.yaml").write_text((run_bag / "metadata.yaml").read_text())
+    assert _score_main()([str(bag), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "bag_0.mcap" in err and "corrupt" in err
+
+
+def test_missing_dir_and_missing_topic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    main = _score_main()
+    assert main([str(tmp_path / "absent")]) == 2
+    assert "absent: no such file or directory" in capsys.readouterr().err
+    bag = tmp_path / "no_poses" / "bag"
+    write_run_bag(bag, skip_topic="/targets/poses")
+    assert main([str(bag.parent), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "required topic /targets/poses is not in the bag" in err and err.count("\n") == 1
+    with pytest.raises(BagError, match="/map/ellipsoids"):
+        other = tmp_path / "no_ell" / "bag"
+        write_run_bag(other, skip_topic="/map/ellipsoids")
+        load_run(other)
