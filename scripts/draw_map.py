@@ -23,9 +23,13 @@ from ellipsoid_map.map_loading import load_map, summarize_map
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("map", help="shipped map name (jagged, spiral, box3d, depot) or a map file")
-    parser.add_argument("--spacing", type=float, default=1.0, help="lattice spacing of the seeds in m (default 1.0)")
+    parser.add_argument(
+        "--spacing", type=float, default=1.0, help="lattice spacing of the seeds in m (default 1.0)"
+    )
     parser.add_argument("--out", type=Path, default=None, help="PNG to write (default out/<map name>.png)")
-    parser.add_argument("--obstacles-only", action="store_true", help="draw the obstacles without decomposing")
+    parser.add_argument(
+        "--obstacles-only", action="store_true", help="draw the obstacles without decomposing"
+    )
     parser.add_argument("--title", default=None, help="figure title (default: map name and counts)")
     return parser.parse_args(argv)
 

@@ -33,6 +33,7 @@ from ellipsoid_map.map_loading import load_map
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data" / "maps"
+SCRIPT = REPO / "scripts" / "draw_map.py"
 
 
 def render(draw) -> tuple[object, np.ndarray]:  # noqa: ANN001 - a callable taking ax
@@ -85,7 +86,13 @@ def test_obstacle_holes_stay_white() -> None:
 def test_ellipses_are_drawn_with_their_axes() -> None:
     rot = np.array([[np.cos(0.5), -np.sin(0.5)], [np.sin(0.5), np.cos(0.5)]])
     e = Ellipsoid.from_axes([5.0, 4.0], [0.5, 2.0], rot)  # long axis along rot[:, 1]
-    ax, image = render(lambda ax: (ax.set_xlim(0, 10), ax.set_ylim(0, 8), ax.set_aspect("equal"), draw_ellipsoids(ax, [e])))
+    def draw(ax) -> None:  # noqa: ANN001
+        ax.set_xlim(0, 10)
+        ax.set_ylim(0, 8)
+        ax.set_aspect("equal")
+        draw_ellipsoids(ax, [e])
+
+    ax, image = render(draw)
     long_axis, short_axis = rot[:, 1], rot[:, 0]
     for inside in (e.center, e.center + 1.7 * long_axis, e.center - 0.35 * short_axis):
         assert hue_close(pixel(ax, image, inside), ELLIPSOID_COLOR, 0.18), inside
@@ -115,7 +122,9 @@ def random_spd(values: list[float], angles: list[float]) -> np.ndarray:
     st.lists(st.floats(-np.pi, np.pi), min_size=3, max_size=3),
     st.floats(0, 2 * np.pi),
 )
-def test_projected_ellipsoid_is_the_exact_shadow(values: list[float], angles: list[float], phi: float) -> None:
+def test_projected_ellipsoid_is_the_exact_shadow(
+    values: list[float], angles: list[float], phi: float
+) -> None:
     """Support function of the shadow = support function of the 3D ellipsoid for in-plane directions."""
     e = Ellipsoid(np.array([1.0, 2.0, 3.0]), random_spd(values, angles))
     shadow = project_ellipsoid(e, (0, 1))
@@ -147,8 +156,9 @@ def test_graph_edges_run_from_centre_through_the_edge_point() -> None:
 
 def test_save_map_figure_2d_png(tmp_path: Path) -> None:
     m = load_map(DATA / "overlap.yaml")
-    out = save_map_figure(tmp_path / "sub" / "map.png", m, graph=two_ellipse_graph(), title="overlap test", dpi=80)
-    assert out == tmp_path / "sub" / "map.png"
+    path = tmp_path / "sub" / "map.png"
+    out = save_map_figure(path, m, graph=two_ellipse_graph(), title="overlap test", dpi=80)
+    assert out == path
     image = np.asarray(Image.open(out).convert("RGB")).astype(float) / 255.0
     assert image.shape[1] == 7 * 80
     purple = np.all(np.abs(image - (0.85 * np.asarray(to_rgb(OBSTACLE_COLOR)) + 0.15)) < 0.04, axis=2)
@@ -189,7 +199,7 @@ def test_draw_map_script_end_to_end(tmp_path: Path, name: str) -> None:
 def test_draw_map_script_obstacles_only(tmp_path: Path) -> None:
     out = tmp_path / "overlap.png"
     proc = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "draw_map.py"), str(DATA / "overlap.yaml"), "--obstacles-only", "--out", str(out)],
+        [sys.executable, str(SCRIPT), str(DATA / "overlap.yaml"), "--obstacles-only", "--out", str(out)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -197,7 +207,8 @@ def test_draw_map_script_obstacles_only(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     assert out.exists()
     # obstacle area: L 8 + U 9 - their overlap 0.5 + triangle 2.25 = 18.75 of 80 m^2 -> free 0.766
-    assert re.fullmatch(rf"overlap: \d+ convex obstacle pieces, free fraction 0.766 -> {re.escape(str(out))}", proc.stdout.strip())
+    expected = rf"overlap: \d+ convex obstacle pieces, free fraction 0.766 -> {re.escape(str(out))}"
+    assert re.fullmatch(expected, proc.stdout.strip())
 
 
 def test_draw_map_script_rejects_a_bad_spacing() -> None:

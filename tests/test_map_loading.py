@@ -76,8 +76,8 @@ def test_paper_style_maps_match_the_brief(name: str) -> None:
     assert 15 <= len(doc["obstacles"]) <= 20
     polygons = [shapely.Polygon(o) for o in doc["obstacles"]]
     assert any(abs(p.convex_hull.area - p.area) > 0.1 for p in polygons), "no non-convex polygon"
-    overlapping = [(i, j) for i in range(len(polygons)) for j in range(i) if polygons[i].intersection(polygons[j]).area > 0.01]
-    assert overlapping, "no overlapping polygons"
+    pairs = [(a, b) for k, a in enumerate(polygons) for b in polygons[:k]]
+    assert any(a.intersection(b).area > 0.01 for a, b in pairs), "no overlapping polygons"
     obstacle_map = load_map(name)
     summary = summarize_map(obstacle_map)
     assert 0.65 <= summary.free_fraction <= 0.8
@@ -113,11 +113,15 @@ def test_unknown_shipped_name_is_a_clear_error() -> None:
 
 def test_overlapping_nonconvex_polygons_are_united_and_split() -> None:
     m = load_map(DATA / "overlap.yaml")
-    union = shapely.union_all([shapely.Polygon(o) for o in __import__("yaml").safe_load((DATA / "overlap.yaml").read_text())["obstacles"]])
+    import yaml
+
+    doc = yaml.safe_load((DATA / "overlap.yaml").read_text())
+    union = shapely.union_all([shapely.Polygon(o) for o in doc["obstacles"]])
     assert len(m.obstacle_polygons) == 2  # L and U merged into one, the triangle apart
     assert sum(shapely.Polygon(p).area for p in m.convex_obstacles) == pytest.approx(union.area)
     assert all(is_convex_ccw(p) for p in m.convex_obstacles)
-    assert m.in_obstacle([[4.6, 1.8], [1.5, 5.0], [7.5, 4.5], [7.5, 6.5]]).all()  # overlap, L arm, U arm, triangle
+    # the L/U overlap, the L's arm, the U's arm, the triangle
+    assert m.in_obstacle([[4.6, 1.8], [1.5, 5.0], [7.5, 4.5], [7.5, 6.5]]).all()
     assert not m.in_obstacle([[6.0, 4.0], [3.0, 4.0], [9.5, 1.0]]).any()  # inside the U, inside the L, corner
     assert m.robot_radius == 0.0 and m.name == "overlap" and m.source == str(DATA / "overlap.yaml")
 
@@ -166,13 +170,17 @@ def test_box_obstacles_in_2d_and_closed_rings(tmp_path: Path) -> None:
 
 def test_exponent_floats_without_a_dot_are_numbers(tmp_path: Path) -> None:
     shutil.copy(DATA / "tiny_grid.pgm", tmp_path / "g.pgm")
-    text = "image: g.pgm\nresolution: 5e-1\norigin: [-15e-1, -1E+0, 0]\noccupied_thresh: 65e-2\nfree_thresh: 0.25\n"
+    text = (
+        "image: g.pgm\nresolution: 5e-1\norigin: [-15e-1, -1E+0, 0]\n"
+        "occupied_thresh: 65e-2\nfree_thresh: 0.25\n"
+    )
     m = load_map(write(tmp_path, "exp.yaml", text))
     assert np.allclose(m.bounds, [[-1.5, 1.5], [-1.0, 1.0]])
 
 
 def test_obstacle_touching_the_bounds_is_fine(tmp_path: Path) -> None:
-    path = write(tmp_path, "edge.yaml", "bounds: [[0, 10], [0, 10]]\nobstacles:\n  - [[0, 0], [10, 0], [10, 1e-10], [0, 1]]\n")
+    text = "bounds: [[0, 10], [0, 10]]\nobstacles:\n  - [[0, 0], [10, 0], [10, 1e-10], [0, 1]]\n"
+    path = write(tmp_path, "edge.yaml", text)
     assert load_map(path).in_obstacle([[0.5, 0.4]]).all()
 
 
@@ -208,8 +216,10 @@ def test_pieces_reproduce_the_union(tmp_path: Path, polygons: list, seed: int) -
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(star_polygons(), st.floats(0.05, 1.0), st.integers(0, 2**31 - 1))
-def test_robot_radius_inflation_is_conservative_and_tight(tmp_path: Path, polygon: list, radius: float, seed: int) -> None:
-    """Every point within r of the obstacle is inside the inflated one; nothing beyond the buffer offset is."""
+def test_robot_radius_inflation_is_conservative_and_tight(
+    tmp_path: Path, polygon: list, radius: float, seed: int
+) -> None:
+    """Every point within r of the obstacle is inside the inflated one; none beyond the buffer offset is."""
     m = load_map(write(tmp_path, "inflated.yaml", polygon_map_text([polygon], radius)))
     assert m.robot_radius == radius
     original = shapely.Polygon(polygon)
@@ -223,7 +233,8 @@ def test_robot_radius_inflation_is_conservative_and_tight(tmp_path: Path, polygo
 
 
 def test_inflation_is_clipped_to_the_bounds(tmp_path: Path) -> None:
-    path = write(tmp_path, "wall.yaml", "bounds: [[0, 10], [0, 10]]\nrobot_radius: 0.5\nobstacles:\n  - [[0, 0], [10, 0], [10, 1], [0, 1]]\n")
+    text = POLY_HEAD + "robot_radius: 0.5\nobstacles:\n  - [[0, 0], [10, 0], [10, 1], [0, 1]]\n"
+    path = write(tmp_path, "wall.yaml", text)
     m = load_map(path)
     assert all(np.all(p >= -1e-12) and np.all(p <= 10 + 1e-12) for p in m.convex_obstacles)
     assert m.in_obstacle([[5, 1.45]]).all() and not m.in_obstacle([[5, 1.6]]).any()
@@ -238,7 +249,8 @@ def test_3d_boxes_polyhedra_and_inflation(tmp_path: Path) -> None:
     m = load_map(write(tmp_path, "small3d.yaml", text))
     assert m.dim == 3 and len(m.convex_obstacles) == 2
     box = m.convex_obstacles[0]
-    assert np.allclose(box.min(axis=0), [0.75, 0.75, 0.0]) and np.allclose(box.max(axis=0), [2.25, 2.25, 1.25])
+    assert np.allclose(box.min(axis=0), [0.75, 0.75, 0.0])  # the floor face stays at the bounds
+    assert np.allclose(box.max(axis=0), [2.25, 2.25, 1.25])
     assert m.in_obstacle([[2.2, 1.5, 0.5], [3.1, 3.1, 3.1]]).all()
     assert not m.in_obstacle([[2.3, 1.5, 0.5], [1.5, 1.5, 1.3], [2.0, 2.0, 2.0]]).any()
     from scipy.spatial import ConvexHull
@@ -305,7 +317,7 @@ def test_depot_grey_pixels_are_free() -> None:
 
 def test_negate_scale_and_raw_modes(tmp_path: Path) -> None:
     shutil.copy(DATA / "tiny_grid.pgm", tmp_path / "g.pgm")
-    base = "image: g.pgm\nresolution: 0.5\norigin: [-1.5, -1.0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n"
+    base = "image: g.pgm\nresolution: 0.5\norigin: [-1.5, -1.0, 0]\n" + THRESHOLDS
     negated = load_map(write(tmp_path, "neg.yaml", base + "negate: 1\n"))
     assert not negated.in_obstacle([cell_center(1, 1)]).any()  # black is free when negated
     assert negated.in_obstacle([cell_center(0, 0)]).all()  # white is occupied
@@ -315,7 +327,7 @@ def test_negate_scale_and_raw_modes(tmp_path: Path) -> None:
     # raw: value = pixel; 0..100 is an occupancy percentage, > 100 unknown
     raw_pixels = bytes([0, 10, 30, 100, 150, 24])
     (tmp_path / "raw.pgm").write_bytes(b"P5\n6 1\n255\n" + raw_pixels)
-    raw_text = "image: raw.pgm\nresolution: 1.0\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\nmode: raw\n"
+    raw_text = "image: raw.pgm\nresolution: 1.0\norigin: [0, 0, 0]\n" + THRESHOLDS + "mode: raw\n"
     raw = load_map(write(tmp_path, "raw.yaml", raw_text))
     centers = [[c + 0.5, 0.5] for c in range(6)]
     assert raw.in_obstacle(centers).tolist() == [False, False, True, True, True, False]
@@ -328,7 +340,8 @@ def test_sixteen_bit_pgm_and_png(tmp_path: Path) -> None:
     (tmp_path / "deep.pgm").write_bytes(b"P5\n2 2\n1000\n" + values.tobytes())
     yaml_text = "resolution: 1.0\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n"
     deep = load_map(write(tmp_path, "deep.yaml", "image: deep.pgm\n" + yaml_text))
-    assert deep.in_obstacle([[1.5, 1.5], [0.5, 0.5]]).tolist() == [True, True]  # black; 500/1000 grey = unknown
+    # black, and 500 of 1000 (p = 0.5, between the thresholds: unknown)
+    assert deep.in_obstacle([[1.5, 1.5], [0.5, 0.5]]).tolist() == [True, True]
     assert deep.in_obstacle([[0.5, 1.5], [1.5, 0.5]]).tolist() == [False, False]
     Image.fromarray(np.array([[255, 0], [205, 255]], dtype=np.uint8)).save(tmp_path / "img.png")
     png = load_map(write(tmp_path, "png.yaml", "image: img.png\n" + yaml_text))
@@ -360,8 +373,14 @@ def test_block_coarsening_is_conservative(tmp_path: Path) -> None:
         ("bad_missing_bounds.yaml", r"missing key 'bounds'"),
         ("bad_type.yaml", r"bounds\[1\]\[1\]: expected a number, got 'ten' \(str\)"),
         ("bad_two_vertices.yaml", r"obstacles\[0\]: a polygon needs at least 3 distinct vertices, got 2"),
-        ("bad_self_intersecting.yaml", r"obstacles\[1\]: polygon is self-intersecting \(Self-intersection\[6 6\]\)"),
-        ("bad_outside.yaml", r"obstacles\[0\]: vertex 1 \[11.0, 8.0\] lies outside the bounds .*obstacle outside bounds"),
+        (
+            "bad_self_intersecting.yaml",
+            r"obstacles\[1\]: polygon is self-intersecting \(Self-intersection\[6 6\]\)",
+        ),
+        (
+            "bad_outside.yaml",
+            r"obstacles\[0\]: vertex 1 \[11.0, 8.0\] lies outside the bounds .*obstacle outside bounds",
+        ),
         ("bad_syntax.yaml", r"YAML syntax error at line 3, column \d+"),
         ("bad_no_free.yaml", r"no free space: the obstacles cover the whole bounds"),
         ("bad_mode.yaml", r"mode: unknown mode 'ternary' \(expected one of trinary, scale, raw\)"),
@@ -379,6 +398,8 @@ def test_bad_map_files(name: str, match: str) -> None:
 
 
 POLY_HEAD = "bounds: [[0, 10], [0, 10]]\n"
+CUBE_HEAD = "bounds: [[0, 1], [0, 1], [0, 1]]\n"
+THRESHOLDS = "occupied_thresh: 0.65\nfree_thresh: 0.25\n"
 GRID_HEAD = "image: g.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n"
 
 
@@ -394,21 +415,60 @@ GRID_HEAD = "image: g.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n"
         ("bounds: [[0, 10], [5, 5]]\nobstacles: []\n", r"bounds\[1\]: min 5 must be less than max 5"),
         ("bounds: [[0, 10], [0, 10, 20]]\nobstacles: []\n", r"bounds\[1\]: expected 2 entries, got 3"),
         (POLY_HEAD + "robot_radius: -1\nobstacles: []\n", r"robot_radius: must be >= 0, got -1"),
-        (POLY_HEAD + "robot_radius: true\nobstacles: []\n", r"robot_radius: expected a number, got True \(bool\)"),
+        (
+            POLY_HEAD + "robot_radius: true\nobstacles: []\n",
+            r"robot_radius: expected a number, got True \(bool\)",
+        ),
         (POLY_HEAD + "name: 7\nobstacles: []\n", r"name: expected a non-empty string, got 7"),
-        (POLY_HEAD + "obstacles:\n  - [[1, 1], [2, 1], [1, 1]]\n", r"obstacles\[0\]: a polygon needs at least 3 distinct"),
+        (
+            POLY_HEAD + "obstacles:\n  - [[1, 1], [2, 1], [1, 1]]\n",
+            r"obstacles\[0\]: a polygon needs at least 3 distinct",
+        ),
         (POLY_HEAD + "obstacles:\n  - [[1, 1], [2, 2], [3, 3]]\n", r"obstacles\[0\]: polygon has zero area"),
-        (POLY_HEAD + "obstacles:\n  - [[1, 1], [2, 1, 0], [1, 2]]\n", r"obstacles\[0\]\[1\]: expected 2 entries, got 3"),
-        (POLY_HEAD + "obstacles:\n  - [[1, 1], [2, .nan], [1, 2]]\n", r"obstacles\[0\]\[1\]\[1\]: expected a finite number"),
-        (POLY_HEAD + "obstacles:\n  - [[20, 20], [21, 20], [21, 21]]\n", r"obstacles\[0\]: vertex 0 \[20.0, 20.0\] lies outside"),
-        (POLY_HEAD + f"obstacles:\n  - [[1, 1], [{10 + 10 * BOUNDS_TOL!r}, 1], [1, 2]]\n", r"vertex 1 .* lies outside"),
-        (POLY_HEAD + "obstacles:\n  - [[1, 1], [3, 3], [3, 1], [1, 3]]\n", r"obstacles\[0\]: polygon is self-intersecting"),
-        (POLY_HEAD + "obstacles:\n  - {box: {min: [3, 3], max: [1, 4]}}\n", r"obstacles\[0\].box: min \[3.0, 3.0\] must be less"),
-        (POLY_HEAD + "obstacles:\n  - {cube: 1}\n", r"obstacles\[0\]: expected a vertex list or \{box: \{min, max\}\}"),
-        (POLY_HEAD + "obstacles:\n  - {box: [1, 2]}\n", r"obstacles\[0\].box: expected a mapping with keys min and max"),
-        ("bounds: [[0, 1], [0, 1], [0, 1]]\nobstacles:\n  - [[0, 0, 0], [1, 0, 0], [0, 1, 0]]\n", r"polyhedron needs at least 4 vertices, got 3"),
-        ("bounds: [[0, 1], [0, 1], [0, 1]]\nobstacles:\n  - [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]\n", r"polyhedron is flat"),
-        ("bounds: [[0, 1], [0, 1], [0, 1]]\nobstacles:\n  - {box: {min: [0, 0, 0], max: [1, 1, 1]}}\n", r"no free space"),
+        (
+            POLY_HEAD + "obstacles:\n  - [[1, 1], [2, 1, 0], [1, 2]]\n",
+            r"obstacles\[0\]\[1\]: expected 2 entries, got 3",
+        ),
+        (
+            POLY_HEAD + "obstacles:\n  - [[1, 1], [2, .nan], [1, 2]]\n",
+            r"obstacles\[0\]\[1\]\[1\]: expected a finite number",
+        ),
+        (
+            POLY_HEAD + "obstacles:\n  - [[20, 20], [21, 20], [21, 21]]\n",
+            r"obstacles\[0\]: vertex 0 \[20.0, 20.0\] lies outside",
+        ),
+        (
+            POLY_HEAD + f"obstacles:\n  - [[1, 1], [{10 + 10 * BOUNDS_TOL!r}, 1], [1, 2]]\n",
+            r"vertex 1 .* lies outside",
+        ),
+        (
+            POLY_HEAD + "obstacles:\n  - [[1, 1], [3, 3], [3, 1], [1, 3]]\n",
+            r"obstacles\[0\]: polygon is self-intersecting",
+        ),
+        (
+            POLY_HEAD + "obstacles:\n  - {box: {min: [3, 3], max: [1, 4]}}\n",
+            r"obstacles\[0\].box: min \[3.0, 3.0\] must be less",
+        ),
+        (
+            POLY_HEAD + "obstacles:\n  - {cube: 1}\n",
+            r"obstacles\[0\]: expected a vertex list or \{box: \{min, max\}\}",
+        ),
+        (
+            POLY_HEAD + "obstacles:\n  - {box: [1, 2]}\n",
+            r"obstacles\[0\].box: expected a mapping with keys min and max",
+        ),
+        (
+            "bounds: [[0, 1], [0, 1], [0, 1]]\nobstacles:\n  - [[0, 0, 0], [1, 0, 0], [0, 1, 0]]\n",
+            r"polyhedron needs at least 4 vertices, got 3",
+        ),
+        (
+            CUBE_HEAD + "obstacles:\n  - [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]\n",
+            r"polyhedron is flat",
+        ),
+        (
+            "bounds: [[0, 1], [0, 1], [0, 1]]\nobstacles:\n  - {box: {min: [0, 0, 0], max: [1, 1, 1]}}\n",
+            r"no free space",
+        ),
         ("bounds: [[0, 1], [0, 1]]\nobstacles:\n  - {box: {min: [0, 0], max: [1, 1]}}\n", r"no free space"),
     ],
 )
@@ -420,17 +480,44 @@ def test_bad_polygon_maps(tmp_path: Path, text: str, match: str) -> None:
     ("text", "match"),
     [
         (GRID_HEAD + "occupied_thresh: 0.65\n", r"missing key 'free_thresh'"),
-        ("image: g.pgm\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n", r"missing key 'resolution'"),
-        (GRID_HEAD + "occupied_thresh: 0.25\nfree_thresh: 0.65\n", r"free_thresh: thresholds must satisfy 0 <= free_thresh < occupied_thresh <= 1"),
+        (
+            "image: g.pgm\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+            r"missing key 'resolution'",
+        ),
+        (
+            GRID_HEAD + "occupied_thresh: 0.25\nfree_thresh: 0.65\n",
+            r"free_thresh: thresholds must satisfy 0 <= free_thresh < occupied_thresh <= 1",
+        ),
         (GRID_HEAD + "occupied_thresh: 1.5\nfree_thresh: 0.25\n", r"thresholds must satisfy"),
-        (GRID_HEAD + "occupied_thresh: 0.65\nfree_thresh: 0.25\nmode: Trinary\n", r"mode: unknown mode 'Trinary'"),
-        (GRID_HEAD + "occupied_thresh: 0.65\nfree_thresh: 0.25\nnegate: 2\n", r"negate: expected 0 or 1, got 2"),
+        (
+            GRID_HEAD + "occupied_thresh: 0.65\nfree_thresh: 0.25\nmode: Trinary\n",
+            r"mode: unknown mode 'Trinary'",
+        ),
+        (
+            GRID_HEAD + "occupied_thresh: 0.65\nfree_thresh: 0.25\nnegate: 2\n",
+            r"negate: expected 0 or 1, got 2",
+        ),
         (GRID_HEAD + "occupied_thresh: 0.65\nfree_thresh: 0.25\nunknown: 1\n", r"unknown key 'unknown'"),
-        ("image: g.pgm\nresolution: 0\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n", r"resolution: must be > 0, got 0"),
-        ("image: g.pgm\nresolution: '0.05'\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n", r"resolution: expected a number, got '0.05' \(str\)"),
-        ("image: g.pgm\nresolution: 0.5\norigin: [0, 0, 0.5]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n", r"origin: yaw 0.5 is not supported"),
-        ("image: g.pgm\nresolution: 0.5\norigin: [0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n", r"origin: expected 3 entries, got 2"),
-        ("image: ''\nresolution: 0.5\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n", r"image: expected a non-empty string"),
+        (
+            "image: g.pgm\nresolution: 0\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+            r"resolution: must be > 0, got 0",
+        ),
+        (
+            "image: g.pgm\nresolution: '0.05'\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+            r"resolution: expected a number, got '0.05' \(str\)",
+        ),
+        (
+            "image: g.pgm\nresolution: 0.5\norigin: [0, 0, 0.5]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+            r"origin: yaw 0.5 is not supported",
+        ),
+        (
+            "image: g.pgm\nresolution: 0.5\norigin: [0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+            r"origin: expected 3 entries, got 2",
+        ),
+        (
+            "image: ''\nresolution: 0.5\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.25\n",
+            r"image: expected a non-empty string",
+        ),
     ],
 )
 def test_bad_grid_yaml(tmp_path: Path, text: str, match: str) -> None:
@@ -445,13 +532,25 @@ GOOD_GRID = "resolution: 0.5\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thr
     ("image_name", "content", "match"),
     [
         ("missing.pgm", None, r"missing.pgm: image file not found"),
-        ("color.pgm", b"P6\n2 2\n255\n" + bytes(12), r"color.pgm: unreadable image: not a greyscale PGM \(magic b'P6'"),
-        ("header.pgm", b"P5\n2 x\n255\n" + bytes(4), r"header.pgm: unreadable image: bad PGM header value b'x'"),
+        (
+            "color.pgm",
+            b"P6\n2 2\n255\n" + bytes(12),
+            r"color.pgm: unreadable image: not a greyscale PGM \(magic b'P6'",
+        ),
+        (
+            "header.pgm",
+            b"P5\n2 x\n255\n" + bytes(4),
+            r"header.pgm: unreadable image: bad PGM header value b'x'",
+        ),
         ("zero.pgm", b"P5\n0 2\n255\n", r"zero.pgm: unreadable image: bad PGM header \(width 0"),
         ("over.pgm", b"P2\n2 1\n15\n3 99\n", r"over.pgm: unreadable image: pixel value 99 exceeds maxval 15"),
         ("short.pgm", b"P2\n2 2\n255\n1 2 3\n", r"short.pgm: truncated image: 2x2 needs 4 values, found 3"),
         ("garbage.png", b"this is not a png", r"garbage.png: unreadable image \(cannot identify image file"),
-        ("black.pgm", b"P5\n2 2\n255\n" + bytes(4), r"grid.yaml: no free space: no cell of black.pgm is below free_thresh 0.25"),
+        (
+            "black.pgm",
+            b"P5\n2 2\n255\n" + bytes(4),
+            r"grid.yaml: no free space: no cell of black.pgm is below free_thresh 0.25",
+        ),
     ],
 )
 def test_bad_grid_images(tmp_path: Path, image_name: str, content: bytes | None, match: str) -> None:
@@ -477,20 +576,23 @@ def test_truncated_png(tmp_path: Path) -> None:
 
 def test_file_level_errors(tmp_path: Path) -> None:
     assert_one_line_error(tmp_path / "nowhere.yaml", r"nowhere.yaml: file not found")
-    assert_one_line_error(write(tmp_path, "map.txt", "bounds: []"), r"unknown map file extension '.txt' \(expected .yaml, .yml or .json\)")
-    assert_one_line_error(write(tmp_path, "bad.json", '{"bounds": [[0, 1], [0, 1]],\n "obstacles": [}'), r"JSON syntax error at line 2, column 16")
+    txt = write(tmp_path, "map.txt", "bounds: []")
+    assert_one_line_error(txt, r"unknown map file extension '.txt' \(expected .yaml, .yml or .json\)")
+    bad_json = write(tmp_path, "bad.json", '{"bounds": [[0, 1], [0, 1]],\n "obstacles": [}')
+    assert_one_line_error(bad_json, r"JSON syntax error at line 2, column 16")
     binary = tmp_path / "binary.yaml"
     binary.write_bytes(b"\xff\xfe\x00bounds")
     assert_one_line_error(binary, r"not a UTF-8 text file")
     (tmp_path / "dir.yaml").mkdir()
     assert_one_line_error(tmp_path / "dir.yaml", r"dir.yaml: not a file")
-    message = assert_one_line_error(write(tmp_path, "tabs.yaml", "bounds:\n\t- [0, 1]\n"), r"YAML syntax error at line 2, column 1")
+    tabs = write(tmp_path, "tabs.yaml", "bounds:\n\t- [0, 1]\n")
+    message = assert_one_line_error(tabs, r"YAML syntax error at line 2, column 1")
     assert re.search(r"line 2, column 1: found character '\\t'", message)
 
 
 def test_draw_map_script_reports_a_bad_map_in_one_line() -> None:
     proc = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "draw_map.py"), str(DATA / "bad_self_intersecting.yaml"), "--obstacles-only"],
+        [sys.executable, str(REPO / "scripts" / "draw_map.py"), str(DATA / "bad_self_intersecting.yaml")],
         capture_output=True,
         text=True,
         timeout=60,
@@ -498,4 +600,5 @@ def test_draw_map_script_reports_a_bad_map_in_one_line() -> None:
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr and proc.stdout == ""
-    assert lines[0].startswith("error: ") and "bad_self_intersecting.yaml: obstacles[1]: polygon is self-intersecting" in lines[0]
+    assert lines[0].startswith("error: ")
+    assert "bad_self_intersecting.yaml: obstacles[1]: polygon is self-intersecting" in lines[0]

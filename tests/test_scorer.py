@@ -85,8 +85,8 @@ def test_age_and_gap_properties(visits: list[int], first: int, length: int) -> N
     steps = np.diff(ages)
     assert np.all((np.isclose(steps, DT)) | (ages[1:] == 0.0))  # grows one tick at a time or resets
     assert np.all(gaps > 0)
-    if gaps.size:
-        assert gaps.max() == pytest.approx(ages.max())  # the peaks of the age saw-tooth
+    if gaps.size:  # a gap ending in a visit is one tick longer than the age peak before it
+        assert ages.max() - 1e-9 <= gaps.max() <= ages.max() + DT + 1e-9
     else:
         assert ages.max() == 0.0
     if not inside:
@@ -172,7 +172,8 @@ def test_score_of_the_synthetic_run(run_bag: Path) -> None:
 def test_outputs_json_table_and_pictures(run_bag: Path, tmp_path: Path) -> None:
     out = score_paths([run_bag], tmp_path / "score", max_frames=12)
     data = json.loads(out.json_path.read_text())
-    assert data["monitoring"]["per_target"][0]["gap_max_s"] == pytest.approx(14 * DT)
+    assert data["monitoring"]["per_target"][0]["gap_max_s"] == pytest.approx(15 * DT)  # topic: last visit 8
+    assert data["monitoring_recomputed"]["per_target"][0]["gap_max_s"] == pytest.approx(14 * DT)  # poses: 9
     assert data["safety"]["samples_inside_obstacles"] == 2
     text = out.table_path.read_text()
     assert "age mean" in text and "gap max" in text and "inside obstacles 2" in text

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from .ellipsoid import Ellipsoid
 from .errors import DecompositionError
-from .iris import IrisOptions, inflate_ellipsoid
+from .iris import IrisOptions, ObstacleSet, inflate_ellipsoid
 from .obstacle_map import ObstacleMap
 
 FloatArray = NDArray[np.float64]
@@ -69,7 +69,7 @@ def decompose(
         seeds = seeds[order]
     elif opts.seed_order != "lattice":
         raise DecompositionError(f"unknown seed_order '{opts.seed_order}' (use clearance or lattice)")
-    obstacles = list(obstacle_map.convex_obstacles)
+    obstacles = ObstacleSet.from_pieces(obstacle_map.convex_obstacles)
     remaining = np.ones(seeds.shape[0], dtype=bool)
     ellipsoids: list[Ellipsoid] = []
     total = seeds.shape[0]

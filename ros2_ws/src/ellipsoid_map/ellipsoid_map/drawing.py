@@ -100,7 +100,8 @@ def _draw_polygons_2d(ax: Any, obstacle_map: ObstacleMap, kw: dict, show_pieces:
         import shapely
 
         for polygon in geoms:
-            polygon = shapely.orient_polygons(polygon)  # holes clockwise: the nonzero fill rule leaves them empty
+            # holes clockwise, so matplotlib's nonzero fill rule leaves them empty
+            polygon = shapely.orient_polygons(polygon)
             rings = [np.asarray(polygon.exterior.coords)] + [np.asarray(r.coords) for r in polygon.interiors]
             verts = np.concatenate(rings)
             codes = np.concatenate(
@@ -112,7 +113,7 @@ def _draw_polygons_2d(ax: Any, obstacle_map: ObstacleMap, kw: dict, show_pieces:
             ring = np.vstack([piece, piece[:1]])
             codes = [MplPath.MOVETO] + [MplPath.LINETO] * (len(piece) - 1) + [MplPath.CLOSEPOLY]
             patches.append(PathPatch(MplPath(ring, codes)))
-    ax.add_collection(PatchCollection(patches, match_original=False, zorder=2, **kw))
+    ax.add_collection(PatchCollection(patches, match_original=False, **{"zorder": 2, **kw}))
     if show_pieces:
         rings = [np.vstack([p, p[:1]]) for p in obstacle_map.convex_obstacles]
         ax.add_collection(LineCollection(rings, colors="white", linewidths=0.4, alpha=0.8, zorder=2.1))
@@ -130,7 +131,7 @@ def _draw_polyhedra(ax: Any, obstacle_map: ObstacleMap, kw: dict) -> None:
 
     faces = [f for piece in obstacle_map.convex_obstacles for f in _hull_faces(piece)]
     if faces:
-        style = {**kw, "alpha": min(float(kw.get("alpha", 0.85)), 0.35), "linewidth": 0.0}
+        style = {**kw, "linewidth": 0.0}
         ax.add_collection3d(Poly3DCollection(faces, **style))
 
 
@@ -143,7 +144,7 @@ def _draw_polyhedra_shadow(ax: Any, obstacle_map: ObstacleMap, kw: dict) -> None
         xy = piece[:, :2]
         shadows.append(xy[ConvexHull(xy).vertices])
     if shadows:
-        ax.add_collection(PolyCollection(shadows, zorder=2, **{**kw, "alpha": 0.45}))
+        ax.add_collection(PolyCollection(shadows, **{"zorder": 2, **kw, "alpha": 0.45}))
 
 
 def draw_ellipsoids(ax: Any, ellipsoids: Sequence[Ellipsoid], **style: Any) -> None:
@@ -159,8 +160,9 @@ def draw_ellipsoids(ax: Any, ellipsoids: Sequence[Ellipsoid], **style: Any) -> N
     from matplotlib.collections import PolyCollection
 
     flat = [e if e.dim == 2 else project_ellipsoid(e) for e in ellipsoids]
-    kw = {"facecolor": ELLIPSOID_COLOR, "edgecolor": ELLIPSOID_COLOR, "alpha": 0.18, "linewidth": 0.6, **style}
-    ax.add_collection(PolyCollection([ellipse_outline(e) for e in flat], zorder=3, **kw))
+    kw = {"facecolor": ELLIPSOID_COLOR, "edgecolor": ELLIPSOID_COLOR, "alpha": 0.18, "linewidth": 0.6}
+    kw.update(style)
+    ax.add_collection(PolyCollection([ellipse_outline(e) for e in flat], **{"zorder": 3, **kw}))
 
 
 def _ellipsoid_surface(ellipsoid: Ellipsoid, samples: int = 17) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -173,7 +175,10 @@ def _ellipsoid_surface(ellipsoid: Ellipsoid, samples: int = 17) -> tuple[FloatAr
 def graph_edge_polylines(graph: Any) -> list[FloatArray]:
     """Per edge (i, j, point): the polyline centre_i -> point -> centre_j, shape (3, dim)."""
     centers = [e.center for e in graph.ellipsoids]
-    return [np.stack([centers[e.i], np.asarray(e.point, dtype=np.float64), centers[e.j]]) for e in graph.edges]
+    lines = []
+    for e in graph.edges:
+        lines.append(np.stack([centers[e.i], np.asarray(e.point, dtype=np.float64), centers[e.j]]))
+    return lines
 
 
 def draw_graph_edges(ax: Any, graph: Any, **style: Any) -> None:
@@ -189,9 +194,9 @@ def draw_graph_edges(ax: Any, graph: Any, **style: Any) -> None:
         return
     from matplotlib.collections import LineCollection
 
-    ax.add_collection(LineCollection([line[:, :2] for line in lines], zorder=4, **kw))
+    ax.add_collection(LineCollection([line[:, :2] for line in lines], **{"zorder": 4, **kw}))
     centers = np.stack([e.center[:2] for e in graph.ellipsoids])
-    ax.scatter(centers[:, 0], centers[:, 1], s=3, c=kw["colors"], zorder=4.1, linewidths=0)
+    ax.scatter(centers[:, 0], centers[:, 1], s=3, c=kw["colors"], zorder=kw.get("zorder", 4) + 0.1, linewidths=0)
 
 
 def save_map_figure(
@@ -223,11 +228,19 @@ def save_map_figure(
         axes = [fig.add_subplot(1, 2, 1, projection="3d"), fig.add_subplot(1, 2, 2)]
         axes[1].set_title("x-y shadow", fontsize=9)
     FigureCanvasAgg(fig)
+    # 3D: many overlapping wireframes/shadows hide everything; draw them faint and the obstacles on top
+    faint = {} if obstacle_map.dim == 2 else {"alpha": 0.06}
     for ax in axes:
-        draw_obstacles(ax, obstacle_map)
-        draw_ellipsoids(ax, ellipsoids)
-        if graph is not None:
-            draw_graph_edges(ax, graph)
+        if _is_3d(ax):
+            draw_ellipsoids(ax, ellipsoids, alpha=0.12, linewidth=0.3)
+            if graph is not None:
+                draw_graph_edges(ax, graph, alpha=0.35)
+            draw_obstacles(ax, obstacle_map, alpha=0.8)
+        else:
+            draw_ellipsoids(ax, ellipsoids, **faint)
+            if graph is not None:
+                draw_graph_edges(ax, graph, **({} if obstacle_map.dim == 2 else {"alpha": 0.35}))
+            draw_obstacles(ax, obstacle_map, zorder=5)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         if _is_3d(ax):

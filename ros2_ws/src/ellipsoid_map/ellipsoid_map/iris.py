@@ -10,7 +10,7 @@ polytope (`max_volume_inscribed_ellipsoid`), until the volume stops growing.
 
 from __future__ import annotations
 
-import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .ellipsoid import Ellipsoid
 from .errors import DecompositionError
+from .mvie_kernel import _barrier_value, _basis_pairs, solve_mvie
 
 FloatArray = NDArray[np.float64]
 
@@ -30,6 +31,9 @@ class IrisOptions:
     relative_volume_tolerance: float = 0.02
     initial_radius: float = 1e-3  # radius of the starting ball at the seed
     require_seed_containment: bool = True
+    # MVIE solver (A, b, start) -> Ellipsoid; None = max_volume_inscribed_ellipsoid.
+    # Benchmarks swap in a generic conic solver here as the baseline.
+    mvie: Callable[[FloatArray, FloatArray, Ellipsoid], Ellipsoid] | None = None
 
 
 @dataclass(frozen=True)
@@ -43,108 +47,6 @@ class IrisRegion:
 
 
 # ----------------------------------------------------------------------------- MVIE
-
-
-@functools.lru_cache(maxsize=None)
-def _symmetric_basis(dim: int) -> FloatArray:
-    """Basis E_k (n_c, dim, dim) of symmetric matrices for the upper-triangle packing."""
-    iu = np.triu_indices(dim)
-    basis = np.zeros((len(iu[0]), dim, dim))
-    for k, (p, q) in enumerate(zip(*iu)):
-        basis[k, p, q] = 1.0
-        basis[k, q, p] = 1.0
-    return basis
-
-
-class _MvieBarrier:
-    """phi_t(C, d) = -t log det C - sum_i log(b_i - a_i^T d - ||C a_i||) with exact derivatives.
-
-    x packs the upper triangle of the symmetric C and the centre d.  With
-    u_i = C a_i and n_i = ||u_i||, the slack's C-gradient is B_i^T u_i / n_i and
-    its C-Hessian B_i^T (I - u_i u_i^T / n_i^2) B_i / n_i, where B_i = [E_k a_i]_k.
-    """
-
-    def __init__(self, a: FloatArray, b: FloatArray) -> None:
-        self.a, self.b = a, b
-        self.dim = a.shape[1]
-        self.n_c = self.dim * (self.dim + 1) // 2
-        self.basis = _symmetric_basis(self.dim)
-        self.b_mats = np.einsum("kpq,iq->ipk", self.basis, a)  # (m, dim, n_c)
-
-    def unpack(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        return np.einsum("k,kpq->pq", x[: self.n_c], self.basis), x[self.n_c :]
-
-    def probe(self, x: FloatArray, t: float) -> float:
-        """phi_t at x, or +inf when x is not strictly feasible."""
-        c, d = self.unpack(x)
-        try:
-            chol = np.linalg.cholesky(c)
-        except np.linalg.LinAlgError:
-            return np.inf
-        slack = self.b - self.a @ d - np.linalg.norm(self.a @ c, axis=1)
-        if np.any(slack <= 0):
-            return np.inf
-        return float(-2.0 * t * np.sum(np.log(np.diag(chol))) - np.sum(np.log(slack)))
-
-    def max_step(self, x: FloatArray, step: FloatArray) -> float:
-        """Largest alpha keeping x + alpha * step strictly feasible (closed form).
-
-        Slack i along the step is beta - alpha gamma - ||u + alpha w||, which
-        stays >= 0 up to the smallest positive root of
-        (gamma^2 - w.w) alpha^2 - 2 (beta gamma + u.w) alpha + (beta^2 - u.u);
-        C + alpha dC stays positive definite while 1 + alpha mu_min > 0 for the
-        eigenvalues mu of C^-1/2 dC C^-1/2.
-        """
-        c, d = self.unpack(x)
-        dc, dd = self.unpack(step)
-        u = self.a @ c
-        w = self.a @ dc
-        beta = self.b - self.a @ d
-        gamma = self.a @ dd
-        qa = gamma**2 - np.einsum("ij,ij->i", w, w)
-        qb = -2.0 * (beta * gamma + np.einsum("ij,ij->i", u, w))
-        qc = beta**2 - np.einsum("ij,ij->i", u, u)
-        limit = np.full(qa.shape, np.inf)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            disc = qb**2 - 4.0 * qa * qc
-            sq = np.sqrt(np.maximum(disc, 0.0))
-            roots = np.stack([(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)])
-            linear = np.abs(qa) < 1e-300
-            roots[:, linear] = np.where(qb[linear] < 0, -qc[linear] / qb[linear], np.inf)
-            roots[:, disc < 0] = np.inf
-            roots[roots <= 0] = np.inf
-            limit = np.minimum(limit, roots.min(axis=0))
-            limit = np.where(gamma > 0, np.minimum(limit, beta / gamma), limit)
-        evals, evecs = np.linalg.eigh(c)
-        half_inv = evecs @ np.diag(evals**-0.5) @ evecs.T
-        mu_min = float(np.linalg.eigvalsh(half_inv @ dc @ half_inv).min())
-        alpha = float(limit.min())
-        if mu_min < 0:
-            alpha = min(alpha, -1.0 / mu_min)
-        return alpha
-
-    def newton(self, x: FloatArray, t: float) -> tuple[float, FloatArray, FloatArray]:
-        c, d = self.unpack(x)
-        n_c = self.n_c
-        c_inv = np.linalg.inv(c)
-        u = self.a @ c
-        norms = np.linalg.norm(u, axis=1)
-        unit = u / norms[:, None]
-        slack = self.b - self.a @ d - norms
-        phi = float(-t * np.log(np.linalg.det(c)) - np.sum(np.log(slack)))
-        ds_c = -np.einsum("ipk,ip->ik", self.b_mats, unit)  # (m, n_c)
-        ds = np.hstack([ds_c, -self.a])  # gradient of each slack
-        inv_s = 1.0 / slack
-        grad = -(ds * inv_s[:, None]).sum(axis=0)
-        # log det: gradient tr(C^-1 E_k), Hessian -tr(C^-1 E_k C^-1 E_l)
-        ce = np.einsum("pq,kqr->kpr", c_inv, self.basis)
-        grad[:n_c] -= t * np.einsum("kpp->k", ce)
-        hess = np.einsum("i,ik,il->kl", inv_s**2, ds, ds)
-        hess[:n_c, :n_c] += t * np.einsum("kpq,lqp->kl", ce, ce)
-        proj = np.eye(self.dim)[None] - unit[:, :, None] * unit[:, None, :]
-        hn = np.einsum("ipk,ipq,iql->kl", self.b_mats * (inv_s / norms)[:, None, None], proj, self.b_mats)
-        hess[:n_c, :n_c] += hn
-        return phi, grad, hess
 
 
 def _pack(c_matrix: FloatArray, center: FloatArray) -> FloatArray:
@@ -170,7 +72,7 @@ def max_volume_inscribed_ellipsoid(
     """Maximum-volume ellipsoid {C u + d : ||u|| <= 1} inside {x | A x <= b}.
 
     Log-barrier interior-point method with damped Newton centring on exact
-    casadi derivatives.  ``start`` must lie strictly inside the polytope; by
+    derivatives, compiled with numba (`ellipsoid_map.mvie_kernel`).  ``start`` must lie strictly inside the polytope; by
     default a small ball at the Chebyshev centre is used.  On return the
     barrier's duality gap bounds the log-volume error by ``gap_tolerance``.
     """
@@ -179,34 +81,10 @@ def max_volume_inscribed_ellipsoid(
     m, dim = a.shape
     norms = np.linalg.norm(a, axis=1)
     a, b = a / norms[:, None], b / norms
-    barrier = _MvieBarrier(a, b)
-    x = _chebyshev_start(a, b) if start is None else _pack(start.affine_matrix(), start.center)
-    if not np.isfinite(barrier.probe(x, 1.0)):
+    x0 = _chebyshev_start(a, b) if start is None else _pack(start.affine_matrix(), start.center)
+    if not np.isfinite(_barrier_value(x0, a, b, 1.0, _basis_pairs(dim))):
         raise DecompositionError("MVIE start is not strictly inside the polytope")
-    t = 1.0
-    for _outer in range(40):
-        final = m / t < gap_tolerance
-        for _step in range(60):
-            phi, grad, hess = barrier.newton(x, t)
-            try:
-                step = -np.linalg.solve(hess, grad)
-            except np.linalg.LinAlgError:
-                step = -grad
-            decrement = -float(grad @ step)
-            if decrement < (1e-9 if final else 1e-2):  # coarse centring until the last stage
-                break
-            alpha = min(1.0, 0.99 * barrier.max_step(x, step))
-            while alpha > 1e-10:
-                cand = x + alpha * step
-                if barrier.probe(cand, t) <= phi - 0.25 * alpha * decrement:
-                    break
-                alpha *= 0.5
-            else:
-                break  # no progress possible at this precision
-            x = cand
-        if final:
-            break
-        t = min(50.0 * t, 2.0 * m / gap_tolerance)
+    x = solve_mvie(a, b, x0, gap_tolerance)
     c, d = _unpack(x, dim)
     return Ellipsoid.from_affine(c, d)
 
@@ -232,31 +110,62 @@ def _chebyshev_start(a: FloatArray, b: FloatArray) -> FloatArray:
 # ------------------------------------------------------------------ separating planes
 
 
-def _closest_points_2d(vertex_lists: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
-    """Closest point of each convex polygon (already in whitened coordinates) to the origin.
+@dataclass(frozen=True, eq=False)
+class ObstacleSet:
+    """Convex obstacle pieces flattened once for the vectorised closest-point queries.
+
+    vertices: all pieces' vertices stacked; seg_ends: each vertex's successor in
+    its (2D) polygon; piece_of: piece index of each vertex; offsets/counts: slices.
+    """
+
+    pieces: tuple[FloatArray, ...]
+    vertices: FloatArray
+    seg_ends: FloatArray
+    piece_of: NDArray[np.int64]
+    offsets: NDArray[np.int64]
+    counts: NDArray[np.int64]
+
+    @classmethod
+    def from_pieces(cls, pieces: "list[FloatArray] | tuple[FloatArray, ...] | ObstacleSet") -> "ObstacleSet":
+        if isinstance(pieces, ObstacleSet):
+            return pieces
+        pieces = tuple(np.asarray(p, dtype=np.float64) for p in pieces)
+        if not pieces:
+            empty = np.empty((0, 2))
+            return cls((), empty, empty, np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int64))
+        counts = np.array([len(p) for p in pieces], dtype=np.int64)
+        return cls(
+            pieces,
+            np.concatenate(pieces),
+            np.concatenate([np.roll(p, -1, axis=0) for p in pieces]),
+            np.repeat(np.arange(len(pieces)), counts),
+            np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64),
+            counts,
+        )
+
+    def __len__(self) -> int:
+        return len(self.pieces)
+
+
+def _closest_points_2d(starts: FloatArray, ends: FloatArray, obstacles: ObstacleSet) -> tuple[FloatArray, FloatArray]:
+    """Closest point of each convex polygon (edges starts -> ends, whitened) to the origin.
 
     Returns (points (n, 2), distances (n,)); distance 0 where the origin is inside.
     """
-    starts = np.concatenate(vertex_lists)
-    ends = np.concatenate([np.roll(v, -1, axis=0) for v in vertex_lists])
-    counts = np.array([len(v) for v in vertex_lists])
-    offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    offsets, counts = obstacles.offsets, obstacles.counts
     seg = ends - starts
     seg_len2 = np.einsum("ij,ij->i", seg, seg)
     u = np.clip(-np.einsum("ij,ij->i", starts, seg) / np.maximum(seg_len2, 1e-300), 0.0, 1.0)
     pts = starts + u[:, None] * seg
     dist2 = np.einsum("ij,ij->i", pts, pts)
-    best = np.empty(len(vertex_lists), dtype=np.int64)
-    mins = np.minimum.reduceat(dist2, offsets)
-    for k, (o, n) in enumerate(zip(offsets, counts)):
-        best[k] = o + int(np.argmin(dist2[o : o + n]))
-    # inside test: origin left of every edge of a CCW polygon (sign-agnostic: same side of all edges)
+    # arg-min per piece: sort by (piece, distance); the first of each group wins
+    best = np.lexsort((dist2, obstacles.piece_of))[offsets]
+    # inside test: origin on the same side of every edge (either orientation)
     cross = starts[:, 0] * seg[:, 1] - starts[:, 1] * seg[:, 0]
     pos = np.add.reduceat((cross <= 0).astype(np.int64), offsets) == counts
     neg = np.add.reduceat((cross >= 0).astype(np.int64), offsets) == counts
-    inside = pos | neg
-    dists = np.sqrt(mins)
-    dists[inside] = 0.0
+    dists = np.sqrt(dist2[best])
+    dists[pos | neg] = 0.0
     return pts[best], dists
 
 
@@ -274,19 +183,20 @@ def _closest_point_hull(vertices: FloatArray) -> tuple[FloatArray, float]:
 
 
 def _closest_in_metric(
-    c_inv: FloatArray, center: FloatArray, obstacles: list[FloatArray]
+    c_inv: FloatArray, center: FloatArray, obstacles: ObstacleSet
 ) -> tuple[FloatArray, FloatArray]:
     """Closest point of each obstacle to ``center`` in the metric ||C^-1 (x - center)||,
     in whitened coordinates, and its whitened distance (1 = on the ellipsoid's surface)."""
-    whitened = [(v - center) @ c_inv.T for v in obstacles]
     if center.size == 2:
-        return _closest_points_2d(whitened)
-    pairs = [_closest_point_hull(w) for w in whitened]
+        return _closest_points_2d(
+            (obstacles.vertices - center) @ c_inv.T, (obstacles.seg_ends - center) @ c_inv.T, obstacles
+        )
+    pairs = [_closest_point_hull((v - center) @ c_inv.T) for v in obstacles.pieces]
     return np.array([p for p, _ in pairs]), np.array([s for _, s in pairs])
 
 
 def separating_hyperplanes(
-    ellipsoid: Ellipsoid, obstacles: list[FloatArray]
+    ellipsoid: Ellipsoid, obstacles: "ObstacleSet | list[FloatArray]"
 ) -> tuple[FloatArray, FloatArray]:
     """IRIS step 1: planes a^T x <= b separating ``ellipsoid`` from every obstacle piece.
 
@@ -295,7 +205,8 @@ def separating_hyperplanes(
     every obstacle already entirely beyond some plane is skipped.
     """
     dim = ellipsoid.dim
-    if not obstacles:
+    obstacles = ObstacleSet.from_pieces(obstacles)
+    if not len(obstacles):
         return np.empty((0, dim)), np.empty(0)
     c = ellipsoid.affine_matrix()
     c_inv = np.linalg.inv(c)
@@ -307,9 +218,7 @@ def separating_hyperplanes(
     excluded = np.zeros(len(obstacles), dtype=bool)
     normals: list[FloatArray] = []
     offsets: list[float] = []
-    all_vertices = np.concatenate(obstacles)
-    counts = np.array([len(v) for v in obstacles])
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    all_vertices, counts, starts = obstacles.vertices, obstacles.counts, obstacles.offsets
     for k in order:
         if excluded[k]:
             continue
@@ -336,7 +245,7 @@ def bounds_halfspaces(bounds: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 def inflate_ellipsoid(
     seed: ArrayLike,
-    obstacles: list[FloatArray],
+    obstacles: "ObstacleSet | list[FloatArray]",
     bounds: FloatArray,
     options: IrisOptions = IrisOptions(),
 ) -> IrisRegion:
@@ -353,7 +262,8 @@ def inflate_ellipsoid(
     a_box, b_box = bounds_halfspaces(bounds)
     if np.any(a_box @ s >= b_box):
         raise DecompositionError(f"seed {s.tolist()} is not strictly inside the bounds")
-    if obstacles:
+    obstacles = ObstacleSet.from_pieces(obstacles)
+    if len(obstacles):
         clearance = float(_closest_in_metric(np.eye(dim), s, obstacles)[1].min())
         if clearance <= 1e-12:
             raise DecompositionError(f"seed {s.tolist()} lies inside an obstacle")
@@ -374,7 +284,10 @@ def inflate_ellipsoid(
             current = Ellipsoid.from_axes(s, np.full(dim, radius))
             volume = current.volume()
         shrunk = Ellipsoid(current.center, current.shape / 0.98**2)  # strictly interior start
-        candidate = max_volume_inscribed_ellipsoid(a_poly, b_poly, start=shrunk)
+        if options.mvie is None:
+            candidate = max_volume_inscribed_ellipsoid(a_poly, b_poly, start=shrunk)
+        else:
+            candidate = options.mvie(a_poly, b_poly, shrunk)
         if options.require_seed_containment and not candidate.contains(s[None, :], tol=0.0)[0]:
             # `current` lies in this polytope too and contains the seed
             candidate = _pull_toward_seed(candidate, current, s)
@@ -396,7 +309,7 @@ def _pull_toward_seed(candidate: Ellipsoid, ball: Ellipsoid, seed: FloatArray) -
         return Ellipsoid.from_affine(t * c1 + (1 - t) * c0, t * d1 + (1 - t) * d0)
 
     lo, hi = 0.0, 1.0
-    for _ in range(40):
+    for _ in range(25):
         mid = 0.5 * (lo + hi)
         if blend(mid).level(seed[None, :])[0] <= 1.0 - 1e-9:
             lo = mid

@@ -6,6 +6,7 @@ with the file path and names the field and value):
 Polygon map (``.yaml``/``.yml``/``.json`` without an ``image`` key)::
 
     name: jagged                 # optional, default: the file stem
+    description: ...             # optional free text
     bounds: [[-15, 15], [-15, 15]]   # 2 rows (2D) or 3 rows (3D), each [min, max], min < max
     robot_radius: 0.0            # optional, >= 0: obstacles are inflated by it
     obstacles:
@@ -45,8 +46,8 @@ ROS map_server map (``.yaml`` with an ``image`` key, as nav2_map_server reads it
   Obstacle cells are coarsened to blocks of k x k cells, k = floor(GRID_BLOCK_M /
   resolution) (at least 1), counted from the image's top-left corner: a block
   is an obstacle if any of its cells is.  This only ever adds obstacle area
-  (at most one block next to each obstacle) and removes speckle, which cuts
-  the depot map from ~1300 pieces to ~170.  The blocks are merged into
+  (obstacles grow by less than one block) and absorbs speckle, which cuts the
+  depot map from ~1300 pieces to ~170 (``grid_block_m=0`` keeps single cells).  The blocks are merged into
   axis-aligned rectangles (row runs, then equal runs of consecutive rows)
   clipped to the bounds; those are the convex pieces.  The bounds are the
   whole image: [ox, ox + width * resolution] x [oy, oy + height * resolution].
@@ -123,7 +124,9 @@ def load_map(path_or_name: str | Path, *, grid_block_m: float = GRID_BLOCK_M) ->
     elif suffix == ".json":
         doc = _parse_json(path)
     else:
-        raise MapFileError(f"{path}: unknown map file extension '{path.suffix}' (expected .yaml, .yml or .json)")
+        raise MapFileError(
+            f"{path}: unknown map file extension '{path.suffix}' (expected .yaml, .yml or .json)"
+        )
     if not isinstance(doc, dict):
         raise MapFileError(f"{path}: expected a mapping at the top level, got {_type_name(doc)}")
     if "image" in doc:
@@ -139,9 +142,11 @@ def summarize_map(obstacle_map: ObstacleMap, samples: int = 200_000, seed: int =
         fraction = free / box_measure
     else:
         rng = np.random.default_rng(seed)
-        pts = rng.uniform(obstacle_map.bounds[:, 0], obstacle_map.bounds[:, 1], size=(samples, obstacle_map.dim))
+        lo, hi = obstacle_map.bounds[:, 0], obstacle_map.bounds[:, 1]
+        pts = rng.uniform(lo, hi, size=(samples, obstacle_map.dim))
         fraction = float(np.mean(~obstacle_map.in_obstacle(pts)))
-    return MapSummary(obstacle_map.name, obstacle_map.dim, len(obstacle_map.convex_obstacles), float(fraction))
+    pieces = len(obstacle_map.convex_obstacles)
+    return MapSummary(obstacle_map.name, obstacle_map.dim, pieces, float(fraction))
 
 
 def _obstacle_union(obstacle_map: ObstacleMap) -> Any:
@@ -186,7 +191,8 @@ def _parse_json(path: Path) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise MapFileError(f"{path}: JSON syntax error at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+        where = f"line {exc.lineno}, column {exc.colno}"
+        raise MapFileError(f"{path}: JSON syntax error at {where}: {exc.msg}") from None
 
 
 def _read_text(path: Path) -> str:
@@ -220,7 +226,8 @@ class _Fields:
     def reject_unknown(self, allowed: set[str]) -> None:
         unknown = sorted(str(k) for k in self.doc if k not in allowed)
         if unknown:
-            raise MapFileError(f"{self.path}: unknown key '{unknown[0]}' (allowed: {', '.join(sorted(allowed))})")
+            allowed_text = ", ".join(sorted(allowed))
+            raise MapFileError(f"{self.path}: unknown key '{unknown[0]}' (allowed: {allowed_text})")
 
     def number(self, field: str, value: Any) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -282,25 +289,28 @@ def _parse_vertices(fields: _Fields, field: str, value: Any, bounds: FloatArray)
     dim = bounds.shape[0]
     if isinstance(value, dict):
         if set(value) != {"box"}:
-            raise fields.error(field, f"expected a vertex list or {{box: {{min, max}}}}, got keys {sorted(value)}")
+            expected = "expected a vertex list or {box: {min, max}}"
+            raise fields.error(field, f"{expected}, got keys {sorted(value)}")
         box = value["box"]
         if not isinstance(box, dict) or set(box) != {"min", "max"}:
             raise fields.error(f"{field}.box", f"expected a mapping with keys min and max, got {box!r}")
         lo = fields.vector(f"{field}.box.min", box["min"], dim)
         hi = fields.vector(f"{field}.box.max", box["max"], dim)
         if not np.all(lo < hi):
-            raise fields.error(f"{field}.box", f"min {lo.tolist()} must be less than max {hi.tolist()} on every axis")
+            problem = f"min {lo.tolist()} must be less than max {hi.tolist()} on every axis"
+            raise fields.error(f"{field}.box", problem)
         corners = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(dim, -1).T
-        vertices = corners if dim == 3 else np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+        rectangle = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+        vertices = corners if dim == 3 else rectangle
     else:
         items = fields.sequence(field, value)
-        vertices = np.array([fields.vector(f"{field}[{k}]", v, dim) for k, v in enumerate(items)]).reshape(-1, dim)
+        rows = [fields.vector(f"{field}[{k}]", v, dim) for k, v in enumerate(items)]
+        vertices = np.array(rows).reshape(-1, dim)
     outside = np.any((vertices < bounds[:, 0] - BOUNDS_TOL) | (vertices > bounds[:, 1] + BOUNDS_TOL), axis=1)
     if outside.any():
         k = int(np.argmax(outside))
-        raise fields.error(
-            field, f"vertex {k} {vertices[k].tolist()} lies outside the bounds {bounds.tolist()} (obstacle outside bounds)"
-        )
+        problem = f"vertex {k} {vertices[k].tolist()} lies outside the bounds {bounds.tolist()}"
+        raise fields.error(field, f"{problem} (obstacle outside bounds)")
     return vertices
 
 
@@ -337,7 +347,10 @@ def _polygon_map_2d(path: Path, name: str, bounds: FloatArray, radius: float, po
 
 
 def inflation_offset(radius: float) -> float:
-    """Buffer distance whose polygonal round offset contains the exact offset by ``radius`` (see module doc)."""
+    """Buffer distance whose polygonal round offset contains the exact offset by ``radius``.
+
+    See the module docstring for the bound.
+    """
     return radius / math.cos(3.0 * math.pi / (8 * INFLATION_QUAD_SEGS))
 
 
@@ -359,7 +372,8 @@ def convex_pieces(polygon: Any) -> list[FloatArray]:
     (longest first) while the two pieces they separate merge into a convex one.
     The result has at most four times the minimum number of convex pieces.
     """
-    if not polygon.interiors and abs(polygon.convex_hull.area - polygon.area) <= 1e-12 * max(polygon.area, 1.0):
+    convex = abs(polygon.convex_hull.area - polygon.area) <= 1e-12 * max(polygon.area, 1.0)
+    if not polygon.interiors and convex:
         return [_ccw_without_collinear(np.asarray(polygon.exterior.coords)[:-1])]
     index: dict[tuple[float, float], int] = {}
     coords: list[tuple[float, float]] = []
@@ -526,11 +540,14 @@ def _load_grid_map(path: Path, doc: dict, grid_block_m: float) -> ObstacleMap:
         if mode == "scale":
             free &= opaque
     if not free.any():
-        raise MapFileError(f"{path}: no free space: no cell of {image_path.name} is below free_thresh {free_thresh:g}")
+        raise MapFileError(
+            f"{path}: no free space: no cell of {image_path.name} is below free_thresh {free_thresh:g}"
+        )
     height, width = free.shape
-    bounds = np.array([[origin[0], origin[0] + width * resolution], [origin[1], origin[1] + height * resolution]])
+    width_m, height_m = width * resolution, height * resolution
+    bounds = np.array([[origin[0], origin[0] + width_m], [origin[1], origin[1] + height_m]])
     block = max(1, int(grid_block_m / resolution + 1e-9))
-    pieces = _grid_rectangles(_block_any(~free, block), resolution * block, origin[:2], height * resolution, bounds)
+    pieces = _grid_rectangles(_block_any(~free, block), resolution * block, origin[:2], height_m, bounds)
     polygons = _polygon_parts(shapely.union_all([shapely.Polygon(p) for p in pieces])) if pieces else []
     return ObstacleMap(path.stem, bounds, tuple(pieces), 0.0, tuple(polygons), str(path))
 
@@ -548,7 +565,9 @@ def _block_any(occupied: NDArray[np.bool_], block: int) -> NDArray[np.bool_]:
 def _grid_rectangles(
     occupied: NDArray[np.bool_], cell_m: float, origin_xy: FloatArray, top_offset_m: float, bounds: FloatArray
 ) -> list[FloatArray]:
-    """Occupied cells as CCW rectangles clipped to ``bounds``: row runs, equal runs of consecutive rows merged.
+    """Occupied cells as CCW rectangles clipped to ``bounds``.
+
+    Runs of occupied cells along each row; equal runs in consecutive rows are merged.
 
     Row 0 is the top row; its top edge lies ``top_offset_m`` above ``origin_xy``.
     """
@@ -611,7 +630,9 @@ def _read_pgm(path: Path) -> FloatArray:
 
     magic = next_token()
     if magic not in (b"P2", b"P5"):
-        raise MapFileError(f"{path}: unreadable image: not a greyscale PGM (magic {magic[:8]!r}, expected P2 or P5)")
+        raise MapFileError(
+            f"{path}: unreadable image: not a greyscale PGM (magic {magic[:8]!r}, expected P2 or P5)"
+        )
     for _ in range(3):
         tok = next_token()
         if not tok.isdigit():
@@ -619,23 +640,24 @@ def _read_pgm(path: Path) -> FloatArray:
         tokens.append(tok)
     width, height, maxval = (int(t) for t in tokens)
     if width <= 0 or height <= 0 or not 0 < maxval < 65536:
-        raise MapFileError(f"{path}: unreadable image: bad PGM header (width {width}, height {height}, maxval {maxval})")
+        header = f"width {width}, height {height}, maxval {maxval}"
+        raise MapFileError(f"{path}: unreadable image: bad PGM header ({header})")
     count = width * height
     if magic == b"P5":
         pos += 1  # exactly one whitespace byte separates the header from the raster
         itemsize = 1 if maxval < 256 else 2
         raster = data[pos : pos + count * itemsize]
         if len(raster) < count * itemsize:
-            raise MapFileError(
-                f"{path}: truncated image: {width}x{height} needs {count * itemsize} bytes of pixels, found {len(raster)}"
-            )
+            needs = f"{width}x{height} needs {count * itemsize} bytes of pixels"
+            raise MapFileError(f"{path}: truncated image: {needs}, found {len(raster)}")
         values = np.frombuffer(raster, dtype=np.uint8 if itemsize == 1 else ">u2").astype(np.float64)
     else:
         items = []
         for _ in range(count):
             tok = next_token()
             if not tok:
-                raise MapFileError(f"{path}: truncated image: {width}x{height} needs {count} values, found {len(items)}")
+                needs = f"{width}x{height} needs {count} values"
+                raise MapFileError(f"{path}: truncated image: {needs}, found {len(items)}")
             if not tok.isdigit():
                 raise MapFileError(f"{path}: unreadable image: bad pixel value {tok[:16]!r}")
             items.append(int(tok))

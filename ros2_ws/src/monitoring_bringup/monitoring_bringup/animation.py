@@ -51,6 +51,7 @@ def write_animation(run: RunData, path: Path, max_frames: int = 120, frame_s: fl
     targets = ax.scatter([], [], s=12, c="#d62728", zorder=8)
     trackers = ax.scatter([], [], s=22, c="black", zorder=9)
     title = ax.set_title("", fontsize=9)
+    fig.tight_layout()
     frames: list[Image.Image] = []
     for k in frame_indices(len(run.ticks), max_frames):
         tick = int(run.ticks[k])

@@ -6,10 +6,11 @@ Monitoring metrics, per target and per run (all in simulated seconds):
             `age_mean_s` / `age_max_s`.
   gap       time between consecutive visits: from the last tick of one visit (a
             maximal run of ticks with the target in some tracker's viewing cone) to
-            the first tick of the next, starting from the run start; the open
+            the first tick of the next; the run start counts as a visit, and the open
             interval at the end of the run counts too (a lower bound), so a target
             never visited has one gap equal to its age at the end.  `gap_mean_s` /
-            `gap_max_s`.  By construction gap_max_s == age_max_s.
+            `gap_max_s`.  A gap ending in a visit is one tick longer than the highest
+            sampled age before it, so age_max_s <= gap_max_s <= age_max_s + dt.
   visits    visit episodes (maximal runs of visited ticks) and visited ticks.
 Visits come from /coordinator/visits (what the system acted on) and are recomputed
 from the recorded poses with coordinator.visits.in_viewing_cone (compared).
@@ -63,11 +64,11 @@ def age_series(visited_ticks: Iterable[int], first_tick: int, last_tick: int, dt
 
 def revisit_gaps(visited_ticks: Iterable[int], first_tick: int, last_tick: int, dt_s: float) -> np.ndarray:
     """Gaps (s) between consecutive visits, run start and open end included (see module docstring)."""
-    prev_end = first_tick
+    episodes = visit_episodes([first_tick, *(t for t in visited_ticks if first_tick <= t <= last_tick)])
     gaps = []
-    for start, end in visit_episodes(t for t in visited_ticks if first_tick <= t <= last_tick):
-        if start > prev_end:
-            gaps.append((start - prev_end) * float(dt_s))
+    prev_end = episodes[0][1]  # the episode holding the run start
+    for start, end in episodes[1:]:
+        gaps.append((start - prev_end) * float(dt_s))
         prev_end = end
     if last_tick > prev_end:
         gaps.append((last_tick - prev_end) * float(dt_s))

@@ -257,18 +257,19 @@ class TrackerController:
         # outside both); ellipsoid 1 is the tracker's own (or nearest) one.
         if start_levels[1] > 1.0:
             start_levels[1] = lmax
+        slot = np.where(cost_selector(h_t, self.n) > 0.5, 0, 1)  # cost l^1 before h_t, l^2 from it on
+        knots_idx = np.arange(self.n)
         prm = NlpParameters(
             x_init=x,
             ellipsoid_centers=np.stack([m1.center, m2.center]),
             ellipsoid_shapes=np.stack([m1.shape, m2.shape]),
             knot_active=knot_active,
             inner_active=inner_active,
-            waypoints=setup.waypoints,
-            slot_waypoint_weight=setup.slot_waypoint,
-            slot_viewpoint_weight=setup.slot_viewpoint,
-            sigma=cost_selector(h_t, self.n),
-            targets=setup.targets,
-            etas=setup.etas,
+            knot_goals=setup.waypoints[slot],
+            knot_waypoint_weight=setup.slot_waypoint[slot],
+            knot_targets=setup.targets[slot, knots_idx],
+            knot_etas=setup.etas[slot, knots_idx],
+            knot_viewpoint_weight=setup.slot_viewpoint[slot],
             start_levels=start_levels,
             brake=setup.brake,
         )

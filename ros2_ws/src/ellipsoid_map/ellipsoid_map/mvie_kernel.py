@@ -1,0 +1,195 @@
+"""Compiled (numba) log-barrier interior-point solver for the maximum-volume inscribed ellipsoid.
+
+Problem: maximise log det C over symmetric C > 0 and centre d subject to
+||C a_i|| + a_i^T d <= b_i (the ellipsoid {C u + d : ||u|| <= 1} inside
+{x | A x <= b}).  x packs the upper triangle of C, then d.
+
+Barrier: phi_t = -t log det C - sum_i log s_i with s_i = b_i - a_i^T d - ||C a_i||.
+With u_i = C a_i, n_i = ||u_i|| and B_i = [E_k a_i]_k (E_k the symmetric basis):
+  grad_C s_i = -B_i^T u_i / n_i,   hess_C s_i = -B_i^T (I - u_i u_i^T / n_i^2) B_i / n_i,
+  grad_C log det C = [tr(C^-1 E_k)]_k,   hess = -[tr(C^-1 E_k C^-1 E_l)]_kl.
+Damped Newton centring with a closed-form fraction-to-boundary step and
+Armijo backtracking; t grows by 50 per stage until m / t < gap (the duality
+gap bounds the log-volume error).  Compiled once and cached on disk.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _basis_pairs(dim: int) -> np.ndarray:
+    n_c = dim * (dim + 1) // 2
+    pairs = np.empty((n_c, 2), dtype=np.int64)
+    k = 0
+    for p in range(dim):
+        for q in range(p, dim):
+            pairs[k, 0] = p
+            pairs[k, 1] = q
+            k += 1
+    return pairs
+
+
+@njit(cache=True)
+def _unpack(x: np.ndarray, dim: int, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    c = np.zeros((dim, dim))
+    for k in range(pairs.shape[0]):
+        p, q = pairs[k, 0], pairs[k, 1]
+        c[p, q] = x[k]
+        c[q, p] = x[k]
+    return c, x[pairs.shape[0] :].copy()
+
+
+@njit(cache=True)
+def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray) -> float:
+    """phi_t(x), or +inf when x is not strictly feasible."""
+    dim = a.shape[1]
+    c, d = _unpack(x, dim, pairs)
+    evals = np.linalg.eigvalsh(c)
+    if evals.min() <= 0.0:
+        return np.inf
+    total = -t * np.sum(np.log(evals))
+    for i in range(a.shape[0]):
+        u = c @ a[i]
+        s = b[i] - a[i] @ d - np.sqrt(u @ u)
+        if s <= 0.0:
+            return np.inf
+        total -= np.log(s)
+    return total
+
+
+@njit(cache=True)
+def _newton_system(
+    x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
+    dim = a.shape[1]
+    n_c = pairs.shape[0]
+    nv = n_c + dim
+    c, d = _unpack(x, dim, pairs)
+    c_inv = np.linalg.inv(c)
+    phi = -t * np.log(np.linalg.det(c))
+    grad = np.zeros(nv)
+    hess = np.zeros((nv, nv))
+    # log det part
+    for k in range(n_c):
+        p, q = pairs[k, 0], pairs[k, 1]
+        grad[k] -= t * (2.0 * c_inv[p, q] if p != q else c_inv[p, p])
+        for l in range(n_c):
+            r, s = pairs[l, 0], pairs[l, 1]
+            # tr(C^-1 E_k C^-1 E_l) for symmetric basis E = e_p e_q^T + e_q e_p^T (once if p == q)
+            if p != q and r != s:
+                val = 2.0 * (c_inv[q, r] * c_inv[s, p] + c_inv[q, s] * c_inv[r, p])
+            elif p != q:
+                val = 2.0 * c_inv[q, r] * c_inv[r, p]
+            elif r != s:
+                val = 2.0 * c_inv[p, r] * c_inv[s, p]
+            else:
+                val = c_inv[p, r] * c_inv[r, p]
+            hess[k, l] += t * val
+    ds = np.zeros(nv)
+    bmat = np.zeros((dim, n_c))
+    for i in range(a.shape[0]):
+        ai = a[i]
+        u = c @ ai
+        n = np.sqrt(u @ u)
+        unit = u / n
+        s = b[i] - ai @ d - n
+        phi -= np.log(s)
+        for k in range(n_c):
+            p, q = pairs[k, 0], pairs[k, 1]
+            for r in range(dim):
+                bmat[r, k] = 0.0
+            if p != q:
+                bmat[p, k] = ai[q]
+                bmat[q, k] = ai[p]
+            else:
+                bmat[p, k] = ai[p]
+        bu = bmat.T @ unit
+        for k in range(n_c):
+            ds[k] = -bu[k]
+        for r in range(dim):
+            ds[n_c + r] = -ai[r]
+        inv_s = 1.0 / s
+        for k in range(nv):
+            grad[k] -= ds[k] * inv_s
+            for l in range(nv):
+                hess[k, l] += ds[k] * ds[l] * inv_s * inv_s
+        proj = np.eye(dim) - np.outer(unit, unit)
+        hc = bmat.T @ proj @ bmat
+        scale = inv_s / n
+        for k in range(n_c):
+            for l in range(n_c):
+                hess[k, l] += hc[k, l] * scale
+    return phi, grad, hess
+
+
+@njit(cache=True)
+def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pairs: np.ndarray) -> float:
+    """Largest alpha keeping x + alpha step strictly feasible (closed form per constraint)."""
+    dim = a.shape[1]
+    c, d = _unpack(x, dim, pairs)
+    dc, dd = _unpack(step, dim, pairs)
+    alpha = np.inf
+    for i in range(a.shape[0]):
+        u = c @ a[i]
+        w = dc @ a[i]
+        beta = b[i] - a[i] @ d
+        gamma = a[i] @ dd
+        qa = gamma * gamma - w @ w
+        qb = -2.0 * (beta * gamma + u @ w)
+        qc = beta * beta - u @ u
+        if gamma > 0.0:
+            alpha = min(alpha, beta / gamma)
+        if abs(qa) < 1e-300:
+            if qb < 0.0:
+                alpha = min(alpha, -qc / qb)
+            continue
+        disc = qb * qb - 4.0 * qa * qc
+        if disc < 0.0:
+            continue
+        sq = np.sqrt(disc)
+        for root in ((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)):
+            if root > 0.0:
+                alpha = min(alpha, root)
+    evals, evecs = np.linalg.eigh(c)
+    half_inv = evecs @ np.diag(evals**-0.5) @ evecs.T
+    mu_min = np.linalg.eigvalsh(half_inv @ dc @ half_inv).min()
+    if mu_min < 0.0:
+        alpha = min(alpha, -1.0 / mu_min)
+    return alpha
+
+
+@njit(cache=True)
+def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: float) -> np.ndarray:
+    """Barrier method from the strictly feasible x0; returns the packed optimum."""
+    dim = a.shape[1]
+    m = a.shape[0]
+    pairs = _basis_pairs(dim)
+    x = x0.copy()
+    t = 1.0
+    for _outer in range(40):
+        final = m / t < gap_tolerance
+        threshold = 1e-9 if final else 1e-2  # coarse centring until the last stage
+        for _step in range(80):
+            phi, grad, hess = _newton_system(x, a, b, t, pairs)
+            step = -np.linalg.solve(hess, grad)
+            decrement = -(grad @ step)
+            if decrement < threshold:
+                break
+            alpha = min(1.0, 0.99 * _max_step(x, step, a, b, pairs))
+            accepted = False
+            while alpha > 1e-10:
+                cand = x + alpha * step
+                if _barrier_value(cand, a, b, t, pairs) <= phi - 0.25 * alpha * decrement:
+                    accepted = True
+                    break
+                alpha *= 0.5
+            if not accepted:
+                break
+            x = cand
+        if final:
+            break
+        t = min(50.0 * t, 2.0 * m / gap_tolerance)
+    return x

@@ -1,0 +1,84 @@
+"""Compile an NLP's casadi oracle functions to C once and reuse the shared library (a disk cache).
+
+The solver evaluates the cost, constraints, Jacobian and Lagrangian Hessian
+every iteration; compiled C code does that several times faster than
+casadi's virtual machine.  Compilation takes tens of seconds, so the library
+is cached under a key that hashes the generated source (any change in the
+problem, the options or the casadi version changes the source or the key).
+Processes that start together (one per tracker) share one compile: the first
+takes a file lock, the others wait for it and load the result.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+log = logging.getLogger(__name__)
+
+CACHE_ENV = "TRACKER_MPC_CACHE_DIR"
+COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    """$TRACKER_MPC_CACHE_DIR, else $XDG_CACHE_HOME/ellipsoid_graphs/tracker_mpc, else ~/.cache/..."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "ellipsoid_graphs" / "tracker_mpc"
+
+
+def compiler() -> str | None:
+    return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+
+
+def compiled_library(solver: ca.Function, tag: str) -> Path | None:
+    """Path of a shared library with ``solver``'s NLP functions (compiled now or taken from the cache).
+
+    Returns None (the caller keeps the uncompiled solver) when no C compiler
+    is available or compilation fails; the reason is logged.
+    """
+    cc = compiler()
+    if cc is None:
+        log.warning("no C compiler found: the MPC runs without compiled functions (slower)")
+        return None
+    directory = cache_dir()
+    directory.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="tracker_mpc_cg_") as tmp:
+        name = f"{tag}_nlp"
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)  # generate_dependencies writes into the working directory
+            solver.generate_dependencies(f"{name}.c")
+        finally:
+            os.chdir(cwd)
+        source = Path(tmp) / f"{name}.c"
+        digest = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:16]
+        target = directory / f"{tag}_{digest}.so"
+        if target.exists():
+            return target
+        with open(directory / f"{tag}_{digest}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # another process may be compiling the same source
+            if target.exists():
+                return target
+            log.info("compiling the MPC's NLP functions (one-time, cached in %s)", directory)
+            partial = Path(tmp) / f"{name}.so"
+            result = subprocess.run(
+                [cc, *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True
+            )
+            if result.returncode != 0:
+                log.warning("compiling the MPC functions failed (%s); running uncompiled", result.stderr[-300:])
+                return None
+            staged = directory / f".{target.name}.{os.getpid()}"
+            shutil.copyfile(partial, staged)
+            os.replace(staged, target)  # atomic: readers never see a half-written library
+    return target

@@ -1,0 +1,254 @@
+"""Launcher: run parameters, command-line errors, stopping children (SIGINT -> SIGTERM -> SIGKILL),
+and whole missions with stand-in nodes around the real recorder (tracker crash goes on, map crash
+stops, Ctrl-C leaves a closed bag and no stray process)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ellipsoid_map.errors import ConfigError
+from monitoring_bringup.bag_reading import open_bag
+from monitoring_bringup.launcher import DomainLock, MissionConfig, node_specs, run_mission
+from monitoring_bringup.processes import ChildSpec, StopTimeouts, group_alive, start_child, stop_children
+from monitoring_bringup.run_params import RunSettings, base_params, merge_params, read_user_params
+
+REPO = Path(__file__).resolve().parents[1]
+RUN = REPO / "scripts" / "run_mission.py"
+
+STANDIN = textwrap.dedent(
+    """
+    import signal, sys, time
+    name, behaviour = sys.argv[1], sys.argv[2]
+    if "ignore-int" in behaviour:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if "ignore-term" in behaviour:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if "crash-early" in behaviour:
+        print(f"{name}: cannot start", flush=True)
+        sys.exit(4)
+    print(f"[INFO] {name} ready", flush=True)
+    if "grandchild" in behaviour:
+        import subprocess
+        subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", sys.argv[3]])
+    if "crash" in behaviour:
+        time.sleep(0.5)
+        print(f"{name}: something broke", flush=True)
+        sys.exit(3)
+    if "finish" in behaviour:
+        time.sleep(1.5)
+        print(f"{name}: finished", flush=True)
+        sys.exit(0)
+    try:
+        while True:
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        sys.exit(0)
+    """
+)
+
+
+def settings(**over: object) -> RunSettings:
+    base = dict(map_file="jagged", method="dynamic-ellipsoid", num_trackers=2, num_targets=3,
+                duration_s=5.0, seed=1)
+    return RunSettings(**{**base, **over})  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------ parameters
+
+
+def test_params_yaml_shared_and_world_sections() -> None:
+    p = base_params(settings(realtime=True))
+    shared = p["/**"]["ros__parameters"]
+    assert shared == {"map_file": "jagged", "lattice_spacing": 1.0, "num_trackers": 2, "num_targets": 3,
+                      "seed": 1, "method": "dynamic-ellipsoid", "duration_s": 5.0, "use_sim_time": True}
+    assert p["world"]["ros__parameters"]["realtime"] is True
+
+
+def test_user_params_merge_and_checks(tmp_path: Path) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text("coordinator:\n  ros__parameters:\n    w_staleness_mps: 4.0\n/**:\n  ros__parameters:\n"
+                 "    lattice_spacing: 0.8\n")
+    merged = merge_params(base_params(settings()), read_user_params(f))
+    assert merged["coordinator"]["ros__parameters"] == {"w_staleness_mps": 4.0}
+    assert merged["/**"]["ros__parameters"]["lattice_spacing"] == 0.8
+    f.write_text("/**:\n  ros__parameters:\n    num_trackers: 9\n")
+    with pytest.raises(ConfigError, match="num_trackers is set by the launcher; use --trackers"):
+        merge_params(base_params(settings()), read_user_params(f))
+    f.write_text("world:\n  realtime: true\n")
+    with pytest.raises(ConfigError, match="exactly 'ros__parameters'"):
+        read_user_params(f)
+    f.write_text("world: [unclosed")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        read_user_params(f)
+
+
+def test_node_commands(tmp_path: Path) -> None:
+    cfg = MissionConfig(settings=settings(), out_dir=tmp_path)
+    specs = node_specs(cfg, tmp_path / "params.yaml", tmp_path / "bag", tmp_path / "s.json")
+    assert [s.name for s in specs] == ["recorder", "map", "coordinator", "tracker_0", "tracker_1", "world"]
+    assert [s.essential for s in specs] == [True, True, True, False, False, True]
+    modules = [s.argv[s.argv.index("-m") + 1] for s in specs]
+    assert modules == ["monitoring_bringup.recorder_node", "ellipsoid_map.node", "coordinator.node",
+                       "tracker_mpc.node", "tracker_mpc.node", "target_sim.node"]
+    assert all(str(tmp_path / "params.yaml") in s.argv for s in specs)
+    assert "__node:=tracker_1" in specs[4].argv
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--map", "jagged", "--duration", "-1"], "error: --duration -1.0: must be > 0 s"),
+        (["--map", "/no/such/map.yaml"], "/no/such/map.yaml"),
+        (["--map", "jagged", "--trackers", "0"], "error: --trackers 0: need at least 1"),
+    ],
+)
+def test_cli_errors_are_one_line(tmp_path: Path, args: list[str], message: str) -> None:
+    res = subprocess.run([sys.executable, str(RUN), *args, "--out", str(tmp_path / "run")],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2, res.stderr
+    assert message in res.stderr and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
+
+
+def test_domain_lock_is_exclusive() -> None:
+    first = DomainLock()
+    try:
+        with pytest.raises(ConfigError, match=f"domain {first.domain_id} is in use"):
+            DomainLock(first.domain_id)
+        second = DomainLock()
+        assert second.domain_id != first.domain_id
+        second.release()
+    finally:
+        first.release()
+
+
+# ------------------------------------------------------------------ stopping children
+
+
+def _standin(tmp_path: Path, name: str, behaviour: str, essential: bool = True) -> ChildSpec:
+    script = tmp_path / "standin.py"
+    if not script.exists():
+        script.write_text(STANDIN)
+    return ChildSpec(name, [sys.executable, str(script), name, behaviour, str(tmp_path)], essential)
+
+
+def _wait_ready(child: object, timeout: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not child.is_ready():  # type: ignore[attr-defined]
+        assert time.monotonic() < deadline, child.log_tail()  # type: ignore[attr-defined]
+        time.sleep(0.05)
+
+
+def test_stop_escalates_per_child(tmp_path: Path) -> None:
+    env = dict(os.environ)
+    polite = start_child(_standin(tmp_path, "polite", "wait"), tmp_path / "logs", env)
+    stubborn = start_child(_standin(tmp_path, "stubborn", "ignore-int"), tmp_path / "logs", env)
+    deaf = start_child(_standin(tmp_path, "deaf", "ignore-int ignore-term grandchild"), tmp_path / "logs", env)
+    for c in (polite, stubborn, deaf):
+        _wait_ready(c)
+    stop_children([polite, stubborn, deaf], StopTimeouts(sigint_s=1.0, sigterm_s=1.0))
+    assert polite.signals_sent == ["SIGINT"] and polite.poll() == 0
+    assert stubborn.signals_sent == ["SIGINT", "SIGTERM"] and stubborn.poll() == -signal.SIGTERM
+    assert deaf.signals_sent == ["SIGINT", "SIGTERM", "SIGKILL"] and deaf.poll() == -signal.SIGKILL
+    deadline = time.monotonic() + 5.0  # the orphaned grandchild is reaped by init shortly after SIGKILL
+    while any(group_alive(c.pid) for c in (polite, stubborn, deaf)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(group_alive(c.pid) for c in (polite, stubborn, deaf))  # grandchild went with its group
+
+
+# ------------------------------------------------------------------ missions with stand-in nodes
+
+
+def _factory(behaviours: dict[str, str]):  # noqa: ANN202
+    def specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path: Path) -> list[ChildSpec]:
+        real = node_specs(cfg, params_path, bag_dir, status_path)
+        out = [real[0]]  # the real recorder
+        for spec in real[1:]:
+            out.append(_standin(cfg.out_dir.parent, spec.name, behaviours.get(spec.name, "wait"), spec.essential))
+        return out
+
+    return specs
+
+
+def _mission(tmp_path: Path, behaviours: dict[str, str]) -> MissionConfig:
+    return MissionConfig(settings=settings(), out_dir=tmp_path / "run", score=False,
+                         stop_timeouts=StopTimeouts(sigint_s=3.0, sigterm_s=2.0), spec_factory=_factory(behaviours))
+
+
+def _stray(marker: Path) -> list[str]:
+    ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout.splitlines()
+    return [line for line in ps if str(marker) in line and "pytest" not in line]
+
+
+@pytest.mark.ros
+def test_tracker_crash_is_reported_and_the_run_goes_on(ros_env: dict[str, str], tmp_path: Path) -> None:
+    import io
+
+    stream = io.StringIO()
+    cfg = _mission(tmp_path, {"tracker_1": "crash", "coordinator": "ignore-int", "world": "finish"})
+    result = run_mission(cfg, stream)
+    log = stream.getvalue()
+    assert result.completed and not result.interrupted and result.crashed == ["tracker_1"], log
+    assert result.exit_code == 1
+    assert "tracker_1 crashed (exit code 3)" in log and "tracker_1: something broke" in log
+    assert "world finished" in log and "world started" in log
+    params = yaml.safe_load((tmp_path / "run" / "params.yaml").read_text())
+    assert params["/**"]["ros__parameters"]["num_trackers"] == 2
+    assert sorted(p.name for p in (tmp_path / "run" / "logs").iterdir()) == [
+        "coordinator.log", "map.log", "recorder.log", "tracker_0.log", "tracker_1.log", "world.log"]
+    bag = open_bag(result.bag_dir)  # closed and valid (no messages: stand-ins publish nothing)
+    assert "/clock" in bag.topics and bag.message_count == 0
+    assert _stray(tmp_path) == []
+
+
+@pytest.mark.ros
+def test_map_crash_stops_the_run_before_the_world(ros_env: dict[str, str], tmp_path: Path) -> None:
+    import io
+
+    stream = io.StringIO()
+    result = run_mission(_mission(tmp_path, {"map": "crash-early"}), stream)
+    log = stream.getvalue()
+    assert not result.completed and result.crashed == ["map"] and result.exit_code == 1
+    assert "map crashed (exit code 4)" in log and "map: cannot start" in log
+    assert "world started" not in log and not (tmp_path / "run" / "logs" / "world.log").exists()
+    open_bag(result.bag_dir)
+    assert _stray(tmp_path) == []
+
+
+DRIVER = textwrap.dedent(
+    """
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, {tests!r})
+    import test_launcher as t
+    from monitoring_bringup.launcher import run_mission
+    cfg = t._mission(Path({tmp!r}), {{"world": "wait", "tracker_0": "ignore-int"}})
+    sys.exit(run_mission(cfg).exit_code)
+    """
+)
+
+
+@pytest.mark.ros
+def test_sigint_to_the_launcher_leaves_a_closed_bag_and_no_process(ros_env: dict[str, str], tmp_path: Path) -> None:
+    driver = DRIVER.format(tests=str(Path(__file__).parent), tmp=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-c", driver, str(tmp_path)], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "run" / "logs" / "world.log").exists():
+        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()[0]
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out
+    assert "stopping (interrupted)" in out
+    open_bag(tmp_path / "run" / "bag")
+    assert _stray(tmp_path) == []
