@@ -52,12 +52,42 @@ class ObstacleMap:
         return [convex_hull_halfspaces(o) for o in self.convex_obstacles]
 
     def in_obstacle(self, points: ArrayLike, tol: float = 0.0) -> NDArray[np.bool_]:
-        """True where a point is strictly inside some obstacle piece (boundary counts as free)."""
+        """True where a point is inside an obstacle by more than ``tol`` (boundary counts as free).
+
+        tol < 0 makes points within |tol| of an obstacle count as inside.  2D
+        maps test against the union of the obstacle polygons, so the shared
+        edges between convex pieces of one obstacle are not mistaken for free
+        space; 3D maps test each convex piece's half-spaces.
+        """
         p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        if not self.convex_obstacles:
+            return np.zeros(p.shape[0], dtype=bool)
+        if self.dim == 2:
+            import shapely
+
+            union = self._union_2d()
+            if tol >= 0.0:
+                inside = shapely.contains_xy(union, p[:, 0], p[:, 1])
+                if tol > 0.0 and inside.any():
+                    pts = shapely.points(p[inside])
+                    inside[inside] = shapely.distance(union.boundary, pts) > tol
+                return inside
+            return shapely.distance(union, shapely.points(p)) <= -tol
         inside = np.zeros(p.shape[0], dtype=bool)
         for a, b in self._cached_halfspaces():
             inside |= np.all(p @ a.T < b - tol, axis=1)
         return inside
+
+    def _union_2d(self):  # type: ignore[no-untyped-def]
+        union = self.__dict__.get("_union")
+        if union is None:
+            import shapely
+
+            geoms = self.obstacle_polygons or tuple(shapely.Polygon(o) for o in self.convex_obstacles)
+            union = shapely.union_all(list(geoms))
+            shapely.prepare(union)
+            object.__setattr__(self, "_union", union)
+        return union
 
     def is_free(self, points: ArrayLike) -> NDArray[np.bool_]:
         return self.in_bounds(points) & ~self.in_obstacle(points)
@@ -70,9 +100,7 @@ class ObstacleMap:
         if self.dim == 2:
             import shapely
 
-            geoms = self.obstacle_polygons or tuple(shapely.Polygon(o) for o in self.convex_obstacles)
-            union = shapely.union_all(list(geoms))
-            return shapely.distance(union, shapely.points(p)).astype(np.float64)
+            return shapely.distance(self._union_2d(), shapely.points(p)).astype(np.float64)
         from scipy.optimize import minimize  # 3D fallback: exact projection per piece
 
         out = np.full(p.shape[0], np.inf)

@@ -31,6 +31,7 @@ from ellipsoid_map.planning import Planner
 from numpy.typing import ArrayLike, NDArray
 
 from .dynamics import STATE_DIM, braking_command, integrate_unicycle
+from .initial_guess import is_stationary, pursuit_rollout
 from .nlp import MpcConfig, MpcNlp, NlpParameters, NlpSolution
 from .switching import (
     constraint_switch_index,
@@ -116,6 +117,7 @@ class _Setup:
     slot_waypoint: FloatArray  # (2,)
     slot_viewpoint: FloatArray  # (2,)
     brake: float
+    aim: FloatArray  # where cost 1 pulls (waypoint 1 or the desired viewpoint): goal of a pursuit guess
 
 
 class TrackerController:
@@ -150,6 +152,8 @@ class TrackerController:
         except PlanningError as exc:
             log.warning("tracker cannot reach its target: %s", exc)
             setup, cause = self._hold_setup(x), "unreachable_target"
+        if setup.mode != "hold" and (self._plan is None or is_stationary(guess.states)):
+            guess = self._pursuit_guess(x, setup.aim)
         prm, h_t, h_e = self._parameters(x, setup, guess)
         solve_time, iterations = 0.0, 0
         sol = None
@@ -221,21 +225,23 @@ class TrackerController:
         pos, etas, angles = predict_target(tgt.position, tgt.heading_rad, tgt.speed_mps, tgt.eta_rad, self.n, self.dt)
         targets_arr = np.stack([pos, pos])
         etas_arr = np.stack([etas, etas])
+        aim = wp1
         if len(seq) == 1:
             mode, w_wp, w_vp = "viewpoint", [0.0, 0.0], [1.0, 1.0]
+            aim = pos[0] + self.config.mpc.view_distance_m * etas[0]
         elif len(seq) == 2:
             mode, w_wp, w_vp = "adjacent", [1.0, 0.0], [0.0, 1.0]
         else:
             mode, w_wp, w_vp = "waypoint", [1.0, 1.0], [0.0, 0.0]
         return _Setup(mode, (e1, e2), np.stack([wp1, wp2]), targets_arr, etas_arr, angles,
-                      np.array(w_wp), np.array(w_vp), 0.0)
+                      np.array(w_wp), np.array(w_vp), 0.0, np.asarray(aim, dtype=np.float64))
 
     def _hold_setup(self, x: FloatArray) -> _Setup:
         e = self.planner.nearest_ellipsoid(x[:2])
         n = self.n
         here = np.tile(x[:2], (2, 1))
         return _Setup("hold", (e, e), here, np.tile(x[:2], (2, n, 1)), np.tile([1.0, 0.0], (2, n, 1)),
-                      np.zeros(n), np.zeros(2), np.zeros(2), 1.0)
+                      np.zeros(n), np.zeros(2), np.zeros(2), 1.0, x[:2].copy())
 
     def _parameters(self, x: FloatArray, setup: _Setup, guess: Trajectory) -> tuple[NlpParameters, int, int]:
         ells = self.planner.graph.ellipsoids
@@ -304,6 +310,12 @@ class TrackerController:
         tail = self.nlp.scheme.helper_guess(traj.states[-1], zero, self.config.guess_substeps)
         helpers = np.vstack([traj.helpers[1:], tail])
         return Trajectory(states, controls, helpers)
+
+    def _pursuit_guess(self, x: FloatArray, aim: FloatArray) -> Trajectory:
+        lim, sub = self.config.mpc.limits, self.config.guess_substeps
+        states, controls = pursuit_rollout(x, aim, self.n, self.dt, lim, sub)
+        helpers = np.stack([self.nlp.scheme.helper_guess(states[k], controls[k], sub) for k in range(self.n)])
+        return Trajectory(states, controls, helpers.reshape(self.n, self.nlp.nz))
 
     def _brake_rollout(self, x: FloatArray) -> Trajectory:
         """Open-loop braking from x (the last-resort command and the cold-start guess)."""
