@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -92,7 +91,3 @@ def write_metadata(bag_dir: Path, info: BagInfo, custom_data: dict[str, str] | N
     tmp.write_text(text)
     tmp.replace(path)
     return path
-
-
-def offered_profiles_of(records: Sequence[TopicRecord]) -> dict[str, list[QosDict]]:
-    return {t.name: t.offered_qos_profiles for t in records}

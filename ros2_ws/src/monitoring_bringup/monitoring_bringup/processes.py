@@ -32,7 +32,7 @@ class ChildSpec:
 class StopTimeouts:
     """Wall seconds to wait after SIGINT, then after SIGTERM, before SIGKILL."""
 
-    sigint_s: float = 10.0
+    sigint_s: float = 5.0
     sigterm_s: float = 5.0
 
 

@@ -1,21 +1,25 @@
-"""One tracker's receding-horizon controller (paper Sec. IV and V-C): plan, switch, solve, fall back.
+"""One tracker's receding-horizon controller (paper Sec. IV and V-C): route, switch, solve, fall back.
 
 Every tick `TrackerController.step`:
-1. plans the ellipsoid path from the tracker to its first assigned target
-   (ellipsoid_map's Planner), takes the two collision ellipsoids M_1 = E*[0]
-   (contains the tracker and waypoint 1) and M_2 = E*[1] (waypoints 1 and 2)
-   and the next two waypoints;
-2. picks the cost: viewpoint cost when the target shares the tracker's
-   ellipsoid (one-ellipsoid path), waypoint 1 then viewpoint when it is in
-   the adjacent one (two ellipsoids), else waypoint 1 then waypoint 2;
-   no assignment -> hold (brake to rest inside the current ellipsoid);
-3. shifts the previous solution by one step (the warm start), computes h_t
-   and h_e on it (see `switching`), solves the parametric NLP;
-4. on a failed, non-converged, constraint-violating or (optionally) slow
-   solve falls back to the previous plan shifted (while it still has
-   computed steps and still matches the measured state), else brakes inside
-   the current ellipsoid (a braking solve of the same NLP, or the open-loop
-   braking command if even that fails); every fallback is counted by cause.
+1. routes through the ellipsoid graph from the tracker to its first assigned
+   target (ellipsoid_map's Planner, with hysteresis, see `route`), and takes
+   the two collision ellipsoids M_1 = E*[0] (contains the tracker and
+   waypoint 1) and M_2 = E*[1] (waypoints 1 and 2) and the next two
+   waypoints;
+2. picks the costs: the viewpoint cost when the target shares the tracker's
+   ellipsoid (a one-ellipsoid route), waypoint 1 then the viewpoint cost when
+   it is in the adjacent one (two ellipsoids), else waypoint 1 then
+   waypoint 2; no assignment -> hold (brake to rest inside the current
+   ellipsoid);
+3. shifts the previous solution by one step (the warm start; a pursuit
+   rollout instead when that is at rest, see `initial_guess`), computes h_t
+   and h_e on it (`switching`), solves the parametric NLP;
+4. if that solve fails and the route had an alternative (the fresh plan vs
+   the previous ellipsoid pair) solves once more with it; then falls back to
+   the previous plan shifted (while it still has computed steps and still
+   matches the measured state), else brakes inside the current ellipsoid (a
+   braking solve of the same NLP, or the open-loop braking command if even
+   that fails).  Every fallback is counted by cause.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from .dynamics import STATE_DIM, braking_command, integrate_unicycle
 from .initial_guess import is_stationary, pursuit_rollout
 from .nlp import MpcConfig, MpcNlp, NlpParameters, NlpSolution
+from .route import Route, choose_route
 from .switching import (
     constraint_switch_index,
     cost_selector,
@@ -53,7 +58,7 @@ FALLBACK_CAUSES = (
     "timeout",  # wall-clock cap reached (only when max_solve_time_s > 0)
     "constraint_violation",  # reported success but the point violates the constraints
     "solver_exception",  # the solver raised
-    "unreachable_target",  # the planner found no path to the target
+    "unreachable_target",  # the planner found no route to the target
 )
 
 
@@ -70,12 +75,13 @@ class TargetObservation:
 @dataclass(frozen=True)
 class ControllerConfig:
     mpc: MpcConfig = field(default_factory=MpcConfig)
-    waypoint_radius_m: float = 0.5  # h_t: predicted knot this close to waypoint 1 switches to cost 2
-    visit_radius_m: float = 2.0  # viewing cone (h_t in viewpoint mode), as the coordinator's visit test
+    waypoint_radius_m: float = 0.5  # h_t: a predicted knot this close to waypoint 1 switches to cost 2
+    visit_radius_m: float = 2.0  # viewing cone for h_t in viewpoint mode (the coordinator's visit test)
     visit_half_angle_rad: float = math.pi / 6
+    route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
     plan_match_tol_m: float = 0.3  # a shifted plan is reused only if it predicted the position this well
     violation_tol: float = 1e-3  # largest bound/constraint violation accepted from a solve
-    guess_substeps: int = 4  # RK4 substeps when extending a guess
+    guess_substeps: int = 4  # RK4 substeps when extending or rolling out a guess
 
 
 @dataclass
@@ -87,14 +93,14 @@ class Trajectory:
 
 @dataclass
 class StepStats:
-    status: int
-    cause: str | None
-    solve_time_s: float  # wall time of the solves this tick (sum, incl. a braking solve)
-    iterations: int
-    cost_mode: str
+    status: int  # STATUS_OK / STATUS_SHIFTED / STATUS_BRAKE
+    cause: str | None  # fallback cause of this tick (None when status is OK)
+    solve_time_s: float  # wall time of this tick's solves (incl. a retry or a braking solve)
+    iterations: int  # solver iterations of this tick's solves
+    cost_mode: str  # one of COST_MODES, of the plan the command comes from
     h_t: int
     h_e: int
-    ellipsoids: tuple[int, int]  # (M_1, M_2) graph indices, -1 if none
+    ellipsoids: tuple[int, int]  # (M_1, M_2) graph indices the applied plan keeps to
     fallbacks_total: int
     fallbacks_by_cause: dict[str, int]
 
@@ -110,14 +116,26 @@ class ControlResult:
 class _Setup:
     mode: str
     ellipsoids: tuple[int, int]
-    waypoints: FloatArray  # (2, 2)
-    targets: FloatArray  # (2, N, 2)
+    waypoints: FloatArray  # (2, 2): goal of cost 1 and cost 2 in waypoint terms
+    targets: FloatArray  # (2, N, 2) predicted target of cost 1 and cost 2
     etas: FloatArray  # (2, N, 2)
-    eta_angles: FloatArray  # (N,) slot 1
-    slot_waypoint: FloatArray  # (2,)
-    slot_viewpoint: FloatArray  # (2,)
+    eta_angles: FloatArray  # (N,) of cost 1
+    slot_waypoint: FloatArray  # (2,) waypoint-term weight of cost 1, cost 2
+    slot_viewpoint: FloatArray  # (2,) viewpoint-term weight
     brake: float
     aim: FloatArray  # where cost 1 pulls (waypoint 1 or the desired viewpoint): goal of a pursuit guess
+
+
+@dataclass
+class _Applied:
+    """The plan being executed, with what it was solved for (reported again on a shifted fallback)."""
+
+    traj: Trajectory
+    fresh_steps: int  # leading steps that come from a solve (the rest is extrapolated)
+    mode: str
+    ellipsoids: tuple[int, int]
+    h_t: int
+    h_e: int
 
 
 class TrackerController:
@@ -130,8 +148,8 @@ class TrackerController:
         self.n = self.nlp.n
         self.dt = config.mpc.dt_s
         self.fallbacks_by_cause: dict[str, int] = {c: 0 for c in FALLBACK_CAUSES}
-        self._plan: Trajectory | None = None
-        self._fresh_steps = 0  # leading steps of _plan that come from a solve (not extrapolated)
+        self.route_retries = 0  # ticks saved by solving again with the alternative route
+        self._applied: _Applied | None = None
 
     @property
     def fallbacks_total(self) -> int:
@@ -139,60 +157,69 @@ class TrackerController:
 
     def reset(self) -> None:
         """Forget the previous plan (e.g. after the tracker was lost and rejoined)."""
-        self._plan = None
-        self._fresh_steps = 0
+        self._applied = None
 
     # ------------------------------------------------------------------ the tick
     def step(self, state: ArrayLike, targets: Sequence[TargetObservation]) -> ControlResult:
         x = np.asarray(state, dtype=np.float64).reshape(STATE_DIM).copy()
         guess = self._aligned_guess(x)
-        cause: str | None = None
-        try:
-            setup = self._setup(x, targets)
-        except PlanningError as exc:
-            log.warning("tracker cannot reach its target: %s", exc)
-            setup, cause = self._hold_setup(x), "unreachable_target"
-        if setup.mode != "hold" and (self._plan is None or is_stationary(guess.states)):
-            guess = self._pursuit_guess(x, setup.aim)
-        prm, h_t, h_e = self._parameters(x, setup, guess)
         solve_time, iterations = 0.0, 0
-        sol = None
-        if cause is None:
-            sol, cause = self._solve(prm, guess)
-            solve_time, iterations = sol.solve_time_s if sol else 0.0, sol.iterations if sol else 0
-        if cause is None and sol is not None:
-            return self._finish(x, Trajectory(sol.states, sol.controls, sol.helpers), self.n, STATUS_OK, None,
-                                solve_time, iterations, setup, h_t, h_e)
-        self.fallbacks_by_cause[cause] = self.fallbacks_by_cause.get(cause, 0) + 1
-        if self._plan is not None and self._fresh_steps >= 1 and self._plan_matches(x):
-            return self._finish(x, self._aligned(self._plan, x), self._fresh_steps, STATUS_SHIFTED, cause,
-                                solve_time, iterations, setup, h_t, h_e)
+        cause: str | None = None
+        setups: list[_Setup] = []
+        if targets:
+            try:
+                setups = self._target_setups(x, targets[0])
+            except PlanningError as exc:
+                log.warning("tracker cannot reach its target: %s", exc)
+                cause = "unreachable_target"
+        else:
+            setups = [self._hold_setup(x)]
+        for attempt, setup in enumerate(setups):
+            start = guess
+            if setup.mode != "hold" and (self._applied is None or is_stationary(guess.states)):
+                start = self._pursuit_guess(x, setup.aim)
+            prm, h_t, h_e = self._parameters(x, setup, start)
+            sol, why = self._solve(prm, start)
+            if sol is not None:
+                solve_time += sol.solve_time_s
+                iterations += max(sol.iterations, 0)
+            if why is None and sol is not None:
+                self.route_retries += attempt
+                applied = _Applied(Trajectory(sol.states, sol.controls, sol.helpers), self.n, setup.mode,
+                                   setup.ellipsoids, h_t, h_e)
+                return self._finish(x, applied, STATUS_OK, None, solve_time, iterations)
+            cause = cause or why
+        assert cause is not None
+        self.fallbacks_by_cause[cause] += 1
+        prev = self._applied
+        if prev is not None and prev.fresh_steps >= 1 and self._plan_matches(prev.traj, x):
+            shifted = _Applied(self._aligned(prev.traj, x), prev.fresh_steps, prev.mode, prev.ellipsoids,
+                               prev.h_t, prev.h_e)
+            return self._finish(x, shifted, STATUS_SHIFTED, cause, solve_time, iterations)
         hold = self._hold_setup(x)
-        hold_prm, _, hold_he = self._parameters(x, hold, guess)
-        brake_sol, brake_cause = self._solve(hold_prm, guess)
-        if brake_sol is not None:
-            solve_time += brake_sol.solve_time_s
-            iterations += brake_sol.iterations
-        if brake_cause is None and brake_sol is not None:
-            traj = Trajectory(brake_sol.states, brake_sol.controls, brake_sol.helpers)
-            return self._finish(x, traj, self.n, STATUS_BRAKE, cause, solve_time, iterations, hold, self.n + 1, hold_he)
-        traj = self._brake_rollout(x)
-        return self._finish(x, traj, 0, STATUS_BRAKE, cause, solve_time, iterations, hold, self.n + 1, hold_he)
+        prm, h_t, h_e = self._parameters(x, hold, guess)
+        sol, why = self._solve(prm, guess)
+        if sol is not None:
+            solve_time += sol.solve_time_s
+            iterations += max(sol.iterations, 0)
+        if why is None and sol is not None:
+            traj = Trajectory(sol.states, sol.controls, sol.helpers)
+        else:
+            traj = self._brake_rollout(x)
+        braking = _Applied(traj, self.n if why is None else 0, hold.mode, hold.ellipsoids, h_t, h_e)
+        return self._finish(x, braking, STATUS_BRAKE, cause, solve_time, iterations)
 
     # ------------------------------------------------------------------ pieces
-    def _finish(self, x: FloatArray, traj: Trajectory, fresh: int, status: int, cause: str | None,
-                solve_time: float, iterations: int, setup: _Setup, h_t: int, h_e: int) -> ControlResult:
-        accel = np.clip(traj.controls[0], -self._u_max(), self._u_max())
-        stats = StepStats(status, cause, solve_time, iterations, setup.mode, int(h_t), int(h_e), setup.ellipsoids,
-                          self.fallbacks_total, dict(self.fallbacks_by_cause))
-        predicted = traj.states.copy()
-        self._plan = self._shift(traj)
-        self._fresh_steps = max(fresh - 1, 0)
-        return ControlResult(np.array(accel), predicted, stats)
-
-    def _u_max(self) -> FloatArray:
+    def _finish(self, x: FloatArray, applied: _Applied, status: int, cause: str | None,
+                solve_time: float, iterations: int) -> ControlResult:
         lim = self.config.mpc.limits
-        return np.array([lim.a_max, lim.alpha_max])
+        accel = lim.clip_control(applied.traj.controls[0])
+        stats = StepStats(status, cause, solve_time, iterations, applied.mode, int(applied.h_t), int(applied.h_e),
+                          applied.ellipsoids, self.fallbacks_total, dict(self.fallbacks_by_cause))
+        predicted = applied.traj.states.copy()
+        self._applied = _Applied(self._shift(applied.traj), max(applied.fresh_steps - 1, 0), applied.mode,
+                                 applied.ellipsoids, max(applied.h_t - 1, 1), max(applied.h_e - 1, 1))
+        return ControlResult(accel, predicted, stats)
 
     def _solve(self, prm: NlpParameters, guess: Trajectory) -> tuple[NlpSolution | None, str | None]:
         """(solution, None) if usable, else (solution or None, fallback cause)."""
@@ -212,19 +239,21 @@ class TrackerController:
             return sol, "constraint_violation"
         return sol, None
 
-    def _setup(self, x: FloatArray, targets: Sequence[TargetObservation]) -> _Setup:
-        if not targets:
-            return self._hold_setup(x)
-        tgt = targets[0]
-        plan = self.planner.plan(x[:2], np.asarray(tgt.position, dtype=np.float64))
-        seq, wps = plan.ellipsoids, plan.waypoints
+    def _target_setups(self, x: FloatArray, target: TargetObservation) -> list[_Setup]:
+        """The setup of the chosen route, then (if any) of the alternative route to retry with."""
+        previous = self._applied.ellipsoids if self._applied is not None and self._applied.mode != "hold" else None
+        chosen, alternative = choose_route(self.planner, x[:2], target.position, previous,
+                                           self.config.mpc.level_max, self.config.route_switch_margin_m)
+        routes = [chosen] + ([alternative] if alternative is not None else [])
+        return [self._route_setup(r, target) for r in routes]
+
+    def _route_setup(self, route: Route, tgt: TargetObservation) -> _Setup:
+        seq, wps = route.ellipsoids, route.waypoints
         e1 = seq[0]
         e2 = seq[1] if len(seq) >= 2 else seq[0]
         wp1 = wps[0]
         wp2 = wps[1] if len(wps) >= 2 else wps[0]
         pos, etas, angles = predict_target(tgt.position, tgt.heading_rad, tgt.speed_mps, tgt.eta_rad, self.n, self.dt)
-        targets_arr = np.stack([pos, pos])
-        etas_arr = np.stack([etas, etas])
         aim = wp1
         if len(seq) == 1:
             mode, w_wp, w_vp = "viewpoint", [0.0, 0.0], [1.0, 1.0]
@@ -233,7 +262,7 @@ class TrackerController:
             mode, w_wp, w_vp = "adjacent", [1.0, 0.0], [0.0, 1.0]
         else:
             mode, w_wp, w_vp = "waypoint", [1.0, 1.0], [0.0, 0.0]
-        return _Setup(mode, (e1, e2), np.stack([wp1, wp2]), targets_arr, etas_arr, angles,
+        return _Setup(mode, (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]), angles,
                       np.array(w_wp), np.array(w_vp), 0.0, np.asarray(aim, dtype=np.float64))
 
     def _hold_setup(self, x: FloatArray) -> _Setup:
@@ -244,6 +273,7 @@ class TrackerController:
                       np.zeros(n), np.zeros(2), np.zeros(2), 1.0, x[:2].copy())
 
     def _parameters(self, x: FloatArray, setup: _Setup, guess: Trajectory) -> tuple[NlpParameters, int, int]:
+        """NLP parameters for ``setup``, with h_t and h_e computed on the guess (the shifted previous plan)."""
         ells = self.planner.graph.ellipsoids
         m1, m2 = ells[setup.ellipsoids[0]], ells[setup.ellipsoids[1]]
         same = setup.ellipsoids[0] == setup.ellipsoids[1]
@@ -259,12 +289,12 @@ class TrackerController:
             h_t = waypoint_switch_index(knots, setup.waypoints[0], self.config.waypoint_radius_m)
         knot_active, inner_active = ellipsoid_activity(h_e, self.n, same)
         start_levels = np.array([m1.level(x[:2])[0], m2.level(x[:2])[0]])
-        # The funnel may only loosen ellipsoid 2 while the tracker is inside it (else it could admit points
-        # outside both); ellipsoid 1 is the tracker's own (or nearest) one.
+        # The recovery funnel may loosen ellipsoid 2 only while the tracker is inside it (else it could admit
+        # points outside both); ellipsoid 1 is the tracker's own (or, outside all, the nearest) one.
         if start_levels[1] > 1.0:
             start_levels[1] = lmax
         slot = np.where(cost_selector(h_t, self.n) > 0.5, 0, 1)  # cost l^1 before h_t, l^2 from it on
-        knots_idx = np.arange(self.n)
+        knot = np.arange(self.n)
         prm = NlpParameters(
             x_init=x,
             ellipsoid_centers=np.stack([m1.center, m2.center]),
@@ -273,8 +303,8 @@ class TrackerController:
             inner_active=inner_active,
             knot_goals=setup.waypoints[slot],
             knot_waypoint_weight=setup.slot_waypoint[slot],
-            knot_targets=setup.targets[slot, knots_idx],
-            knot_etas=setup.etas[slot, knots_idx],
+            knot_targets=setup.targets[slot, knot],
+            knot_etas=setup.etas[slot, knot],
             knot_viewpoint_weight=setup.slot_viewpoint[slot],
             start_levels=start_levels,
             brake=setup.brake,
@@ -293,40 +323,41 @@ class TrackerController:
         return Trajectory(states, traj.controls.copy(), helpers)
 
     def _aligned_guess(self, x: FloatArray) -> Trajectory:
-        if self._plan is None:
+        if self._applied is None:
             return self._brake_rollout(x)
-        return self._aligned(self._plan, x)
+        return self._aligned(self._applied.traj, x)
 
-    def _plan_matches(self, x: FloatArray) -> bool:
-        assert self._plan is not None
-        return bool(np.linalg.norm(self._plan.states[0, :2] - x[:2]) <= self.config.plan_match_tol_m)
+    def _plan_matches(self, traj: Trajectory, x: FloatArray) -> bool:
+        return bool(np.linalg.norm(traj.states[0, :2] - x[:2]) <= self.config.plan_match_tol_m)
 
     def _shift(self, traj: Trajectory) -> Trajectory:
         """The plan one step later: drop stage 0, extend the tail with zero control (coasting)."""
         zero = np.zeros(2)
-        last = integrate_unicycle(traj.states[-1], zero, self.dt, self.config.guess_substeps, self.config.mpc.limits)
+        sub, lim = self.config.guess_substeps, self.config.mpc.limits
+        last = integrate_unicycle(traj.states[-1], zero, self.dt, sub, lim)
         states = np.vstack([traj.states[1:], last])
         controls = np.vstack([traj.controls[1:], zero])
-        tail = self.nlp.scheme.helper_guess(traj.states[-1], zero, self.config.guess_substeps)
+        tail = self.nlp.scheme.helper_guess(traj.states[-1], zero, sub).reshape(1, self.nlp.nz)
         helpers = np.vstack([traj.helpers[1:], tail])
         return Trajectory(states, controls, helpers)
 
     def _pursuit_guess(self, x: FloatArray, aim: FloatArray) -> Trajectory:
         lim, sub = self.config.mpc.limits, self.config.guess_substeps
         states, controls = pursuit_rollout(x, aim, self.n, self.dt, lim, sub)
-        helpers = np.stack([self.nlp.scheme.helper_guess(states[k], controls[k], sub) for k in range(self.n)])
-        return Trajectory(states, controls, helpers.reshape(self.n, self.nlp.nz))
+        return Trajectory(states, controls, self._helpers_along(states, controls))
 
     def _brake_rollout(self, x: FloatArray) -> Trajectory:
         """Open-loop braking from x (the last-resort command and the cold-start guess)."""
-        lim = self.config.mpc.limits
+        lim, sub = self.config.mpc.limits, self.config.guess_substeps
         states = np.empty((self.n + 1, STATE_DIM))
         controls = np.empty((self.n, 2))
-        helpers = np.empty((self.n, self.nlp.nz))
         states[0] = x
         for k in range(self.n):
-            u = braking_command(states[k], self.dt, lim)
-            controls[k] = u
-            helpers[k] = self.nlp.scheme.helper_guess(states[k], u, self.config.guess_substeps)
-            states[k + 1] = integrate_unicycle(states[k], u, self.dt, self.config.guess_substeps, lim)
-        return Trajectory(states, controls, helpers)
+            controls[k] = braking_command(states[k], self.dt, lim)
+            states[k + 1] = integrate_unicycle(states[k], controls[k], self.dt, sub, lim)
+        return Trajectory(states, controls, self._helpers_along(states, controls))
+
+    def _helpers_along(self, states: FloatArray, controls: FloatArray) -> FloatArray:
+        sub = self.config.guess_substeps
+        rows = [self.nlp.scheme.helper_guess(states[k], controls[k], sub) for k in range(self.n)]
+        return np.asarray(rows, dtype=np.float64).reshape(self.n, self.nlp.nz)

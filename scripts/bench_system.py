@@ -1,0 +1,156 @@
+#!/usr/bin/env python3
+"""Whole-system speed: 4 trackers, 15 targets, lockstep, simulated seconds per wall second.
+
+  python scripts/bench_system.py [--duration 625] [--seed 1] [--map jagged] [--out DIR]
+
+Runs the launcher (no scoring) and samples the CPU time of every thread of every node from
+/proc while the world runs.  Split of the run's time:
+  MPC solves     sum of solve_time_s of /tracker_<i>/mpc_stats (from the bag)
+  Python         CPU of each node's main thread (Python, rclpy executor, message conversion,
+                 planning; for trackers minus the solve time)
+  middleware     CPU of the other threads (Fast DDS transport and event threads)
+  waiting        2 cores x wall time minus all the CPU above (lockstep latency, idle cores)
+Bar: >= 5x real time (a 625 s run in <= 125 s wall).  The baseline in the same run is real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import sys
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+from ellipsoid_map.cli import cli_main
+from monitoring_bringup.launcher import Mission, MissionConfig
+from monitoring_bringup.run_params import RunSettings
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+BAR_RTF = 5.0
+
+
+def thread_cpu(pid: int) -> dict[int, tuple[str, float]]:
+    """tid -> (thread name, CPU seconds) of every thread of every process in pid's group."""
+    out: dict[int, tuple[str, float]] = {}
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            fields = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+            if int(fields[2]) != pid:  # field 5 (pgrp) of /proc/<pid>/stat
+                continue
+            for task in (proc / "task").iterdir():
+                tfields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+                name = (task / "comm").read_text().strip()
+                kind = "main" if task.name == proc.name else name
+                out[int(task.name)] = (kind, (int(tfields[11]) + int(tfields[12])) / CLK_TCK)
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
+
+
+class Sampler(threading.Thread):
+    """Keeps the newest CPU reading of every thread of every child while the world runs."""
+
+    def __init__(self, mission: Mission) -> None:
+        super().__init__(daemon=True)
+        self.mission = mission
+        self.cpu: dict[str, dict[int, tuple[str, float]]] = defaultdict(dict)
+        self.start_cpu: dict[str, dict[int, float]] = {}
+        self.world_start = self.world_end = 0.0
+        self.stop_flag = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop_flag.is_set():
+            world = self.mission.children.get("world")
+            if world is not None and not self.world_start:
+                self.world_start = time.monotonic()
+                # CPU spent before the world started (start-up, solver build) is not run time.
+                self.start_cpu = {n: {t: c for t, (_, c) in thread_cpu(ch.pid).items()}
+                                  for n, ch in self.mission.children.items()}
+            for name, child in list(self.mission.children.items()):
+                if child.poll() is None:
+                    self.cpu[name].update(thread_cpu(child.pid))
+            if world is not None and world.poll() is not None and not self.world_end:
+                self.world_end = time.monotonic()
+            time.sleep(0.25)
+
+    def run_cpu(self, name: str) -> tuple[float, float]:
+        """(main-thread CPU s, other-thread CPU s) of a node during the run."""
+        before = self.start_cpu.get(name, {})
+        main = other = 0.0
+        for tid, (kind, cpu) in self.cpu[name].items():
+            used = cpu - before.get(tid, 0.0)
+            if kind == "main":
+                main += used
+            else:
+                other += used
+        return main, other
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration", type=float, default=625.0)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--map", default="jagged")
+    parser.add_argument("--out", type=Path, default=Path("/tmp/bench_system"))
+    args = parser.parse_args(argv)
+    out = args.out / f"run_{int(time.time())}"
+    settings = RunSettings(map_file=args.map, method="dynamic-ellipsoid", num_trackers=4, num_targets=15,
+                           duration_s=args.duration, seed=args.seed)
+    mission = Mission(MissionConfig(settings=settings, out_dir=out, score=False), io.StringIO())
+    sampler = Sampler(mission)
+    sampler.start()
+    result = mission.run()
+    sampler.stop_flag.set()
+    sampler.join()
+    if not result.completed:
+        print(f"run did not complete ({result.stop_reason}); logs in {out / 'logs'}", file=sys.stderr)
+        return 1
+    from monitoring_bringup.run_data import load_run
+
+    run = load_run(out, with_plans=False)
+    wall = sampler.world_end - sampler.world_start
+    ticks = len(run.ticks)
+    sim = (ticks - 1) * run.dt_s
+    rtf = sim / wall
+    solve = [sum(float(s.solve_time_s) for s in per) for per in run.mpc_stats]
+    rows = []
+    total_cpu = 0.0
+    for name in mission.children:
+        main_cpu, other_cpu = sampler.run_cpu(name)
+        total_cpu += main_cpu + other_cpu
+        mpc = solve[int(name.split("_")[1])] if name.startswith("tracker_") else 0.0
+        rows.append((name, mpc, main_cpu - mpc, other_cpu))
+    cores = os.cpu_count() or 1
+    mpc_all = sum(r[1] for r in rows)
+    py_all = sum(r[2] for r in rows)
+    mw_all = sum(r[3] for r in rows)
+    waiting = cores * wall - total_cpu
+    print(f"# system benchmark: {args.map}, 4 trackers, 15 targets, lockstep, seed {args.seed}")
+    print(f"command: python scripts/bench_system.py --duration {args.duration:g} --seed {args.seed} --map {args.map}")
+    print(f"simulated {sim:.1f} s ({ticks} ticks) in {wall:.1f} s wall -> {rtf:.2f}x real time "
+          f"(bar {BAR_RTF:g}x: {'PASS' if rtf >= BAR_RTF else 'FAIL'}); {1e3 * wall / ticks:.1f} ms wall per tick")
+    print(f"{'node':<12}{'MPC solve s':>12}{'Python s':>10}{'middleware s':>14}   (CPU seconds during the run)")
+    for name, mpc, py, mw in rows:
+        print(f"{name:<12}{mpc:>12.1f}{py:>10.1f}{mw:>14.1f}")
+    print(f"{'all':<12}{mpc_all:>12.1f}{py_all:>10.1f}{mw_all:>14.1f}")
+    budget = cores * wall
+    print(f"share of {cores} cores x {wall:.1f} s = {budget:.1f} core-s: MPC {100 * mpc_all / budget:.0f}%, "
+          f"Python {100 * py_all / budget:.0f}%, middleware {100 * mw_all / budget:.0f}%, "
+          f"waiting/idle {100 * waiting / budget:.0f}%")
+    stats = [s for per in run.mpc_stats for s in per]
+    times = sorted(float(s.solve_time_s) for s in stats)
+    if times:
+        print(f"MPC solve time per call: mean {1e3 * sum(times) / len(times):.1f} ms, "
+              f"median {1e3 * times[len(times) // 2]:.1f} ms, max {1e3 * times[-1]:.1f} ms over {len(times)} solves")
+    print(f"bag: {result.bag_dir}")
+    return 0 if rtf >= BAR_RTF else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,185 @@
+"""The whole system through the launcher: 4 trackers, 15 targets, jagged, 30 s of simulated time.
+
+One module-scoped run (scored: JSON, table, figures, animation) is shared by the assertions; a
+second run with the same seed (not scored) checks determinism; a third is interrupted with SIGINT.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ellipsoid_map.codec import coordinator_msgs
+from ellipsoid_map.codec.sim_time import DT_NS
+from monitoring_bringup.bag_reading import Bag, open_bag
+from monitoring_bringup.contract import contract_topics
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[1]
+RUN = REPO / "scripts" / "run_mission.py"
+TRACKERS, TARGETS, DURATION_S, SEED = 4, 15, 30.0, 7
+TICKS = int(round(DURATION_S / 0.125))
+
+
+def launch(out: Path, env: dict[str, str], *extra: str) -> subprocess.Popen:
+    cmd = [sys.executable, str(RUN), "--map", "jagged", "--method", "dynamic-ellipsoid",
+           "--trackers", str(TRACKERS), "--targets", str(TARGETS), "--duration", str(DURATION_S),
+           "--seed", str(SEED), "--out", str(out), *extra]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def run_to_end(out: Path, env: dict[str, str], *extra: str) -> str:
+    proc = launch(out, env, *extra)
+    text, _ = proc.communicate(timeout=900)
+    assert proc.returncode == 0, text
+    return text
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
+    import os
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    root = tmp_path_factory.mktemp("system")
+    t0 = time.monotonic()
+    first_out = run_to_end(root / "first", env)
+    t1 = time.monotonic()
+    run_to_end(root / "second", env, "--no-score")
+    return {"first": root / "first", "second": root / "second", "first_output": first_out,
+            "wall_s": (t1 - t0)}
+
+
+@pytest.fixture(scope="module")
+def bag(runs: dict[str, object]) -> Bag:
+    return open_bag(runs["first"])  # type: ignore[arg-type]
+
+
+def ticks_of(bag: Bag, topic: str) -> list[int]:
+    return [m.log_time_ns // DT_NS for m in bag.messages(topic)]
+
+
+def test_every_contract_topic_is_in_the_bag(bag: Bag) -> None:
+    for spec in contract_topics(TRACKERS):
+        assert spec.name in bag.topics, spec.name
+        assert bag.topics[spec.name].type_name == spec.type_name
+        assert bag.topics[spec.name].message_count > 0, spec.name
+    for spec in contract_topics(TRACKERS):
+        if spec.qos_kind == "latched":
+            assert bag.topics[spec.name].offered_qos_profiles[0]["durability"] == "transient_local"
+
+
+def test_ticks_are_contiguous(bag: Bag) -> None:
+    expected = list(range(TICKS + 1))
+    assert ticks_of(bag, "/clock") == expected
+    assert ticks_of(bag, "/targets/poses") == expected
+    assert ticks_of(bag, "/targets/viewpoints") == expected
+    for i in range(TRACKERS):
+        assert ticks_of(bag, f"/tracker_{i}/odom") == expected
+        # Every tracker answered every tick (the last one too: the launcher waits for quiet).
+        assert ticks_of(bag, f"/tracker_{i}/cmd_accel") == expected
+        assert ticks_of(bag, f"/tracker_{i}/mpc_stats") == expected
+        assert ticks_of(bag, f"/tracker_{i}/assignment") == expected
+
+
+def test_at_least_one_visit_and_safe(bag: Bag, runs: dict[str, object]) -> None:
+    visits = [coordinator_msgs.decode_visit(m) for _, m in bag.decoded("/coordinator/visits")]
+    assert len(visits) >= 1
+    score = json.loads((Path(runs["first"]) / "score" / "score.json").read_text())  # type: ignore[arg-type]
+    assert score["safety"]["samples_inside_obstacles"] == 0
+    assert score["safety"]["min_clearance_m"] > 0
+
+
+def test_score_is_consistent_with_the_bag(bag: Bag, runs: dict[str, object]) -> None:
+    out = Path(runs["first"]) / "score"  # type: ignore[arg-type]
+    score = json.loads((out / "score.json").read_text())
+    visits = [coordinator_msgs.decode_visit(m) for _, m in bag.decoded("/coordinator/visits")]
+    events = {(v.tick, v.tracker, v.target) for v in visits}
+    assert score["visits"]["topic_events"] == len(events)
+    assert (score["first_tick"], score["last_tick"]) == (0, TICKS)
+    assert score["sim_duration_s"] == pytest.approx(DURATION_S)
+    assert (score["num_trackers"], score["num_targets"], score["method"], score["seed"]) == (
+        TRACKERS, TARGETS, "dynamic-ellipsoid", SEED)
+    assert score["safety"]["tracker_samples"] == sum(
+        bag.topics[f"/tracker_{i}/odom"].message_count for i in range(TRACKERS))
+    visited = {v.target for v in visits}
+    per_target = score["monitoring"]["per_target"]
+    assert {t["target"] for t in per_target if t["visited_ticks"] > 0} == visited
+    assert score["monitoring"]["targets_never_visited"] == TARGETS - len(visited)
+    for t in per_target:
+        ticks = sorted({v.tick for v in visits if v.target == t["target"]})
+        assert t["visited_ticks"] == len(ticks)
+        if ticks:
+            assert t["first_visit_s"] == pytest.approx(ticks[0] * 0.125)
+    # The online visit test and the offline recomputation from the recorded poses agree.
+    assert score["visits"]["matching"] >= 0.9 * score["visits"]["topic_events"]
+    mpc = score["mpc"][-1]
+    assert mpc["solves"] == sum(bag.topics[f"/tracker_{i}/mpc_stats"].message_count for i in range(TRACKERS))
+    for name in ("score.txt", "trajectories.png", "ages.png", "boxplots.png", "animation.gif"):
+        assert (out / name).stat().st_size > 0, name
+    text = str(runs["first_output"])
+    assert re.search(r"bag: +\S+/first/bag", text) and "animation.gif" in text
+
+
+def _run_data(bag: Bag) -> dict[str, list[tuple[int, bytes]]]:
+    """(log time, data) per topic; MPC statistics without their wall-clock solve time; latched
+    topics without log time (filed under the newest /clock, which depends on arrival order)."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from ellipsoid_map.codec.tracker_msgs import decode_mpc_stats
+
+    latched = {s.name for s in contract_topics(TRACKERS) if s.qos_kind == "latched"}
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    for topic in bag.topics:
+        msgs = bag.messages(topic)
+        if topic.endswith("/mpc_stats"):
+            rows = []
+            for m in msgs:
+                stats = decode_mpc_stats(deserialize_message(m.data, Float64MultiArray))
+                rows.append((m.log_time_ns, repr({**vars(stats), "solve_time_s": None}).encode()))
+            out[topic] = rows
+        else:
+            out[topic] = [(0 if topic in latched else m.log_time_ns, m.data) for m in msgs]
+    return out
+
+
+def test_same_seed_gives_identical_bags(bag: Bag, runs: dict[str, object]) -> None:
+    other = open_bag(runs["second"])  # type: ignore[arg-type]
+    assert set(other.topics) == set(bag.topics)
+    a, b = _run_data(bag), _run_data(other)
+    for topic in sorted(a):
+        assert len(a[topic]) == len(b[topic]), topic
+        first_diff = next((k for k, (x, y) in enumerate(zip(a[topic], b[topic])) if x != y), None)
+        assert first_diff is None, f"{topic} differs first at message {first_diff}"
+
+
+def test_sigint_mid_run_leaves_a_valid_bag_and_no_process(tmp_path: Path) -> None:
+    import os
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    out = tmp_path / "interrupted"
+    proc = launch(out, env)
+    lines: list[str] = []
+    deadline = time.monotonic() + 600
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line)
+        if "world started" in line or time.monotonic() > deadline:
+            break
+    time.sleep(3.0)  # mid-run
+    proc.send_signal(signal.SIGINT)
+    rest, _ = proc.communicate(timeout=120)
+    text = "".join(lines) + rest
+    assert proc.returncode == 130, text
+    bag = open_bag(out)
+    assert bag.topics["/clock"].message_count > 0
+    ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
+    assert str(out) not in ps, ps
