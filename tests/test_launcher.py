@@ -100,7 +100,7 @@ def test_node_commands(tmp_path: Path) -> None:
     assert modules == ["monitoring_bringup.recorder_node", "ellipsoid_map.node", "coordinator.node",
                        "tracker_mpc.node", "tracker_mpc.node", "target_sim.node"]
     assert all(str(tmp_path / "params.yaml") in s.argv for s in specs)
-    assert "__node:=tracker_1" in specs[4].argv
+    assert "__ns:=/tracker_1" in specs[4].argv and "tracker_index:=1" in specs[4].argv
 
 
 @pytest.mark.parametrize(

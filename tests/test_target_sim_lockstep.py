@@ -105,8 +105,8 @@ def test_realtime_hold_uses_the_newest_command_until_it_goes_stale() -> None:
     kinds = {(e.tracker, e.kind) for e in events}
     assert (0, EventKind.LOST) in kinds and (1, EventKind.MISSED) in kinds
     assert h.live == [1]
-    event = h.on_command(0, 42, U, 11.0)
-    assert event is not None and event.kind is EventKind.REJOINED
+    event = h.on_command(0, 10, U, 11.0)
+    assert event is not None and event.kind is EventKind.REJOINED and event.tick == 10
     cmds, events = h.commands(11, 11.1)  # tracker 1: its second timeout interval -> lost
     np.testing.assert_array_equal(cmds[0], U)
     assert [(e.tracker, e.kind) for e in events] == [(1, EventKind.MISSED), (1, EventKind.LOST)]

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers.stub_controller import stub_command
+from helpers.stub_controller import read_record, stub_command
 
 from ellipsoid_map.codec import qos, sim_time, world_msgs
 from target_sim.plants import braking_command, step_plant
@@ -65,11 +65,15 @@ def procs(ros_env: dict[str, str], tmp_path: Path) -> Iterator[Processes]:
 
 
 class Observer:
-    """In-test rclpy node (own Context) recording everything the world publishes."""
+    """In-test rclpy node (own Context): /clock, odometry and /run/config as it sees them.
+
+    A passive subscriber is not in the lockstep, so when it stalls the world's depth-10 writer
+    history may overwrite samples it has not fetched: exact per-tick checks use the stub
+    controllers' records instead (they cannot fall behind).
+    """
 
     def __init__(self, num_trackers: int) -> None:
         import rclpy
-        from geometry_msgs.msg import PoseArray
         from nav_msgs.msg import Odometry
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -84,8 +88,6 @@ class Observer:
         self.executor.add_node(self.node)
         self.clock: list[int] = []
         self.odom: list[dict[int, np.ndarray]] = [{} for _ in range(num_trackers)]
-        self.poses: dict[int, np.ndarray] = {}
-        self.viewpoints: dict[int, np.ndarray] = {}
         self.run_config: dict | None = None
         n = self.node
         n.create_subscription(Clock, "/clock", self._clock, 1000)
@@ -93,8 +95,6 @@ class Observer:
             n.create_subscription(
                 Odometry, f"/tracker_{i}/odom", lambda m, i=i: self._odom(i, m), qos.LOCKSTEP
             )
-        n.create_subscription(PoseArray, "/targets/poses", self._poses, qos.LOCKSTEP)
-        n.create_subscription(PoseArray, "/targets/viewpoints", self._viewpoints, qos.LOCKSTEP)
         n.create_subscription(String, "/run/config", self._config, qos.LATCHED)
 
     def _clock(self, msg) -> None:  # noqa: ANN001
@@ -103,14 +103,6 @@ class Observer:
     def _odom(self, i: int, msg) -> None:  # noqa: ANN001
         tick, state = world_msgs.decode_odom(msg)
         self.odom[i][tick] = state
-
-    def _poses(self, msg) -> None:  # noqa: ANN001
-        tick, pos, _ = world_msgs.decode_target_poses(msg)
-        self.poses[tick] = pos
-
-    def _viewpoints(self, msg) -> None:  # noqa: ANN001
-        tick, view, _ = world_msgs.decode_viewpoints(msg)
-        self.viewpoints[tick] = view
 
     def _config(self, msg) -> None:  # noqa: ANN001
         self.run_config = world_msgs.decode_run_config(msg)
@@ -179,13 +171,16 @@ def contiguous(ticks: list[int]) -> bool:
     return ticks == list(range(ticks[0], ticks[0] + len(ticks)))
 
 
+def _matches(state: np.ndarray, expected: np.ndarray) -> bool:
+    d = state - expected
+    d[2] = math.remainder(d[2], 2 * math.pi)
+    return bool(np.max(np.abs(d)) < 1e-9)
+
+
 def transition_kind(before: np.ndarray, after: np.ndarray, tick: int, index: int) -> str:
     """Which command took the plant from odom k to odom k+1: 'stub', 'brake', or 'other'."""
     for kind, u in (("stub", stub_command(tick, index)), ("brake", braking_command(before, DT))):
-        expected = step_plant(before, u, DT, SUBSTEPS)
-        d = after - expected
-        d[2] = math.remainder(d[2], 2 * math.pi)
-        if np.max(np.abs(d)) < 1e-9:
+        if _matches(after, step_plant(before, u, DT, SUBSTEPS)):
             return kind
     return "other"
 
@@ -200,11 +195,15 @@ def runs(ticks: list[int]) -> list[list[int]]:
     return out
 
 
+def odom_of(record: dict) -> dict[int, np.ndarray]:
+    return {k: np.array(v) for k, v in record["odom"].items()}
+
+
 def run_kill_scenario(
     procs: Processes, obs: Observer, tmp_path: Path, duration_s: float, stub0_delay_s: float, rejoin: bool
 ) -> None:
     """2 stub controllers; SIGKILL tracker 1's at tick >= 24; optionally restart it once it is lost."""
-    seed = 11
+    seed, lost_after = 11, 2
     total = int(duration_s / DT)
     map_file = write_map(tmp_path)
     params = write_params(
@@ -212,61 +211,76 @@ def run_kill_scenario(
         # use_sim_time as the launcher sets it for every node: the world must still time out on wall time.
         {"map_file": str(map_file), "num_trackers": 2, "num_targets": 3, "seed": seed, "method": "dynamic",
          "duration_s": duration_s, "use_sim_time": True},
-        {"cmd_timeout_s": 0.5, "startup_timeout_s": 60.0, "lost_after": 2, "progress_period_s": 5.0,
+        {"cmd_timeout_s": 0.5, "startup_timeout_s": 60.0, "lost_after": lost_after, "progress_period_s": 5.0,
          "plant_substeps": SUBSTEPS},
     )
+    rec = {name: tmp_path / f"{name}.jsonl" for name in ("stub0", "stub1", "stub1_again")}
     procs.start("map", map_argv(map_file))
     # Tracker 0 answers after a delay: paces the run so the kill (and a restart) land mid-run.
-    procs.start("stub0", [sys.executable, str(STUB), "0", "--delay-s", str(stub0_delay_s)])
-    stub1 = procs.start("stub1", [sys.executable, str(STUB), "1"])
+    delay = ["--delay-s", str(stub0_delay_s)]
+    procs.start("stub0", [sys.executable, str(STUB), "0", *delay, "--record", str(rec["stub0"])])
+    stub1 = procs.start("stub1", [sys.executable, str(STUB), "1", "--record", str(rec["stub1"])])
     world = procs.start("world", world_argv(params))
 
-    obs.spin_until(lambda: len(obs.clock) > 0 and obs.clock[-1] >= 24, 90, "tick 24 on /clock")
+    # Progress as tracker 0's controller sees it (in the lockstep, so never behind by more than a tick).
+    def tick0() -> int:
+        return max(read_record(str(rec["stub0"]))["odom"], default=-1)
+
+    obs.spin_until(lambda: tick0() >= 24, 90, "odometry tick 24 at tracker 0's controller")
     stub1.send_signal(signal.SIGKILL)
     stub1.wait(timeout=10)
-    killed_at = obs.clock[-1]
+    killed_at = tick0()  # odom k was out: every command before k had arrived
     wait_for_log(procs, "world", "tracker_1 lost", obs, 30)
     if rejoin:
-        lost_clock = obs.clock[-1]
-        obs.spin_until(lambda: obs.clock[-1] >= lost_clock + 8, 30, "the clock to go on without tracker_1")
-        procs.start("stub1_again", [sys.executable, str(STUB), "1"])
+        lost_tick = tick0()
+        obs.spin_until(lambda: tick0() >= lost_tick + 8, 30, "the run to go on without tracker_1")
+        procs.start("stub1_again", [sys.executable, str(STUB), "1", "--record", str(rec["stub1_again"])])
         wait_for_log(procs, "world", "tracker_1 rejoined", obs, 60)
     obs.spin_until(lambda: world.poll() is not None, 120, "the world to finish")
     obs.spin_for(0.5)  # drain
+    procs.stop_all()  # stubs flush and exit
 
     log = procs.log("world")
     assert world.returncode == 0, log
     assert f"finished: tick {total}" in log
     assert "world ready" in log and "tick 40, sim time 5.000 s" in log
-    assert log.count("tracker_1 missed its cmd_accel") >= 2
     assert "tracker_0 missed" not in log and "tracker_0 lost" not in log
 
-    # The clock ran to the end in contiguous ticks, through the kill.
-    assert contiguous(obs.clock) and obs.clock[0] <= 1 and obs.clock[-1] == total
-    assert killed_at < total - 8
-    assert sorted(obs.poses) == list(range(total + 1)) == sorted(obs.viewpoints)
+    # Tracker 0's controller saw every tick of /clock, poses, viewpoints and its odometry, to the end,
+    # and each step applied exactly its command.
+    r0 = read_record(str(rec["stub0"]))
+    clock = sorted(r0["clock"])
+    assert contiguous(clock) and clock[0] <= 1 and clock[-1] == total
+    assert sorted(r0["poses"]) == list(range(total + 1)) == sorted(r0["viewpoints"])
+    odom0 = odom_of(r0)
+    assert sorted(odom0) == list(range(total + 1))
+    assert [transition_kind(odom0[k], odom0[k + 1], k, 0) for k in range(total)] == ["stub"] * total
 
-    # Tracker 0: every tick's odometry, and each step applied exactly its stub's command.
-    t0 = sorted(obs.odom[0])
-    assert t0 == list(range(total + 1))
-    kinds0 = [transition_kind(obs.odom[0][k], obs.odom[0][k + 1], k, 0) for k in t0[:-1]]
-    assert kinds0 == ["stub"] * total
-
-    # Tracker 1: odometry until lost (then none while lost), again after a rejoin.
-    segments = runs(sorted(obs.odom[1]))
-    assert len(segments) == (2 if rejoin else 1), segments
-    before = segments[0]
-    assert before[0] == 0 and killed_at <= before[-1] < total
-    kinds_before = [transition_kind(obs.odom[1][k], obs.odom[1][k + 1], k, 1) for k in before[:-1]]
-    assert "other" not in kinds_before
-    # /clock k was out, so every command before k had arrived: all applied up to the kill.
-    assert kinds_before[:killed_at] == ["stub"] * killed_at
-    assert kinds_before[-1] == "brake"  # the missed ticks brake
+    # Tracker 1 until the kill: every tick, its commands applied.
+    odom1 = odom_of(read_record(str(rec["stub1"])))
+    t1 = sorted(odom1)
+    assert t1 == list(range(len(t1))) and t1[-1] >= killed_at - 1
+    assert [transition_kind(odom1[k], odom1[k + 1], k, 1) for k in t1[:-1]] == ["stub"] * (len(t1) - 1)
+    # Then lost_after timeouts: braking steps, the lost warning at the last published odometry L.
+    # (The observer may join late, but the last 10 odometry samples before the loss stay in the
+    # world's transient-local history, since nothing else is published on that topic while lost.)
+    seen1 = obs.odom[1]
+    last = max(k for k in seen1 if not rejoin or k <= t1[-1] + lost_after)
+    assert killed_at <= last < total - 8
+    assert log.count("tracker_1 missed its cmd_accel") >= lost_after
+    assert f"tracker_1 lost after {lost_after} missed ticks (tick {last})" in log
+    for k in range(last - lost_after + 1, last):
+        assert transition_kind(seen1[k], seen1[k + 1], k, 1) == "brake", k
     if rejoin:
-        after = segments[1]
-        assert after[-1] == total
-        kinds_after = [transition_kind(obs.odom[1][k], obs.odom[1][k + 1], k, 1) for k in after[:-1]]
-        assert kinds_after and set(kinds_after) == {"stub"}  # waited for again and its commands applied
+        # While lost no odometry; after the rejoin every tick again, with its commands applied.
+        odom1b = odom_of(read_record(str(rec["stub1_again"])))
+        resumed = sorted(k for k in odom1b if k > last)
+        assert resumed and contiguous(resumed) and resumed[-1] == total and resumed[0] > last + 1
+        assert not any(last < k < resumed[0] for k in seen1)
+        kinds = [transition_kind(odom1b[k], odom1b[k + 1], k, 1) for k in resumed[:-1]]
+        assert kinds == ["stub"] * (len(resumed) - 1)
+    else:
+        assert max(seen1) == last  # never published again
 
     cfg = obs.run_config
     assert cfg is not None
@@ -274,9 +288,8 @@ def run_kill_scenario(
     assert cfg["num_trackers"] == 2 and cfg["num_targets"] == 3
     assert cfg["method"] == "dynamic" and cfg["dt_s"] == DT and cfg["cmd_timeout_s"] == 0.5
     assert cfg["total_ticks"] == total and len(cfg["initial_tracker_poses"]) == 2
-    np.testing.assert_array_equal(
-        np.array(cfg["initial_tracker_poses"])[:, :2], [obs.odom[0][0][:2], obs.odom[1][0][:2]]
-    )
+    initial = np.array(cfg["initial_tracker_poses"])
+    np.testing.assert_array_equal(initial[:, :2], [odom0[0][:2], odom1[0][:2]])
 
 
 def test_lockstep_with_stub_controllers_survives_a_killed_controller(
@@ -334,13 +347,11 @@ def test_realtime_mode_advances_at_wall_rate_with_the_newest_commands(
     assert "tracker_1 lost" in log and "tracker_0 lost" not in log
     assert obs.clock[-1] == total
     # Zero-order hold: each step of tracker 0 used one of its stub's commands (or braked before the first).
-    t0 = sorted(obs.odom[0])
-    for k in t0[:-1]:
-        before, after = obs.odom[0][k], obs.odom[0][k + 1]
-        ok = any(
-            np.max(np.abs(np.r_[d[:2], math.remainder(d[2], 2 * math.pi), d[3:]])) < 1e-9
-            for u in [braking_command(before, DT)] + [stub_command(j, 0) for j in range(k + 1)]
-            for d in [after - step_plant(before, u, DT, 4)]
-        )
-        assert ok, k
+    seen0 = obs.odom[0]
+    pairs = [k for k in sorted(seen0) if k + 1 in seen0]  # the observer may miss samples (see Observer)
+    assert len(pairs) >= total // 2
+    for k in pairs:
+        before, after = seen0[k], seen0[k + 1]
+        candidates = [braking_command(before, DT)] + [stub_command(j, 0) for j in range(k + 1)]
+        assert any(_matches(after, step_plant(before, u, DT, SUBSTEPS)) for u in candidates), k
     assert "tracker_0 missed" not in log

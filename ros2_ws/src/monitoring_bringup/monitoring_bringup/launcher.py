@@ -103,8 +103,9 @@ def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path
         ChildSpec("coordinator", [py, "-m", "coordinator.node", *ros]),
     ]
     for i in range(cfg.settings.num_trackers):
+        # Node `tracker_mpc` in namespace /tracker_<i>: its relative topics become /tracker_<i>/...
         specs.append(ChildSpec(f"tracker_{i}", [py, "-m", "tracker_mpc.node", *ros,
-                                                "-r", f"__node:=tracker_{i}", "-p", f"tracker_index:={i}"],
+                                                "-r", f"__ns:=/tracker_{i}", "-p", f"tracker_index:={i}"],
                                essential=False))
     specs.append(ChildSpec("world", [py, "-m", "target_sim.node", *ros]))
     return specs

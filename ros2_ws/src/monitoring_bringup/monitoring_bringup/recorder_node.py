@@ -55,6 +55,9 @@ class RecorderNode(Node):
             raise ConfigError("recorder: parameter bag_path is empty (give -p bag_path:=DIR)")
         self._status_path = Path(status) if status else None
         self._session = RecordingSession(BagWriter(bag_path))
+        self._session.on_first_message = lambda topic, t: self.get_logger().info(
+            f"first message on {topic} (sim time {t * 1e-9:.3f} s)"
+        )
         self._closed = False
         self._recorded_subs: dict[str, object] = {}
         self._contract: dict[str, TopicSpec] = {}

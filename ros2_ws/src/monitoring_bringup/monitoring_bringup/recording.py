@@ -38,14 +38,18 @@ class RecordingSession:
         self.writer = writer
         self.log_clock = log_clock or LogClock()
         self.status = RecordingStatus()
+        self.on_first_message: Callable[[str, int], None] | None = None
 
     def record(self, topic: str, type_name: str, data: bytes, offered_profiles: ProfilesOf) -> int:
         """Write one message; the channel is created at its first message. Returns the log time."""
-        if not self.writer.has_topic(topic):
+        first = not self.writer.has_topic(topic)
+        if first:
             # Asked only now: by the first message every publisher of the topic has been discovered.
             self.writer.add_topic(topic, type_name, offered_profiles())
             self.status.topics += 1
         log_time = self.log_clock.log_time_ns(topic, type_name, data)
+        if first and self.on_first_message is not None:
+            self.on_first_message(topic, log_time)
         self.writer.write(topic, log_time, data)
         self.status.messages += 1
         if topic == CLOCK:

@@ -112,7 +112,10 @@ class RealtimeHold:
     def live(self) -> list[int]:
         return [i for i in range(self.num_trackers) if i not in self.lost]
 
-    def on_command(self, tracker: int, tick: int, accel: FloatArray, now_s: float) -> TrackerEvent | None:
+    def on_command(
+        self, tracker: int, world_tick: int, accel: FloatArray, now_s: float
+    ) -> TrackerEvent | None:
+        """Hold the newest command (whatever its stamp); REJOINED event (at ``world_tick``) if lost."""
         if not 0 <= tracker < self.num_trackers:
             return None
         self._newest[tracker] = np.asarray(accel, dtype=np.float64)
@@ -120,7 +123,7 @@ class RealtimeHold:
         self._misses[tracker] = 0
         if tracker in self.lost:
             self.lost.discard(tracker)
-            return TrackerEvent(EventKind.REJOINED, tracker, int(tick), 0)
+            return TrackerEvent(EventKind.REJOINED, tracker, int(world_tick), 0)
         return None
 
     def commands(self, tick: int, now_s: float) -> tuple[dict[int, FloatArray], list[TrackerEvent]]:

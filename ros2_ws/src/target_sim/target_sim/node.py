@@ -20,6 +20,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import String
 
@@ -39,7 +40,7 @@ _T = ParameterType
 @dataclass(frozen=True)
 class Param:
     name: str
-    default: Any  # None: declared by type only (unset unless given)
+    default: Any  # None: a double array declared by type only (unset unless given)
     type_: int
     description: str
 
@@ -126,7 +127,7 @@ class WorldNode(Node):
             desc = ParameterDescriptor(description=p.description, type=p.type_, read_only=True)
             try:
                 if p.default is None:
-                    value = self.declare_parameter(p.name, _array_type(p.type_), desc).value
+                    value = self.declare_parameter(p.name, Parameter.Type.DOUBLE_ARRAY, desc).value
                 else:
                     value = self.declare_parameter(p.name, p.default, desc).value
             except ParameterException as exc:
@@ -170,6 +171,7 @@ class WorldNode(Node):
     def _run_config(self, world: World) -> dict[str, Any]:
         config: dict[str, Any] = {"map": world.obstacle_map.name}
         config.update(self._p)
+        config["use_sim_time"] = bool(self.get_parameter("use_sim_time").value)
         config.update(
             dt_s=self._dt_s,
             total_ticks=self._total_ticks,
@@ -234,7 +236,7 @@ class WorldNode(Node):
         if self._finished or self._world is None:
             return
         if self._hold is not None:
-            self._log_event(self._hold.on_command(tracker, tick, accel, time.monotonic()))
+            self._log_event(self._hold.on_command(tracker, self._world.tick, accel, time.monotonic()))
             return
         self._log_event(self._gate.on_command(tracker, tick, accel))
         if self._waiting and self._gate.complete:
@@ -333,12 +335,6 @@ class WorldNode(Node):
             )
         else:
             log.info(f"tracker_{i} rejoined at tick {k}: odometry resumes next tick")
-
-
-def _array_type(type_: int):  # noqa: ANN202 - rclpy Parameter.Type
-    from rclpy.parameter import Parameter
-
-    return {_T.PARAMETER_DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY}[type_]
 
 
 def main(args: list[str] | None = None) -> int:

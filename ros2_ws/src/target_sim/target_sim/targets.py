@@ -100,9 +100,8 @@ def draw_destination(
 
 
 def plan_route(planner: PlannerLike, start: FloatArray, destination: FloatArray) -> Route:
+    """Route along `Planner.plan` (its waypoints end with the goal)."""
     waypoints = np.asarray(planner.plan(start, destination).waypoints, dtype=np.float64).reshape(-1, 2)
-    if waypoints.shape[0] == 0 or not np.array_equal(waypoints[-1], destination):
-        waypoints = np.vstack([waypoints, destination])  # Plan ends at the goal; be robust if it does not
     return Route(destination.copy(), waypoints, 0, start.copy())
 
 

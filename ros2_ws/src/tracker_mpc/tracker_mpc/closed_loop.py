@@ -16,7 +16,7 @@ from coordinator.visits import in_viewing_cone
 from numpy.typing import NDArray
 
 from .controller import ControlResult, StepStats, TargetObservation, TrackerController
-from .dynamics import integrate_unicycle_substeps
+from .dynamics import integrate_unicycle_substeps, wrap_angle
 
 FloatArray = NDArray[np.float64]
 TargetsAt = Callable[[int], Sequence[TargetObservation]]
@@ -60,8 +60,13 @@ def run_closed_loop(
     visit_radius_m: float = 2.0,
     visit_half_angle_rad: float = np.pi / 6,
     on_tick: Callable[[int, ControlResult], None] | None = None,
+    wrap_heading: bool = True,
 ) -> ClosedLoopLog:
-    """Run ``ticks`` ticks (or until the first target's viewing cone is reached, with ``stop_on_visit``)."""
+    """Run ``ticks`` ticks (or until the first target's viewing cone is reached, with ``stop_on_visit``).
+
+    With ``wrap_heading`` the controller sees theta wrapped to [-pi, pi), as
+    odometry delivers it (the plant itself is continuous).
+    """
     lim = controller.config.mpc.limits
     ells = controller.planner.graph.ellipsoids
     dt = controller.config.mpc.dt_s
@@ -70,7 +75,10 @@ def run_closed_loop(
     log.states.append(x.copy())
     for k in range(ticks):
         targets = list(targets_at(k))
-        result = controller.step(x, targets)
+        seen = x.copy()
+        if wrap_heading:
+            seen[2] = wrap_angle(seen[2])
+        result = controller.step(seen, targets)
         path = integrate_unicycle_substeps(x, result.accel, dt, substeps, lim)
         e1, e2 = result.stats.ellipsoids
         levels = np.minimum(ells[e1].level(path[:, :2]), ells[e2].level(path[:, :2]))

@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from ellipsoid_map.ellipsoid import stack_levels
 from ellipsoid_map.errors import PlanningError
 from ellipsoid_map.planning import Planner
 from numpy.typing import ArrayLike, NDArray
@@ -76,6 +77,7 @@ class TargetObservation:
 class ControllerConfig:
     mpc: MpcConfig = field(default_factory=MpcConfig)
     waypoint_radius_m: float = 0.5  # h_t: a predicted knot this close to waypoint 1 switches to cost 2
+    waypoint_reached_m: float = 1.0  # the tracker this close to waypoint 1: cost 2 from the first knot
     visit_radius_m: float = 2.0  # viewing cone for h_t in viewpoint mode (the coordinator's visit test)
     visit_half_angle_rad: float = math.pi / 6
     route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
@@ -123,7 +125,7 @@ class _Setup:
     slot_waypoint: FloatArray  # (2,) waypoint-term weight of cost 1, cost 2
     slot_viewpoint: FloatArray  # (2,) viewpoint-term weight
     brake: float
-    aim: FloatArray  # where cost 1 pulls (waypoint 1 or the desired viewpoint): goal of a pursuit guess
+    aims: FloatArray  # (k, 2) where the costs pull, in order (waypoints / desired viewpoint): a pursuit guess's goals
 
 
 @dataclass
@@ -136,6 +138,8 @@ class _Applied:
     ellipsoids: tuple[int, int]
     h_t: int
     h_e: int
+    waypoint: FloatArray  # waypoint 1 of the plan's cost
+    solved: bool = False  # the plan is a solution of the NLP with these indices (so its knot h_e is in both)
 
 
 class TrackerController:
@@ -148,7 +152,7 @@ class TrackerController:
         self.n = self.nlp.n
         self.dt = config.mpc.dt_s
         self.fallbacks_by_cause: dict[str, int] = {c: 0 for c in FALLBACK_CAUSES}
-        self.route_retries = 0  # ticks saved by solving again with the alternative route
+        self.retries = 0  # extra solves that rescued a tick (free switch time or the alternative route)
         self._applied: _Applied | None = None
 
     @property
@@ -174,30 +178,37 @@ class TrackerController:
                 cause = "unreachable_target"
         else:
             setups = [self._hold_setup(x)]
-        for attempt, setup in enumerate(setups):
+        attempts = 0
+        for setup in setups:
             start = guess
             if setup.mode != "hold" and (self._applied is None or is_stationary(guess.states)):
-                start = self._pursuit_guess(x, setup.aim)
-            prm, h_t, h_e = self._parameters(x, setup, start)
-            sol, why = self._solve(prm, start)
-            if sol is not None:
-                solve_time += sol.solve_time_s
-                iterations += max(sol.iterations, 0)
-            if why is None and sol is not None:
-                self.route_retries += attempt
-                applied = _Applied(Trajectory(sol.states, sol.controls, sol.helpers), self.n, setup.mode,
-                                   setup.ellipsoids, h_t, h_e)
-                return self._finish(x, applied, STATUS_OK, None, solve_time, iterations)
-            cause = cause or why
+                start = self._pursuit_guess(x, setup.aims)
+            prm, h_t, h_e, kept = self._parameters(x, setup, start, True)
+            candidates = [(prm, h_t, h_e)]
+            if kept:  # if holding the switch time fails, try the switch knot recomputed from positions
+                candidates.append(self._parameters(x, setup, start, False)[:3])
+            for prm, h_t, h_e in candidates:
+                sol, why = self._solve(prm, start)
+                attempts += 1
+                if sol is not None:
+                    solve_time += sol.solve_time_s
+                    iterations += max(sol.iterations, 0)
+                if why is None and sol is not None:
+                    self.retries += attempts - 1
+                    traj, skipped = self._skip_idle_start(Trajectory(sol.states, sol.controls, sol.helpers))
+                    applied = _Applied(traj, self.n - skipped, setup.mode, setup.ellipsoids, max(h_t - skipped, 1),
+                                       max(h_e - skipped, 1), setup.waypoints[0], solved=True)
+                    return self._finish(x, applied, STATUS_OK, None, solve_time, iterations)
+                cause = cause or why
         assert cause is not None
         self.fallbacks_by_cause[cause] += 1
         prev = self._applied
         if prev is not None and prev.fresh_steps >= 1 and self._plan_matches(prev.traj, x):
             shifted = _Applied(self._aligned(prev.traj, x), prev.fresh_steps, prev.mode, prev.ellipsoids,
-                               prev.h_t, prev.h_e)
+                               prev.h_t, prev.h_e, prev.waypoint, prev.solved)
             return self._finish(x, shifted, STATUS_SHIFTED, cause, solve_time, iterations)
         hold = self._hold_setup(x)
-        prm, h_t, h_e = self._parameters(x, hold, guess)
+        prm, h_t, h_e, _ = self._parameters(x, hold, guess, False)
         sol, why = self._solve(prm, guess)
         if sol is not None:
             solve_time += sol.solve_time_s
@@ -206,7 +217,8 @@ class TrackerController:
             traj = Trajectory(sol.states, sol.controls, sol.helpers)
         else:
             traj = self._brake_rollout(x)
-        braking = _Applied(traj, self.n if why is None else 0, hold.mode, hold.ellipsoids, h_t, h_e)
+        braking = _Applied(traj, self.n if why is None else 0, hold.mode, hold.ellipsoids, h_t, h_e,
+                           hold.waypoints[0], solved=why is None)
         return self._finish(x, braking, STATUS_BRAKE, cause, solve_time, iterations)
 
     # ------------------------------------------------------------------ pieces
@@ -217,9 +229,35 @@ class TrackerController:
         stats = StepStats(status, cause, solve_time, iterations, applied.mode, int(applied.h_t), int(applied.h_e),
                           applied.ellipsoids, self.fallbacks_total, dict(self.fallbacks_by_cause))
         predicted = applied.traj.states.copy()
+        # Indices refer to the horizon, which moves one step on: a switch that was due keeps its time.
+        h_t_next = applied.h_t - 1 if applied.h_t <= self.n else applied.h_t
+        h_e_next = applied.h_e - 1 if applied.h_e <= self.n else applied.h_e
         self._applied = _Applied(self._shift(applied.traj), max(applied.fresh_steps - 1, 0), applied.mode,
-                                 applied.ellipsoids, max(applied.h_t - 1, 1), max(applied.h_e - 1, 1))
+                                 applied.ellipsoids, max(h_t_next, 1), max(h_e_next, 1), applied.waypoint,
+                                 applied.solved)
         return ControlResult(accel, predicted, stats)
+
+    def _skip_idle_start(self, traj: Trajectory) -> tuple[Trajectory, int]:
+        """Drop leading steps that leave a resting tracker at rest (zero command), if the plan moves later.
+
+        At rest with a zero first command the state after that step is the
+        state before it, so the plan from its first active step is an equally
+        feasible plan from now.  Without this a plan whose optimal start is a
+        zero command (a smooth turn-in-place profile starts at alpha = 0) is an
+        equilibrium of the closed loop: every tick re-solves the same problem
+        and the tracker never leaves.
+        """
+        tol_state, tol_u = 1e-4, 1e-3
+        x0 = traj.states[0]
+        if abs(x0[3]) > tol_state or abs(x0[4]) > tol_state:
+            return traj, 0
+        active = np.flatnonzero(np.abs(traj.controls).max(axis=1) > tol_u)
+        if active.size == 0 or active[0] == 0:
+            return traj, 0
+        skip = int(active[0])
+        for _ in range(skip):
+            traj = self._shift(traj)
+        return traj, skip
 
     def _solve(self, prm: NlpParameters, guess: Trajectory) -> tuple[NlpSolution | None, str | None]:
         """(solution, None) if usable, else (solution or None, fallback cause)."""
@@ -242,10 +280,32 @@ class TrackerController:
     def _target_setups(self, x: FloatArray, target: TargetObservation) -> list[_Setup]:
         """The setup of the chosen route, then (if any) of the alternative route to retry with."""
         previous = self._applied.ellipsoids if self._applied is not None and self._applied.mode != "hold" else None
-        chosen, alternative = choose_route(self.planner, x[:2], target.position, previous,
+        chosen, alternative = choose_route(self.planner, x[:2], self._route_goal(target), previous,
                                            self.config.mpc.level_max, self.config.route_switch_margin_m)
         routes = [chosen] + ([alternative] if alternative is not None else [])
         return [self._route_setup(r, target) for r in routes]
+
+    def _route_goal(self, target: TargetObservation) -> FloatArray:
+        """Where the route leads: the point of the viewing cone nearest the desired viewpoint that lies in free
+        space (inside some ellipsoid); the target itself if no such point exists.
+
+        Routing to the target (the paper's choice) can end in an ellipsoid that
+        holds the target but none of its viewing cone (a target near an
+        obstacle or an ellipsoid's edge); the cone point's own ellipsoid does.
+        """
+        pos = np.asarray(target.position, dtype=np.float64)
+        cands = pos + self._cone_offsets(target.eta_rad)
+        inside = stack_levels(self.planner.graph.ellipsoids, cands).min(axis=0) <= self.config.mpc.level_max
+        hits = np.flatnonzero(inside)
+        return cands[hits[0]] if hits.size else pos
+
+    def _cone_offsets(self, eta_rad: float) -> FloatArray:
+        """Candidate viewing positions relative to the target, the desired viewpoint (r, eta) first."""
+        r, r_max, half = self.config.mpc.view_distance_m, self.config.visit_radius_m, self.config.visit_half_angle_rad
+        radii = sorted(np.linspace(0.25 * r_max, 0.9 * r_max, 6).tolist() + [r], key=lambda d: abs(d - r))
+        angles = sorted(np.linspace(-0.8 * half, 0.8 * half, 5).tolist(), key=abs)
+        pairs = sorted(((d, a) for d in radii for a in angles), key=lambda p: abs(p[0] - r) + r * abs(p[1]))
+        return np.array([[d * math.cos(eta_rad + a), d * math.sin(eta_rad + a)] for d, a in pairs])
 
     def _route_setup(self, route: Route, tgt: TargetObservation) -> _Setup:
         seq, wps = route.ellipsoids, route.waypoints
@@ -254,37 +314,59 @@ class TrackerController:
         wp1 = wps[0]
         wp2 = wps[1] if len(wps) >= 2 else wps[0]
         pos, etas, angles = predict_target(tgt.position, tgt.heading_rad, tgt.speed_mps, tgt.eta_rad, self.n, self.dt)
-        aim = wp1
+        viewpoint = pos[0] + self.config.mpc.view_distance_m * etas[0]
         if len(seq) == 1:
             mode, w_wp, w_vp = "viewpoint", [0.0, 0.0], [1.0, 1.0]
-            aim = pos[0] + self.config.mpc.view_distance_m * etas[0]
+            aims = viewpoint[None]
         elif len(seq) == 2:
             mode, w_wp, w_vp = "adjacent", [1.0, 0.0], [0.0, 1.0]
+            aims = np.stack([wp1, viewpoint])
         else:
             mode, w_wp, w_vp = "waypoint", [1.0, 1.0], [0.0, 0.0]
+            aims = np.stack([wp1, wp2])
         return _Setup(mode, (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]), angles,
-                      np.array(w_wp), np.array(w_vp), 0.0, np.asarray(aim, dtype=np.float64))
+                      np.array(w_wp), np.array(w_vp), 0.0, aims)
 
     def _hold_setup(self, x: FloatArray) -> _Setup:
         e = self.planner.nearest_ellipsoid(x[:2])
         n = self.n
         here = np.tile(x[:2], (2, 1))
         return _Setup("hold", (e, e), here, np.tile(x[:2], (2, n, 1)), np.tile([1.0, 0.0], (2, n, 1)),
-                      np.zeros(n), np.zeros(2), np.zeros(2), 1.0, x[:2].copy())
+                      np.zeros(n), np.zeros(2), np.zeros(2), 1.0, x[None, :2].copy())
 
-    def _parameters(self, x: FloatArray, setup: _Setup, guess: Trajectory) -> tuple[NlpParameters, int, int]:
-        """NLP parameters for ``setup``, with h_t and h_e computed on the guess (the shifted previous plan)."""
+    def _parameters(self, x: FloatArray, setup: _Setup, guess: Trajectory,
+                    keep_switch_time: bool) -> tuple[NlpParameters, int, int, bool]:
+        """NLP parameters for ``setup``, h_t and h_e computed on the guess (the shifted previous plan), and
+        whether h_e was held to the previous solution's switch time.
+
+        With ``keep_switch_time`` and the same ellipsoid pair as the previous
+        solution, h_e is at most that solution's switch knot (one step
+        earlier now, as the horizon moved on).  That solution put its knot h_e
+        in both ellipsoids, so the switch time is feasible; recomputing it from
+        positions alone lets a plan postpone reaching the lens forever (wait
+        at the start, arrive exactly at h_e, repeat).
+        """
         ells = self.planner.graph.ellipsoids
         m1, m2 = ells[setup.ellipsoids[0]], ells[setup.ellipsoids[1]]
         same = setup.ellipsoids[0] == setup.ellipsoids[1]
         knots = guess.states[1:, :2]
         lmax = self.config.mpc.level_max
         h_e = constraint_switch_index(knots, m1, m2, lmax, same)
+        kept = False
+        prev = self._applied
+        if keep_switch_time and not same and prev is not None and prev.solved and prev.mode == setup.mode \
+                and prev.ellipsoids == setup.ellipsoids and prev.h_e < h_e:
+            h_e, kept = prev.h_e, True
         if setup.mode == "viewpoint":
             h_t = viewpoint_switch_index(knots, setup.targets[0], setup.eta_angles,
                                          self.config.visit_radius_m, self.config.visit_half_angle_rad)
         elif setup.mode == "hold":
             h_t = self.n + 1
+        elif np.linalg.norm(x[:2] - setup.waypoints[0]) <= self.config.waypoint_reached_m:
+            # The tracker itself is at waypoint 1: cost 2 over the whole horizon.  Without this a plan whose
+            # first knots hover just outside waypoint_radius_m (waypoint 1 behind the tracker, cost 2 ahead)
+            # is a fixed point of the receding horizon and the tracker never leaves.
+            h_t = 1
         else:
             h_t = waypoint_switch_index(knots, setup.waypoints[0], self.config.waypoint_radius_m)
         knot_active, inner_active = ellipsoid_activity(h_e, self.n, same)
@@ -309,7 +391,7 @@ class TrackerController:
             start_levels=start_levels,
             brake=setup.brake,
         )
-        return prm, h_t, h_e
+        return prm, h_t, h_e, kept
 
     # ------------------------------------------------------------------ guesses and plans
     def _aligned(self, traj: Trajectory, x: FloatArray) -> Trajectory:
@@ -341,9 +423,9 @@ class TrackerController:
         helpers = np.vstack([traj.helpers[1:], tail])
         return Trajectory(states, controls, helpers)
 
-    def _pursuit_guess(self, x: FloatArray, aim: FloatArray) -> Trajectory:
+    def _pursuit_guess(self, x: FloatArray, aims: FloatArray) -> Trajectory:
         lim, sub = self.config.mpc.limits, self.config.guess_substeps
-        states, controls = pursuit_rollout(x, aim, self.n, self.dt, lim, sub)
+        states, controls = pursuit_rollout(x, aims, self.n, self.dt, lim, self.config.waypoint_radius_m, sub)
         return Trajectory(states, controls, self._helpers_along(states, controls))
 
     def _brake_rollout(self, x: FloatArray) -> Trajectory:

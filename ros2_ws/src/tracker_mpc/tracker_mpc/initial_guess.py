@@ -32,15 +32,28 @@ def pursuit_command(state: FloatArray, goal_xy: FloatArray, dt_s: float, limits:
 
 
 def pursuit_rollout(
-    state: ArrayLike, goal_xy: ArrayLike, steps: int, dt_s: float, limits: UnicycleLimits, substeps: int = 4
+    state: ArrayLike,
+    aims: ArrayLike,
+    steps: int,
+    dt_s: float,
+    limits: UnicycleLimits,
+    switch_radius_m: float = 0.5,
+    substeps: int = 4,
 ) -> tuple[FloatArray, FloatArray]:
-    """States (steps + 1, 5) and controls (steps, 2) of the pursuit law from ``state``."""
-    goal = np.asarray(goal_xy, dtype=np.float64)
+    """States (steps + 1, 5) and controls (steps, 2) of the pursuit law from ``state``.
+
+    ``aims`` (k, 2) are pursued in order; the rollout moves on to the next aim
+    once within ``switch_radius_m`` of the current one (as h_t does for the costs).
+    """
+    points = np.atleast_2d(np.asarray(aims, dtype=np.float64))
     states = np.empty((steps + 1, STATE_DIM))
     controls = np.empty((steps, 2))
     states[0] = np.asarray(state, dtype=np.float64)
+    current = 0
     for k in range(steps):
-        controls[k] = pursuit_command(states[k], goal, dt_s, limits)
+        while current + 1 < len(points) and np.hypot(*(points[current] - states[k, :2])) <= switch_radius_m:
+            current += 1
+        controls[k] = pursuit_command(states[k], points[current], dt_s, limits)
         states[k + 1] = integrate_unicycle(states[k], controls[k], dt_s, substeps, limits)
     return states, controls
 

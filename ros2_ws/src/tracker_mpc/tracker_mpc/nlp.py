@@ -49,6 +49,8 @@ log = logging.getLogger(__name__)
 
 SOLVERS = ("fatrop", "ipopt")
 INF = float("inf")
+KNOT_LEVEL_OFFSET = 1e-3  # knot rows use level_max - this (see MpcNlp.ubg)
+FUNNEL_ALLOWANCE = 0.01  # the recovery funnel starts this far above the tracker's level
 
 
 @dataclass(frozen=True)
@@ -72,8 +74,8 @@ class MpcConfig:
     limits: UnicycleLimits = field(default_factory=UnicycleLimits)
     weights: CostWeights = field(default_factory=CostWeights)
     collocation: str = "hermite_simpson_explicit"
-    level_max: float = 0.98  # ellipsoid rows: level <= level_max (< 1 leaves room for the plant between points)
-    recovery_knots: int = 8  # funnel length when the tracker starts above level_max (see MpcNlp.ubg)
+    level_max: float = 0.995  # ellipsoid rows: level <= level_max (< 1 leaves room for the plant between points)
+    recovery_knots: int = 16  # funnel length when the tracker starts above level_max (see MpcNlp.ubg)
     view_distance_m: float = 1.0  # r of the viewpoint cost
     solver: str = "fatrop"
     tol: float = 1e-4  # FATROP's tolerance (IPOPT keeps its defaults unless ipopt_paper_defaults is False)
@@ -301,18 +303,23 @@ class MpcNlp:
 
         The level bound is ``level_max``, except that an ellipsoid whose
         ``start_levels`` value exceeds it (the tracker starts near or outside its
-        boundary) gets a funnel that tightens linearly from that level to
-        ``level_max`` over ``recovery_knots`` knots, so the problem stays feasible.
+        boundary) gets a funnel that tightens smoothly (flat start, smoothstep)
+        from just above that level to ``level_max`` over ``recovery_knots``
+        knots, so the problem stays feasible.
         """
         ub = np.zeros(self.n_g)
         i, k = self._ell_index[:, 0], self._ell_index[:, 1]
         knot_on = np.asarray(prm.knot_active, dtype=bool)[i, k]
         inner_on = np.asarray(prm.inner_active, dtype=bool)[i, k]
         on = np.where(self._ell_is_end, knot_on, inner_on)
-        lmax = self.config.level_max
-        start = np.maximum(np.asarray(prm.start_levels, dtype=np.float64)[i], lmax)
-        frac = np.clip(self._ell_time / max(self.config.recovery_knots, 1), 0.0, 1.0)
-        ub[self._ell_rows] = np.where(on, start - (start - lmax) * frac, INF)
+        # Knots get a slightly tighter bound than the inner points: a tracker at rest on the boundary would
+        # otherwise have two identical active rows per interval (degenerate, slow interior-point solves).
+        lmax = np.where(self._ell_is_end, self.config.level_max - KNOT_LEVEL_OFFSET, self.config.level_max)
+        level0 = np.asarray(prm.start_levels, dtype=np.float64)[i]
+        start = np.where(level0 > lmax, level0 + FUNNEL_ALLOWANCE, lmax)
+        u = np.clip(self._ell_time / max(self.config.recovery_knots, 1), 0.0, 1.0)
+        smooth = u * u * (3.0 - 2.0 * u)  # starts flat: a tracker at rest can only leave the edge quadratically
+        ub[self._ell_rows] = np.where(on, start - (start - lmax) * smooth, INF)
         return ub
 
     def flatten(self, states: FloatArray, controls: FloatArray, helpers: FloatArray) -> FloatArray:

@@ -88,8 +88,11 @@ def ellipsoid_activity(h_e: int, horizon_steps: int, same: bool) -> tuple[NDArra
     set.  With ``same`` (one ellipsoid) only ellipsoid 1 is used.
     """
     knots = np.arange(1, horizon_steps + 1)  # knot k + 1 ends interval k
-    knot_active = np.vstack([knots <= h_e, (knots >= h_e) & (not same)])
-    inner_active = np.vstack([knots <= h_e, (knots - 1 >= h_e) & (not same)])
+    if same:
+        everywhere = np.ones(horizon_steps, dtype=bool)
+        return np.vstack([everywhere, ~everywhere]), np.vstack([everywhere, ~everywhere])
+    knot_active = np.vstack([knots <= h_e, knots >= h_e])
+    inner_active = np.vstack([knots <= h_e, knots - 1 >= h_e])
     return knot_active, inner_active
 
 

@@ -1,0 +1,65 @@
+# Default parameters of the tracker_mpc node (one process per tracker, namespace /tracker_<i>).
+# Same names, defaults and meanings as tracker_mpc/params.py (a test keeps them equal).
+# Use: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 --params-file <this file> -p tracker_index:=0
+/**/tracker_mpc:
+  ros__parameters:
+    # Index i of this tracker: topics live under /tracker_<i>/.
+    tracker_index: 0
+    # NLP solver: fatrop | ipopt (ipopt = the paper's configuration).
+    solver: fatrop
+    # Third-order collocation transcription: hermite_simpson | hermite_simpson_explicit | radau3 | legendre3.
+    collocation: hermite_simpson_explicit
+    # Compile the NLP functions to C once (cached on disk) for fast solves.
+    codegen: true
+    # MPC horizon N in ticks (0.125 s each): 40 = 5 s as in the paper.
+    horizon_steps: 40
+    # FATROP convergence tolerance (IPOPT keeps its defaults).
+    tol: 0.0001
+    # Solver iteration cap; reaching it is a 'max_iter' fallback.
+    max_iter: 100
+    # FATROP initial barrier parameter.
+    mu_init: 0.1
+    # Wall-clock cap per solve, 0 = off (keeps lockstep runs deterministic); exceeding it is a fallback.
+    max_solve_time_s: 0.0
+    # Ellipsoid constraint bound on the level (x-m)^T M (x-m) (1 = boundary).
+    level_max: 0.995
+    # Knots over which a tracker starting above level_max is funnelled back inside.
+    recovery_knots: 16
+    # Desired viewing distance r of the viewpoint cost (m).
+    view_distance_m: 1.0
+    # h_t: first predicted knot this close to waypoint 1 starts cost 2 (m).
+    waypoint_radius_m: 0.5
+    # Viewing cone radius r_max for h_t in viewpoint mode (m).
+    visit_radius_m: 2.0
+    # Viewing cone half angle theta/2 for h_t (rad).
+    visit_half_angle_rad: 0.5235987755982988
+    # A fresh ellipsoid route replaces the current ellipsoid pair only if shorter by this (m).
+    route_switch_margin_m: 1.0
+    # A shifted previous plan is reused as fallback only within this of the state (m).
+    plan_match_tol_m: 0.3
+    # q(u): weight of a^2.
+    weight_control_a: 0.1
+    # q(u): weight of alpha^2.
+    weight_control_alpha: 0.1
+    # Weight of the distance to the waypoint.
+    weight_waypoint: 1.0
+    # Weight of -x~^T eta / ||x~|| in the viewpoint cost.
+    weight_view_direction: 1.0
+    # Weight of (||x~||^2 - r^2)^2 in the viewpoint cost.
+    weight_view_distance: 1.0
+    # Weight of v^2 + omega^2 when holding or braking.
+    weight_brake: 10.0
+    # Small weight of omega^2 (removes the free spin-in-place direction).
+    weight_omega: 0.05
+    # Speed bound (v in [0, v_max]).
+    v_max_mps: 3.0
+    # Turn-rate bound |omega|.
+    omega_max_radps: 3.0
+    # Acceleration bound |a|.
+    a_max_mps2: 1.0
+    # Angular acceleration bound |alpha|.
+    alpha_max_radps2: 2.0
+    # Wall seconds to wait for the assignment of tick k once its state is in; then use the newest one.
+    assignment_grace_s: 1.0
+    # Target speed assumed until two poses of a target give an estimate (m/s).
+    target_speed_mps: 0.3

@@ -1,0 +1,175 @@
+"""The parametric NLP (tracker_mpc.nlp): structure, switching by bounds, costs, solver agreement."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ellipsoid_map.ellipsoid import Ellipsoid
+from tracker_mpc.dynamics import UnicycleLimits, integrate_unicycle
+from tracker_mpc.nlp import FUNNEL_ALLOWANCE, KNOT_LEVEL_OFFSET, MpcConfig, MpcNlp, NlpParameters
+
+N = 40
+BIG = Ellipsoid.from_axes(np.array([0.0, 0.0]), np.array([6.0, 3.0]))
+SMALL = Ellipsoid.from_axes(np.array([0.0, 0.0]), np.array([2.0, 1.0]))
+
+
+@pytest.fixture(scope="module")
+def fatrop() -> MpcNlp:
+    return MpcNlp(MpcConfig(codegen=False))
+
+
+@pytest.fixture(scope="module")
+def ipopt() -> MpcNlp:
+    return MpcNlp(MpcConfig(solver="ipopt", collocation="hermite_simpson", codegen=False))
+
+
+def params(x0, first: Ellipsoid, second: Ellipsoid | None = None, goal=(4.0, 1.0), he: int | None = None,
+           view_target=None, eta=0.0, brake=0.0) -> NlpParameters:
+    second = second or first
+    active = np.ones((2, N), dtype=bool)
+    active[1] = False
+    if he is not None:
+        knots = np.arange(1, N + 1)
+        active = np.vstack([knots <= he, knots >= he])
+    goals = np.tile(goal, (N, 1))
+    view = view_target is not None
+    return NlpParameters(
+        x_init=np.asarray(x0, dtype=np.float64),
+        ellipsoid_centers=np.stack([first.center, second.center]),
+        ellipsoid_shapes=np.stack([first.shape, second.shape]),
+        knot_active=active,
+        inner_active=active,
+        knot_goals=goals,
+        knot_waypoint_weight=np.full(N, 0.0 if view or brake else 1.0),
+        knot_targets=np.tile(view_target if view else (0.0, 0.0), (N, 1)),
+        knot_etas=np.tile([math.cos(eta), math.sin(eta)], (N, 1)),
+        knot_viewpoint_weight=np.full(N, 1.0 if view else 0.0),
+        start_levels=np.array([first.level(np.asarray(x0)[:2])[0], second.level(np.asarray(x0)[:2])[0]]),
+        brake=brake,
+    )
+
+
+def rest_guess(nlp: MpcNlp, x0) -> np.ndarray:
+    x0 = np.asarray(x0, dtype=np.float64)
+    states = np.tile(x0, (N + 1, 1))
+    controls = np.zeros((N, 2))
+    helpers = np.tile(nlp.scheme.helper_guess(x0, np.zeros(2)), (N, 1)).reshape(N, nlp.nz)
+    return nlp.flatten(states, controls, helpers)
+
+
+def check_feasible(nlp: MpcNlp, sol, ellipsoid: Ellipsoid) -> None:
+    lim = UnicycleLimits()
+    assert sol.success and sol.max_violation < 1e-4
+    assert ellipsoid.level(sol.states[1:, :2]).max() <= nlp.config.level_max + 1e-4
+    assert all(lim.state_within(w, 1e-6) for w in sol.states[1:])
+    assert all(lim.control_within(u, 1e-6) for u in sol.controls)
+
+
+def test_layout_matches_the_stage_structure(fatrop: MpcNlp) -> None:
+    st = fatrop.stage_structure()
+    assert st["N"] == N and fatrop.n_var == sum(st["nx"]) + sum(st["nu"])
+    assert fatrop.n_g == sum(st["nx"][1:]) + sum(st["ng"])
+    states = np.arange((N + 1) * 5, dtype=float).reshape(N + 1, 5)
+    controls = -np.arange(N * 2, dtype=float).reshape(N, 2)
+    s, c, _ = fatrop.unflatten(fatrop.flatten(states, controls, np.zeros((N, 0))))
+    np.testing.assert_array_equal(s, states)
+    np.testing.assert_array_equal(c, controls)
+
+
+def test_fatrop_and_ipopt_reach_the_same_optimum(fatrop: MpcNlp, ipopt: MpcNlp) -> None:
+    x0 = [-4.0, 0.0, 0.3, 0.0, 0.0]
+    prm = params(x0, BIG)
+    a = fatrop.solve(prm, rest_guess(fatrop, x0))
+    b = ipopt.solve(prm, rest_guess(ipopt, x0))
+    check_feasible(fatrop, a, BIG)
+    check_feasible(ipopt, b, BIG)
+    assert a.objective == pytest.approx(b.objective, rel=1e-4)
+    np.testing.assert_allclose(a.states[:, :2], b.states[:, :2], atol=2e-2)
+    # the plan is dynamically consistent with the plant
+    np.testing.assert_allclose(integrate_unicycle(a.states[0], a.controls[0], 0.125, 20), a.states[1], atol=1e-5)
+
+
+def test_the_active_ellipsoid_binds_and_an_inactive_one_does_not(fatrop: MpcNlp) -> None:
+    x0 = [-1.0, 0.0, 0.0, 0.0, 0.0]
+    inside = fatrop.solve(params(x0, SMALL, goal=(5.0, 0.0)), rest_guess(fatrop, x0))
+    check_feasible(fatrop, inside, SMALL)
+    assert SMALL.level(inside.states[1:, :2]).max() > fatrop.config.level_max - 0.01  # pressed to the edge
+    # switch ellipsoid 1 off from knot 10 on and let a big ellipsoid 2 take over: the plan leaves SMALL
+    both = fatrop.solve(params(x0, SMALL, BIG, goal=(5.0, 0.0), he=10), rest_guess(fatrop, x0))
+    assert both.success
+    assert SMALL.level(both.states[1:11, :2]).max() <= fatrop.config.level_max + 1e-4
+    assert BIG.level(both.states[10:, :2]).max() <= fatrop.config.level_max + 1e-4
+    assert np.linalg.norm(both.states[:, :2] - [5.0, 0.0], axis=1).min() < 0.2  # it gets to the goal outside SMALL
+
+
+def test_viewpoint_cost_pulls_to_the_eta_side(fatrop: MpcNlp) -> None:
+    # DESIGN §5: minimising -x~^T eta/||x~|| + (||x~||^2 - r^2)^2 puts the tracker at target + r eta.
+    x0 = [-3.0, -2.0, 0.0, 0.0, 0.0]
+    for eta in (0.0, math.pi / 2, math.pi):
+        sol = fatrop.solve(params(x0, BIG, view_target=(0.0, 0.0), eta=eta), rest_guess(fatrop, x0))
+        assert sol.success
+        rel = sol.states[-1, :2]
+        angle = math.atan2(abs(rel[0] * math.sin(eta) - rel[1] * math.cos(eta)), rel @ [math.cos(eta), math.sin(eta)])
+        assert angle < 0.35 and abs(np.hypot(*rel) - 1.0) < 0.15  # at r = 1 m on the eta side
+
+
+def test_brake_mode_stops_inside(fatrop: MpcNlp) -> None:
+    x0 = [0.0, 0.0, 0.0, 2.5, 1.0]
+    sol = fatrop.solve(params(x0, BIG, brake=1.0), rest_guess(fatrop, x0))
+    check_feasible(fatrop, sol, BIG)
+    assert abs(sol.states[-1, 3]) < 1e-2 and abs(sol.states[-1, 4]) < 1e-2
+
+
+def test_upper_bounds_are_the_paper_d_values(fatrop: MpcNlp) -> None:
+    x0 = [0.0, 0.0, 0.0, 0.0, 0.0]
+    prm = params(x0, SMALL, BIG, he=10)
+    ub = fatrop.ubg(prm)
+    rows, (ell, interval), is_end = fatrop._ell_rows, fatrop._ell_index.T, fatrop._ell_is_end
+    on = np.where(is_end, prm.knot_active[ell, interval], prm.inner_active[ell, interval])
+    assert np.isinf(ub[rows[~on]]).all()
+    lmax = fatrop.config.level_max
+    np.testing.assert_allclose(ub[rows[on & is_end]], lmax - KNOT_LEVEL_OFFSET)
+    np.testing.assert_allclose(ub[rows[on & ~is_end]], lmax)
+    others = np.setdiff1d(np.arange(fatrop.n_g), rows)
+    assert (ub[others] == 0).all()  # equality rows
+
+
+def test_recovery_funnel_starts_at_the_trackers_level(fatrop: MpcNlp) -> None:
+    x0 = [2.0 * math.sqrt(1.2), 0.0, math.pi, 0.0, 0.0]  # level 1.2: outside SMALL, at rest, facing inwards
+    prm = params(x0, SMALL)
+    ub = fatrop.ubg(prm)
+    first = fatrop._ell_rows[(fatrop._ell_index[:, 0] == 0) & fatrop._ell_is_end]
+    bounds = ub[first]
+    lmax = fatrop.config.level_max - KNOT_LEVEL_OFFSET
+    assert 1.2 < bounds[0] <= 1.2 + FUNNEL_ALLOWANCE and np.all(np.diff(bounds) <= 1e-12)
+    k = fatrop.config.recovery_knots
+    assert bounds[k - 1] == pytest.approx(lmax) and bounds[k - 2] > lmax and np.allclose(bounds[k:], lmax)
+    sol = fatrop.solve(prm, rest_guess(fatrop, x0))
+    assert sol.success and SMALL.level(sol.states[k:, :2]).max() <= fatrop.config.level_max
+    # no funnel when the tracker is inside: the plain bound from the first knot on
+    inside = fatrop.ubg(params([0.0, 0.0, 0.0, 0.0, 0.0], SMALL))[first]
+    np.testing.assert_allclose(inside, lmax)
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError, match="unknown solver"):
+        MpcConfig(solver="snopt")
+    with pytest.raises(ValueError, match="level_max"):
+        MpcConfig(level_max=0.0)
+
+
+@pytest.mark.slow
+def test_compiled_functions_give_the_same_solution(fatrop: MpcNlp, tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("TRACKER_MPC_CACHE_DIR", str(tmp_path))
+    compiled = MpcNlp(MpcConfig(codegen=True))
+    assert compiled.compiled and list(tmp_path.glob("*.so"))
+    x0 = [-4.0, 0.0, 0.3, 0.0, 0.0]
+    prm = params(x0, BIG)
+    a, b = fatrop.solve(prm, rest_guess(fatrop, x0)), compiled.solve(prm, rest_guess(compiled, x0))
+    assert a.iterations == b.iterations
+    np.testing.assert_allclose(a.states, b.states, atol=1e-9)
+    again = MpcNlp(MpcConfig(codegen=True))  # from the cache this time
+    assert again.compiled and len(list(tmp_path.glob("*.so"))) == 1
