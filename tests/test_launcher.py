@@ -19,7 +19,13 @@ from ellipsoid_map.errors import ConfigError
 from monitoring_bringup.bag_reading import open_bag
 from monitoring_bringup.launcher import DomainLock, MissionConfig, node_specs, run_mission
 from monitoring_bringup.processes import ChildSpec, StopTimeouts, group_alive, start_child, stop_children
-from monitoring_bringup.run_params import RunSettings, base_params, merge_params, read_user_params
+from monitoring_bringup.run_params import (
+    LOCKSTEP_GRACE_S,
+    RunSettings,
+    base_params,
+    merge_params,
+    read_user_params,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = REPO / "scripts" / "run_mission.py"
@@ -71,6 +77,10 @@ def test_params_yaml_shared_and_world_sections() -> None:
     assert shared == {"map_file": "jagged", "lattice_spacing": 1.0, "num_trackers": 2, "num_targets": 3,
                       "seed": 1, "method": "dynamic-ellipsoid", "duration_s": 5.0, "use_sim_time": True}
     assert p["world"]["ros__parameters"]["realtime"] is True
+    assert "coordinator" not in p  # realtime: the nodes' own (short) graces
+    lockstep = base_params(settings())
+    assert lockstep["coordinator"]["ros__parameters"]["odom_grace_s"] == LOCKSTEP_GRACE_S
+    assert lockstep["/**/tracker_mpc"]["ros__parameters"]["assignment_grace_s"] == LOCKSTEP_GRACE_S
 
 
 def test_user_params_merge_and_checks(tmp_path: Path) -> None:
@@ -78,7 +88,7 @@ def test_user_params_merge_and_checks(tmp_path: Path) -> None:
     f.write_text("coordinator:\n  ros__parameters:\n    w_staleness_mps: 4.0\n/**:\n  ros__parameters:\n"
                  "    lattice_spacing: 0.8\n")
     merged = merge_params(base_params(settings()), read_user_params(f))
-    assert merged["coordinator"]["ros__parameters"] == {"w_staleness_mps": 4.0}
+    assert merged["coordinator"]["ros__parameters"] == {"odom_grace_s": LOCKSTEP_GRACE_S, "w_staleness_mps": 4.0}
     assert merged["/**"]["ros__parameters"]["lattice_spacing"] == 0.8
     f.write_text("/**:\n  ros__parameters:\n    num_trackers: 9\n")
     with pytest.raises(ConfigError, match="num_trackers is set by the launcher; use --trackers"):
@@ -116,6 +126,20 @@ def test_cli_errors_are_one_line(tmp_path: Path, args: list[str], message: str) 
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 2, res.stderr
     assert message in res.stderr and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
+
+
+def test_an_existing_run_is_kept_unless_overwrite(tmp_path: Path) -> None:
+    from monitoring_bringup.launcher import Mission
+
+    out = tmp_path / "run"
+    (out / "bag").mkdir(parents=True)
+    (out / "bag" / "bag_0.mcap").write_bytes(b"old")
+    (out / "logs").mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="already holds a run"):
+        Mission(MissionConfig(settings=settings(), out_dir=out)).prepare()
+    Mission(MissionConfig(settings=settings(), out_dir=out, overwrite=True)).prepare()
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "params.yaml"]  # only run outputs removed
 
 
 def test_domain_lock_is_exclusive() -> None:

@@ -37,6 +37,7 @@ from monitoring_bringup.bag_writer import BagWriter
 from monitoring_bringup.cdr_stamp import leading_stamp_ns
 from monitoring_bringup.contract import contract_topics
 from monitoring_bringup.log_time import LogClock
+from monitoring_bringup.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
 from monitoring_bringup.msg_schema import SEPARATOR, ros2msg_schema, type_hash
 from monitoring_bringup.qos_yaml import (
     dict_to_profile,
@@ -46,6 +47,7 @@ from monitoring_bringup.qos_yaml import (
     recording_profile,
     replay_profile,
 )
+from monitoring_bringup.recording import read_status
 
 REPO = Path(__file__).resolve().parents[1]
 RECOVER = REPO / "scripts" / "recover_bag.py"
@@ -104,6 +106,37 @@ def test_log_time_rules() -> None:
     visit = serialize_message(encode_visit(3, 0, 2))
     assert clock.log_time_ns("/coordinator/visits", "std_msgs/msg/Int32MultiArray", visit) == 3 * DT_NS
     assert clock.log_time_ns("/other", "std_msgs/msg/String", config) == 7 * DT_NS  # newest /clock
+
+
+def test_map_gate_opens_when_everything_is_matched_and_settled() -> None:
+    loggers = frozenset({logger_name("/world"), logger_name("/tracker_0/tracker_mpc")})
+    assert loggers == {"world", "tracker_0.tracker_mpc"}
+    gate = MapGate("/gate/", timeout_s=30.0, settle_s=0.5, expected_loggers=loggers)
+    assert gated_name(gate.prefix, "/map/graph") == "/gate/map/graph"
+    assert not gate.should_open(0.0, [])  # no map held yet
+    for t in MAP_TOPICS:
+        gate.hold(t, b"x")
+    gate.hold("/clock", b"y")
+    assert set(gate.held) == set(MAP_TOPICS)
+    assert not gate.should_open(1.0, ["/clock"])
+    gate.heard_from("world")
+    assert gate.missing([]) == ["/rosout from tracker_0.tracker_mpc"]
+    assert not gate.should_open(1.5, [])  # the tracker has not discovered us yet
+    gate.heard_from("tracker_0.tracker_mpc")
+    assert not gate.should_open(2.0, [])  # everything in now: settle first
+    assert not gate.should_open(2.4, [])
+    assert not gate.should_open(2.6, ["/clock"])  # lost it again: settle restarts
+    assert not gate.should_open(2.7, [])
+    assert gate.should_open(3.3, [])
+
+
+def test_map_gate_gives_up_waiting_after_the_timeout() -> None:
+    gate = MapGate("/gate", timeout_s=5.0)
+    for t in MAP_TOPICS:
+        gate.hold(t, b"x")
+    assert not gate.should_open(10.0, ["/tracker_3/plan"])
+    assert not gate.should_open(14.9, ["/tracker_3/plan"])
+    assert gate.should_open(15.0, ["/tracker_3/plan"])
 
 
 # ------------------------------------------------------------------ QoS records
@@ -182,7 +215,7 @@ def test_bag_layout_metadata_and_mcap(tmp_path: Path) -> None:
     assert len(chunks) >= 10 and all(c.uncompressed_crc != 0 for c in chunks)
     bag = open_bag(bag_dir)
     assert bag.profile == "ros2"
-    assert bag.topics["/tracker_0/odom"].offered_qos_profiles[0]["depth"] == 10
+    assert bag.topics["/tracker_0/odom"].offered_qos_profiles[0]["depth"] == qos.LOCKSTEP.depth
     assert [(t, m.data) for t, m in bag.in_log_order()] == written
 
 
@@ -266,10 +299,11 @@ class Publisher:
         rclpy.shutdown(context=self.context)
 
 
-def _start_recorder(env: dict[str, str], bag_dir: Path, trackers: int = 1) -> tuple[subprocess.Popen, list[str]]:
+def _start_recorder(env: dict[str, str], bag_dir: Path, *params: str) -> tuple[subprocess.Popen, list[str]]:
+    extra = [arg for p in params for arg in ("-p", p)]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "monitoring_bringup.recorder_node", "--ros-args", "-p", f"num_trackers:={trackers}",
-         "-p", f"bag_path:={bag_dir}", "-p", "flush_period_s:=0.1"],
+        [sys.executable, "-m", "monitoring_bringup.recorder_node", "--ros-args", "-p", "num_trackers:=1",
+         "-p", f"bag_path:={bag_dir}", "-p", "flush_period_s:=0.1", *extra],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
     deadline = time.monotonic() + 30
@@ -296,7 +330,8 @@ def test_recorder_records_contract_discovered_and_latched_topics(ros_env: dict[s
         config = pub.node.create_publisher(String, "/run/config", qos.LATCHED)
         config.publish(String(data="seed: 1"))
         bag_dir = tmp_path / "bag"
-        proc, _ = _start_recorder(ros_env, bag_dir)
+        status = tmp_path / "status.json"
+        proc, _ = _start_recorder(ros_env, bag_dir, f"status_file:={status}", "expected_nodes:=['/recorder']")
         clock = pub.node.create_publisher(Clock, "/clock", 10)
         odom = pub.node.create_publisher(type(encode_odom(0, 0, np.zeros(5))), "/tracker_0/odom", qos.LOCKSTEP)
         time.sleep(1.0)  # discovery of the recorder's subscriptions
@@ -317,9 +352,12 @@ def test_recorder_records_contract_discovered_and_latched_topics(ros_env: dict[s
     assert {s.name for s in contract_topics(1)} <= set(counts)  # unpublished ones listed with 0
     assert counts["/tracker_0/plan"] == 0
     assert bag.topics["/extra/latched"].offered_qos_profiles[0]["durability"] == "transient_local"
-    assert bag.topics["/tracker_0/odom"].offered_qos_profiles[0]["depth"] == 10  # from the contract
+    assert bag.topics["/tracker_0/odom"].offered_qos_profiles[0]["depth"] == qos.LOCKSTEP.depth  # from the contract
     assert [m.log_time_ns for m in bag.messages("/tracker_0/odom")] == [k * DT_NS for k in range(30)]
     assert "/rosout" not in counts
+    final = read_status(status)
+    assert final is not None and final.closed and final.messages == sum(counts.values())
+    assert final.foreign_nodes == ["/test_publisher"]  # not in expected_nodes: another run's node
 
 
 @pytest.mark.ros

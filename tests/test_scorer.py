@@ -108,7 +108,7 @@ def tracker_positions(k: int) -> list[tuple[float, float]]:
 
 
 def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int = 1,
-                  skip_topic: str | None = None) -> None:
+                  skip_topic: str | None = None, extra_targets_at: int | None = None) -> None:
     omap = ObstacleMap("box", [[-5, 5], [-5, 5]], [OBSTACLE])
     w = BagWriter(bag_dir)
 
@@ -135,6 +135,10 @@ def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int 
                 world_msgs.encode_odom(i, k, [x, y, 0.0, 0.0, 0.0]))
             put(f"/tracker_{i}/assignment", "std_msgs/msg/Int32MultiArray", qos.LOCKSTEP, k,
                 coordinator_msgs.encode_assignment(k, [i]))
+        if k == extra_targets_at:  # a message of another run (3 targets) in the same domain
+            put("/targets/poses", "geometry_msgs/msg/PoseArray", qos.LOCKSTEP, k,
+                world_msgs.encode_target_poses(k, np.zeros((3, 2)), np.zeros(3)))
+            continue
         put("/targets/poses", "geometry_msgs/msg/PoseArray", qos.LOCKSTEP, k,
             world_msgs.encode_target_poses(k, targets, headings))
         put("/targets/viewpoints", "geometry_msgs/msg/PoseArray", qos.LOCKSTEP, k,
@@ -236,6 +240,10 @@ def test_missing_dir_and_missing_topic(tmp_path: Path, capsys: pytest.CaptureFix
     assert main([str(bag.parent), "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert "required topic /targets/poses is not in the bag" in err and err.count("\n") == 1
+    mixed = tmp_path / "mixed" / "bag"
+    write_run_bag(mixed, extra_targets_at=5)
+    with pytest.raises(BagError, match="/targets/poses has 3 targets at tick 5, 2 at tick 0: messages of two runs"):
+        load_run(mixed)
     with pytest.raises(BagError, match="/map/ellipsoids"):
         other = tmp_path / "no_ell" / "bag"
         write_run_bag(other, skip_topic="/map/ellipsoids")

@@ -128,6 +128,19 @@ def test_score_is_consistent_with_the_bag(bag: Bag, runs: dict[str, object]) -> 
     assert re.search(r"bag: +\S+/first/bag", text) and "animation.gif" in text
 
 
+def test_rosbags_reads_the_recorded_bag(runs: dict[str, object]) -> None:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag_dir = Path(runs["first"]) / "bag"  # type: ignore[arg-type]
+    with AnyReader([bag_dir], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        odom = next(c for c in reader.connections if c.topic == "/tracker_2/odom")
+        first = next(reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[odom]))
+    assert counts["/tracker_2/odom"] == TICKS + 1
+    assert first.child_frame_id == "tracker_2/base_link" and first.header.stamp.sec == 0
+
+
 def _run_data(bag: Bag) -> dict[str, list[tuple[int, bytes]]]:
     """(log time, data) per topic; MPC statistics without their wall-clock solve time; latched
     topics without log time (filed under the newest /clock, which depends on arrival order)."""

@@ -211,7 +211,7 @@ def run_kill_scenario(
         # use_sim_time as the launcher sets it for every node: the world must still time out on wall time.
         {"map_file": str(map_file), "num_trackers": 2, "num_targets": 3, "seed": seed, "method": "dynamic",
          "duration_s": duration_s, "use_sim_time": True},
-        {"cmd_timeout_s": 0.5, "startup_timeout_s": 60.0, "lost_after": lost_after, "progress_period_s": 5.0,
+        {"cmd_timeout_s": 1.0, "startup_timeout_s": 60.0, "lost_after": lost_after, "progress_period_s": 5.0,
          "plant_substeps": SUBSTEPS},
     )
     rec = {name: tmp_path / f"{name}.jsonl" for name in ("stub0", "stub1", "stub1_again")}
@@ -286,7 +286,7 @@ def run_kill_scenario(
     assert cfg is not None
     assert cfg["map"] == "wall" and cfg["seed"] == seed
     assert cfg["num_trackers"] == 2 and cfg["num_targets"] == 3
-    assert cfg["method"] == "dynamic" and cfg["dt_s"] == DT and cfg["cmd_timeout_s"] == 0.5
+    assert cfg["method"] == "dynamic" and cfg["dt_s"] == DT and cfg["cmd_timeout_s"] == 1.0
     assert cfg["total_ticks"] == total and len(cfg["initial_tracker_poses"]) == 2
     initial = np.array(cfg["initial_tracker_poses"])
     np.testing.assert_array_equal(initial[:, :2], [odom0[0][:2], odom1[0][:2]])

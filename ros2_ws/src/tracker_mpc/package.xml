@@ -6,7 +6,10 @@
   <description>Collocation MPC with switching ellipsoid constraints and one controller node per tracker.</description>
   <maintainer email="dev@example.com">Ellipsoid Graphs Team</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>ellipsoid_map</exec_depend>
+  <exec_depend>coordinator</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
@@ -14,6 +17,8 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- casadi (IPOPT, FATROP) comes from PyPI (requirements.lock); a C compiler is optional (compiled NLP functions) -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -9,9 +9,11 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", ["tracker_mpc/config/default.yaml"]),
     ],
+    package_data={package_name: ["config/*.yaml"]},
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=False,  # the default params YAML is read next to the package
     maintainer="Ellipsoid Graphs Team",
     maintainer_email="dev@example.com",
     description="Collocation MPC with switching ellipsoid constraints and one controller node per tracker.",

@@ -61,6 +61,7 @@ class BagWriter:
         self._records: dict[str, TopicRecord] = {}
         self._sequence: dict[str, int] = {}
         self.info = BagInfo(mcap_name=self.mcap_path.name)
+        self._written = 0
         self._closed = False
 
     def has_topic(self, topic: str) -> bool:
@@ -94,11 +95,12 @@ class BagWriter:
         channel = self._channel_ids.get(topic)
         if channel is None:
             raise BagError(f"{self.mcap_path}: write to unregistered topic {topic}")
-        if self.info.message_count == 0:
+        if self._written == 0:
             self.info.start_ns = self.info.end_ns = int(log_time_ns)
         else:
             self.info.start_ns = min(self.info.start_ns, int(log_time_ns))
             self.info.end_ns = max(self.info.end_ns, int(log_time_ns))
+        self._written += 1
         self._sequence[topic] += 1
         self._writer.add_message(
             channel_id=channel,

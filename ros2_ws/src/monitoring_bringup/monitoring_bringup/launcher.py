@@ -24,6 +24,7 @@ from typing import IO, Any
 
 from ellipsoid_map.errors import BagError, ConfigError, EllipsoidGraphsError
 
+from .map_gate import MAP_TOPICS, gated_name
 from .processes import Child, ChildSpec, StopTimeouts, start_child, stop_children
 from .recording import read_status
 from .run_params import RunSettings, base_params, merge_params, read_user_params, write_params
@@ -31,6 +32,9 @@ from .run_params import RunSettings, base_params, merge_params, read_user_params
 DOMAIN_LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")  # shared with tests/conftest.py
 QUIET_S = 1.0  # after the world finished: the bag is complete once nothing new arrived for this long
 QUIET_MAX_S = 15.0
+MAP_GATE_PREFIX = "/recorder_gate"
+RUN_DIRS = ("bag", "logs", "score")  # what a run writes into its directory (--overwrite removes these only)
+RUN_FILES = ("params.yaml", "recorder_status.json", "recorder_status.json.tmp")
 
 
 @dataclass
@@ -44,6 +48,7 @@ class MissionConfig:
     recorder_ready_timeout_s: float = 60.0
     score: bool = True
     animation: bool = True
+    overwrite: bool = False  # replace a previous run in out_dir (only the files a run writes)
     stop_timeouts: StopTimeouts = field(default_factory=StopTimeouts)
     # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
     spec_factory: Callable[..., list[ChildSpec]] | None = None
@@ -95,10 +100,13 @@ class DomainLock:
 def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path: Path) -> list[ChildSpec]:
     """Recorder, map, coordinator, trackers, world (start order)."""
     py, ros = cfg.python, ["--ros-args", "--params-file", str(params_path)]
+    trackers = [f"/tracker_{i}/tracker_mpc" for i in range(cfg.settings.num_trackers)]
+    expected = ["/recorder", "/map_node", "/coordinator", "/world", *trackers]
     specs = [
         ChildSpec("recorder", [py, "-m", "monitoring_bringup.recorder_node", *ros,
                                "-p", f"bag_path:={bag_dir}", "-p", f"status_file:={status_path}",
-                               "-p", "use_sim_time:=false"]),
+                               "-p", "use_sim_time:=false", "-p", f"map_gate_prefix:={MAP_GATE_PREFIX}",
+                               "-p", "expected_nodes:=[" + ",".join(f"'{n}'" for n in expected) + "]"]),
         ChildSpec("map", [py, "-m", "ellipsoid_map.node", *ros]),
         ChildSpec("coordinator", [py, "-m", "coordinator.node", *ros]),
     ]
@@ -107,7 +115,10 @@ def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path
         specs.append(ChildSpec(f"tracker_{i}", [py, "-m", "tracker_mpc.node", *ros,
                                                 "-r", f"__ns:=/tracker_{i}", "-p", f"tracker_index:={i}"],
                                essential=False))
-    specs.append(ChildSpec("world", [py, "-m", "target_sim.node", *ros]))
+    # The world reads the map from the recorder's gate: it starts ticking only once the recorder
+    # has matched every publisher, so nothing of tick 0 is lost to discovery (see map_gate).
+    remaps = [arg for t in MAP_TOPICS for arg in ("-r", f"{t}:={gated_name(MAP_GATE_PREFIX, t)}")]
+    specs.append(ChildSpec("world", [py, "-m", "target_sim.node", *ros, *remaps]))
     return specs
 
 
@@ -186,15 +197,29 @@ class Mission:
 
         load_map(s.map_file)  # a bad map is a one-line MapFileError here, not a crashed map node later
         if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
-            raise ConfigError(f"{self.out}: already holds a run (bag/ exists); choose another --out")
+            if not self.cfg.overwrite:
+                raise ConfigError(f"{self.out}: already holds a run (bag/ exists); choose another --out or --overwrite")
+            self._remove_previous_run()
         params = base_params(s)
         if self.cfg.params_file is not None:
             params = merge_params(params, read_user_params(self.cfg.params_file), str(self.cfg.params_file))
         return write_params(self.out / "params.yaml", params)
 
+    def _remove_previous_run(self) -> None:
+        import shutil
+
+        for name in RUN_DIRS:
+            shutil.rmtree(self.out / name, ignore_errors=True)
+        for name in RUN_FILES:
+            (self.out / name).unlink(missing_ok=True)
+
     # -- the run -----------------------------------------------------------------------------
     def _check(self, names: list[str]) -> str:
-        """Report new crashes among `names`; return a stop reason if an essential one died."""
+        """Report new crashes among `names`; return a stop reason if an essential one died
+        or the recorder saw nodes of another run in our ROS domain."""
+        status = read_status(self.status_path)
+        if status is not None and status.foreign_nodes:
+            return f"ROS domain shared with nodes of another run ({', '.join(status.foreign_nodes)})"
         for name in names:
             child = self.children[name]
             if child.poll() is not None and name not in self._reported:

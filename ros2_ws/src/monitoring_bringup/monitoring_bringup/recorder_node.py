@@ -6,20 +6,26 @@ polling the graph and subscribed with a QoS every publisher is compatible with
 (transient-local when all publishers are, so latched data is recorded).
 Logs "recorder ready" once subscribed.  SIGINT/SIGTERM close the bag; after a
 SIGKILL `scripts/recover_bag.py BAG` rebuilds it (the bag is flushed often).
+
+With `map_gate_prefix` set (the launcher does) it also holds the world's map
+until every node has discovered it (see map_gate), and with `expected_nodes`
+it reports nodes of another run in the same ROS domain (status file).
 """
 
 from __future__ import annotations
 
 import signal
 import threading
+import time
 from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from rcl_interfaces.msg import Log, ParameterDescriptor
 
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 from ellipsoid_map.ros_main import run_node
@@ -27,11 +33,14 @@ from ellipsoid_map.ros_main import run_node
 from .bag_writer import BagWriter
 from .contract import TopicSpec, contract_topics
 from .contract_qos import profile_of
+from .map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
 from .msg_schema import message_class
 from .qos_yaml import QosDict, profile_to_dict, recording_profile
 from .recording import RecordingSession, write_status
 
 DEFAULT_EXCLUDED = ["/rosout", "/parameter_events"]  # wall-clock logs; not part of a run's data
+# rcl's /rosout publisher profile: reliable, transient-local (keep last 1000)
+ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class RecorderNode(Node):
@@ -49,8 +58,14 @@ class RecorderNode(Node):
         )
         self._depth = int(declare("subscription_depth", 1000, "reader history per topic").value)
         flush_s = float(declare("flush_period_s", 0.25, "wall seconds between flushes to disk").value)
+        drain_s = float(declare("drain_period_s", 0.02, "wall seconds between takes of the received messages").value)
         discovery_s = float(declare("discovery_period_s", 0.5, "wall seconds between topic polls").value)
         status = str(declare("status_file", "", "JSON progress file (empty: none)").value)
+        gate_prefix = str(declare("map_gate_prefix", "", "republish /map/* under this prefix once every "
+                                  "node has discovered the recorder (empty: off; see map_gate)").value)
+        gate_timeout_s = float(declare("map_gate_timeout_s", 30.0, "open the map gate after this anyway").value)
+        self._expected_nodes = set(declare("expected_nodes", [""], "full names of the run's nodes; any "
+                                           "other node in the domain is reported (['']: no check)").value) - {""}
         if not bag_path:
             raise ConfigError("recorder: parameter bag_path is empty (give -p bag_path:=DIR)")
         self._status_path = Path(status) if status else None
@@ -59,7 +74,11 @@ class RecorderNode(Node):
             f"first message on {topic} (sim time {t * 1e-9:.3f} s)"
         )
         self._closed = False
-        self._recorded_subs: dict[str, object] = {}
+        # The recording subscriptions live on a second node that no executor spins: a timer takes
+        # their messages in batches, which costs a fraction of an executor callback per message.
+        self._io = Node("recorder_io", context=context)
+        self._recorded_subs: dict[str, Subscription] = {}
+        self._types: dict[str, str] = {}
         self._contract: dict[str, TopicSpec] = {}
         for spec in contract_topics(num_trackers):
             self._contract[spec.name] = spec
@@ -70,6 +89,20 @@ class RecorderNode(Node):
             self._subscribe(spec.name, spec.type_name, sub_qos)
         # Wall-clock timers: with use_sim_time the node clock stands still until the world starts.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._gate: MapGate | None = None
+        if gate_prefix:
+            others = frozenset(logger_name(n) for n in self._expected_nodes if n != self.get_fully_qualified_name())
+            self._gate = MapGate(gate_prefix, gate_timeout_s, expected_loggers=others)
+            self._excluded_prefix = gate_prefix.rstrip("/") + "/"
+            self._gate_pubs = {
+                t: self.create_publisher(message_class(self._contract[t].type_name), gated_name(gate_prefix, t),
+                                         profile_of("latched"))
+                for t in MAP_TOPICS
+            }
+            self._gate_timer = self.create_timer(0.1, self._check_gate, clock=steady)
+            # Last, after every recording subscription (see map_gate): who has discovered us.
+            self._rosout_sub = self.create_subscription(Log, "/rosout", self._on_rosout, ROSOUT_QOS)
+        self.create_timer(drain_s, self._drain, clock=steady)
         self.create_timer(flush_s, self._flush, clock=steady)
         self.create_timer(discovery_s, self._discover, clock=steady)
         self._discover()
@@ -79,9 +112,18 @@ class RecorderNode(Node):
 
     def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
         cls = message_class(type_name)
-        self._recorded_subs[topic] = self.create_subscription(
-            cls, topic, lambda data, t=topic, n=type_name: self._on_message(t, n, data), qos, raw=True
-        )
+        self._recorded_subs[topic] = self._io.create_subscription(cls, topic, _never_called, qos, raw=True)
+        self._types[topic] = type_name
+
+    def _drain(self) -> None:
+        """Take every message the recording subscriptions hold (in order per topic) and record it."""
+        for topic, sub in self._recorded_subs.items():
+            while not self._closed:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                self._on_message(topic, self._types[topic], taken[0])
 
     def _offered_profiles(self, topic: str) -> list[QosDict]:
         spec = self._contract.get(topic)
@@ -102,11 +144,49 @@ class RecorderNode(Node):
         if self._closed:
             return
         self._session.record(topic, type_name, data, lambda: self._offered_profiles(topic))
+        if self._gate is not None:
+            self._gate.hold(topic, data)
+
+    def _on_rosout(self, msg: Log) -> None:
+        if self._gate is not None:
+            self._gate.heard_from(msg.name)
+
+    def _check_gate(self) -> None:
+        assert self._gate is not None
+        unmatched = [t for t in self._contract if self._recorded_subs[t].get_publisher_count() == 0]
+        if not self._gate.should_open(time.monotonic(), unmatched):
+            return
+        missing = self._gate.missing(unmatched)
+        for topic, data in self._gate.held.items():
+            self._gate_pubs[topic].publish(data)
+        self._gate.opened = True
+        self._gate_timer.cancel()
+        if missing:
+            self.get_logger().warning(f"map gate opened after {self._gate.timeout_s:g} s still missing: "
+                                      f"{', '.join(missing)}")
+        else:
+            self.get_logger().info(f"map gate open: every contract topic has a publisher and every node "
+                                   f"knows the recorder; map on {self._gate.prefix}")
+
+    def _check_domain(self) -> None:
+        """Report nodes that are not part of this run (another run or test in the same ROS domain)."""
+        if not self._expected_nodes:
+            return
+        names = {f"{ns.rstrip('/')}/{name}" for name, ns in self.get_node_names_and_namespaces()}
+        ours = {self.get_fully_qualified_name(), self._io.get_fully_qualified_name()}
+        foreign = sorted(n for n in names - self._expected_nodes - ours if not n.rsplit("/", 1)[-1].startswith("_"))
+        new = [n for n in foreign if n not in self._session.status.foreign_nodes]
+        if new:
+            self._session.status.foreign_nodes.extend(new)
+            self.get_logger().error(f"nodes of another run in this ROS domain: {', '.join(new)}")
 
     def _discover(self) -> None:
+        self._check_domain()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded_subs or topic in self._excluded or not types:
                 continue
+            if self._gate is not None and topic.startswith(self._excluded_prefix):
+                continue  # our own gate topics
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
                 continue  # only subscribers so far: nothing to record yet
@@ -132,6 +212,7 @@ class RecorderNode(Node):
     def close_bag(self) -> None:
         if self._closed:
             return
+        self._drain()  # what arrived since the last take
         self._closed = True
         for spec in self._contract.values():
             if not self._session.writer.has_topic(spec.name):
@@ -148,7 +229,12 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         self.close_bag()  # run_node calls this on every exit path (end, SIGINT, SIGTERM, errors)
+        self._io.destroy_node()
         super().destroy_node()
+
+
+def _never_called(_: bytes) -> None:
+    """Callback of the recording subscriptions, which no executor spins (see _drain)."""
 
 
 def main(args: list[str] | None = None) -> int:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from .bag_metadata import BagInfo
@@ -29,6 +29,7 @@ class RecordingStatus:
     topics: int = 0
     visits: int = 0
     closed: bool = False
+    foreign_nodes: list[str] = field(default_factory=list)  # nodes of another run in this ROS domain
 
 
 class RecordingSession:

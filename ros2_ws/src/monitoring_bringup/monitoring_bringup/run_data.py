@@ -106,6 +106,11 @@ def load_run(path: Path | str | Bag, *, with_plans: bool = True) -> RunData:
     missing = sorted(set(range(first, last + 1)) - set(pose_by_tick))
     num_ticks = last - first + 1
     num_targets = int(next(iter(pose_by_tick.values()))[0].shape[0])
+    for table, topic in ((pose_by_tick, c.TARGET_POSES), (view_by_tick, c.TARGET_VIEWPOINTS)):
+        odd = sorted(t for t, (xy, _) in table.items() if xy.shape[0] != num_targets)
+        if odd:  # e.g. another run published in the same ROS domain
+            raise BagError(f"{bag.mcap_path}: {topic} has {table[odd[0]][0].shape[0]} targets at tick {odd[0]}, "
+                           f"{num_targets} at tick {first}: messages of two runs are mixed")
     trackers = tracker_indices(bag)
     n = max(int(config.get("num_trackers", 0)), trackers[-1] + 1)
 

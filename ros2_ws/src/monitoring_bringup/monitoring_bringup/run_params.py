@@ -39,7 +39,20 @@ class RunSettings:
             raise ConfigError(f"lattice_spacing {self.lattice_spacing}: must be > 0 m")
 
 
+# Lockstep runs are reproducible only if no wall-clock grace decides anything: DDS discovery of
+# a new process can take seconds on a loaded machine, so the coordinator's wait for odometry
+# and a tracker's wait for its assignment are made long enough to matter only when a node died.
+LOCKSTEP_GRACE_S = 10.0
+TRACKER_SECTION = "/**/tracker_mpc"  # every tracker, whatever its /tracker_<i> namespace
+
+
 def base_params(s: RunSettings) -> dict[str, Any]:
+    graces: dict[str, Any] = {}
+    if not s.realtime:
+        graces = {
+            "coordinator": {"ros__parameters": {"odom_grace_s": LOCKSTEP_GRACE_S}},
+            TRACKER_SECTION: {"ros__parameters": {"assignment_grace_s": LOCKSTEP_GRACE_S}},
+        }
     return {
         SHARED: {
             "ros__parameters": {
@@ -54,6 +67,7 @@ def base_params(s: RunSettings) -> dict[str, Any]:
             }
         },
         "world": {"ros__parameters": {"realtime": bool(s.realtime)}},
+        **graces,
     }
 
 

@@ -34,6 +34,10 @@ from .lockstep import EventKind, LockstepGate, RealtimeHold, TrackerEvent
 from .world import World
 
 NODE_NAME = "world"
+# After the command timeout, one more short wait before declaring misses: if this process itself
+# was stalled (CPU load, a blocking publish), the timer and the late-processed commands become
+# ready together and rclpy runs timers first; the extra executor turn lets those commands count.
+TIMEOUT_GRACE_S = 0.02
 _T = ParameterType
 
 
@@ -96,6 +100,7 @@ class WorldNode(Node):
         self._progress_every = max(1, int(round(self._p["progress_period_s"] / self._dt_s)))
         self._world: World | None = None
         self._waiting = False
+        self._in_grace = False
         self._finished = False
         self._wall_start = time.monotonic()
 
@@ -225,6 +230,7 @@ class WorldNode(Node):
             self._idle_timer.reset()
             return
         timeout = self._p["startup_timeout_s"] if self._world.tick == 0 else self._p["cmd_timeout_s"]
+        self._in_grace = False
         self._timeout_timer.timer_period_ns = int(timeout * 1e9)
         self._timeout_timer.reset()
 
@@ -246,6 +252,11 @@ class WorldNode(Node):
     def _on_timeout(self) -> None:
         self._timeout_timer.cancel()
         if not self._waiting or self._finished:
+            return
+        if not self._in_grace:  # let already-received commands run first (TIMEOUT_GRACE_S)
+            self._in_grace = True
+            self._timeout_timer.timer_period_ns = int(TIMEOUT_GRACE_S * 1e9)
+            self._timeout_timer.reset()
             return
         for event in self._gate.expire():
             self._log_event(event)

@@ -51,6 +51,14 @@ def compiled_library(solver: ca.Function, tag: str) -> Path | None:
     if cc is None:
         log.warning("no C compiler found: the MPC runs without compiled functions (slower)")
         return None
+    try:
+        return _compiled_library(solver, tag, cc)
+    except OSError as exc:  # unwritable cache, full disk, ...: run uncompiled rather than not at all
+        log.warning("cannot use the MPC code cache %s (%s); running uncompiled", cache_dir(), exc)
+        return None
+
+
+def _compiled_library(solver: ca.Function, tag: str, cc: str) -> Path | None:
     directory = cache_dir()
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="tracker_mpc_cg_") as tmp:

@@ -78,12 +78,13 @@ class ControllerConfig:
     mpc: MpcConfig = field(default_factory=MpcConfig)
     waypoint_radius_m: float = 0.5  # h_t: a predicted knot this close to waypoint 1 switches to cost 2
     waypoint_reached_m: float = 1.0  # the tracker this close to waypoint 1: cost 2 from the first knot
+    viewpoint_range_m: float = 4.0  # the viewpoint cost is used only this close (route length) to the cone
     visit_radius_m: float = 2.0  # viewing cone for h_t in viewpoint mode (the coordinator's visit test)
     visit_half_angle_rad: float = math.pi / 6
     route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
     plan_match_tol_m: float = 0.3  # a shifted plan is reused only if it predicted the position this well
     violation_tol: float = 1e-3  # largest bound/constraint violation accepted from a solve
-    guess_substeps: int = 4  # RK4 substeps when extending or rolling out a guess
+    guess_substeps: int = 1  # RK4 substeps when extending or rolling out a guess (a guess need not be exact)
 
 
 @dataclass
@@ -154,6 +155,12 @@ class TrackerController:
         self.fallbacks_by_cause: dict[str, int] = {c: 0 for c in FALLBACK_CAUSES}
         self.retries = 0  # extra solves that rescued a tick (free switch time or the alternative route)
         self._applied: _Applied | None = None
+        self._unreachable = False  # the target was unreachable last tick (log once per episode)
+        self._cone_polar = self._cone_candidates(config.mpc.view_distance_m, config.visit_radius_m,
+                                                 config.visit_half_angle_rad)
+        self._component = np.empty(planner.graph.size, dtype=int)  # free-space component of each ellipsoid
+        for c, members in enumerate(planner.graph.components()):
+            self._component[members] = c
 
     @property
     def fallbacks_total(self) -> int:
@@ -169,19 +176,23 @@ class TrackerController:
         guess = self._aligned_guess(x)
         solve_time, iterations = 0.0, 0
         cause: str | None = None
+        unreachable = False
         setups: list[_Setup] = []
         if targets:
             try:
                 setups = self._target_setups(x, targets[0])
             except PlanningError as exc:
-                log.warning("tracker cannot reach its target: %s", exc)
-                cause = "unreachable_target"
+                if not self._unreachable:
+                    log.warning("tracker cannot reach its target, holding: %s", exc)
+                setups, unreachable = [self._hold_setup(x)], True
         else:
             setups = [self._hold_setup(x)]
+        self._unreachable = unreachable
         attempts = 0
         for setup in setups:
             start = guess
-            if setup.mode != "hold" and (self._applied is None or is_stationary(guess.states)):
+            at_aim = np.linalg.norm(x[:2] - setup.aims[-1]) <= self.config.waypoint_radius_m
+            if setup.mode != "hold" and (self._applied is None or (is_stationary(guess.states) and not at_aim)):
                 start = self._pursuit_guess(x, setup.aims)
             prm, h_t, h_e, kept = self._parameters(x, setup, start, True)
             candidates = [(prm, h_t, h_e)]
@@ -198,8 +209,13 @@ class TrackerController:
                     traj, skipped = self._skip_idle_start(Trajectory(sol.states, sol.controls, sol.helpers))
                     applied = _Applied(traj, self.n - skipped, setup.mode, setup.ellipsoids, max(h_t - skipped, 1),
                                        max(h_e - skipped, 1), setup.waypoints[0], solved=True)
+                    if unreachable:  # holding instead of pursuing: a braking fallback by design
+                        self.fallbacks_by_cause["unreachable_target"] += 1
+                        return self._finish(x, applied, STATUS_BRAKE, "unreachable_target", solve_time, iterations)
                     return self._finish(x, applied, STATUS_OK, None, solve_time, iterations)
                 cause = cause or why
+        if unreachable:
+            cause = "unreachable_target"
         assert cause is not None
         self.fallbacks_by_cause[cause] += 1
         prev = self._applied
@@ -280,32 +296,43 @@ class TrackerController:
     def _target_setups(self, x: FloatArray, target: TargetObservation) -> list[_Setup]:
         """The setup of the chosen route, then (if any) of the alternative route to retry with."""
         previous = self._applied.ellipsoids if self._applied is not None and self._applied.mode != "hold" else None
-        chosen, alternative = choose_route(self.planner, x[:2], self._route_goal(target), previous,
+        chosen, alternative = choose_route(self.planner, x[:2], self._route_goal(x[:2], target), previous,
                                            self.config.mpc.level_max, self.config.route_switch_margin_m)
         routes = [chosen] + ([alternative] if alternative is not None else [])
         return [self._route_setup(r, target) for r in routes]
 
-    def _route_goal(self, target: TargetObservation) -> FloatArray:
+    def _route_goal(self, tracker_xy: FloatArray, target: TargetObservation) -> FloatArray:
         """Where the route leads: the point of the viewing cone nearest the desired viewpoint that lies in free
-        space (inside some ellipsoid); the target itself if no such point exists.
+        space reachable from the tracker (inside an ellipsoid of its component); the target itself if none is.
 
         Routing to the target (the paper's choice) can end in an ellipsoid that
         holds the target but none of its viewing cone (a target near an
         obstacle or an ellipsoid's edge); the cone point's own ellipsoid does.
         """
         pos = np.asarray(target.position, dtype=np.float64)
-        cands = pos + self._cone_offsets(target.eta_rad)
-        inside = stack_levels(self.planner.graph.ellipsoids, cands).min(axis=0) <= self.config.mpc.level_max
-        hits = np.flatnonzero(inside)
-        return cands[hits[0]] if hits.size else pos
+        here = self._applied.ellipsoids[0] if self._applied is not None else self.planner.nearest_ellipsoid(tracker_xy)
+        mine = self._component == self._component[here]
+        ells, lmax = self.planner.graph.ellipsoids, self.config.mpc.level_max
+        offsets = self._cone_offsets(target.eta_rad)
+        if (stack_levels(ells, pos + offsets[:1])[mine, 0] <= lmax).any():  # the usual case: one point to test
+            return pos + offsets[0]
+        cands = pos + offsets[1:]
+        levels = stack_levels(ells, cands)[mine]
+        hits = np.flatnonzero(levels.min(axis=0) <= lmax) if levels.size else []
+        return cands[hits[0]] if len(hits) else pos
 
     def _cone_offsets(self, eta_rad: float) -> FloatArray:
         """Candidate viewing positions relative to the target, the desired viewpoint (r, eta) first."""
-        r, r_max, half = self.config.mpc.view_distance_m, self.config.visit_radius_m, self.config.visit_half_angle_rad
-        radii = sorted(np.linspace(0.25 * r_max, 0.9 * r_max, 6).tolist() + [r], key=lambda d: abs(d - r))
-        angles = sorted(np.linspace(-0.8 * half, 0.8 * half, 5).tolist(), key=abs)
-        pairs = sorted(((d, a) for d in radii for a in angles), key=lambda p: abs(p[0] - r) + r * abs(p[1]))
-        return np.array([[d * math.cos(eta_rad + a), d * math.sin(eta_rad + a)] for d, a in pairs])
+        d, a = self._cone_polar[:, 0], self._cone_polar[:, 1]
+        return np.stack([d * np.cos(eta_rad + a), d * np.sin(eta_rad + a)], axis=1)
+
+    @staticmethod
+    def _cone_candidates(r: float, r_max: float, half: float) -> FloatArray:
+        """(distance, angle offset) pairs inside the viewing cone, ordered by closeness to (r, 0)."""
+        radii = np.unique(np.concatenate([np.linspace(0.25 * r_max, 0.9 * r_max, 6), [r]]))
+        angles = np.linspace(-0.8 * half, 0.8 * half, 5)
+        pairs = sorted(((d, a) for d in radii for a in angles), key=lambda p: (abs(p[0] - r) + r * abs(p[1]), p))
+        return np.asarray(pairs, dtype=np.float64)
 
     def _route_setup(self, route: Route, tgt: TargetObservation) -> _Setup:
         seq, wps = route.ellipsoids, route.waypoints
@@ -315,6 +342,11 @@ class TrackerController:
         wp2 = wps[1] if len(wps) >= 2 else wps[0]
         pos, etas, angles = predict_target(tgt.position, tgt.heading_rad, tgt.speed_mps, tgt.eta_rad, self.n, self.dt)
         viewpoint = pos[0] + self.config.mpc.view_distance_m * etas[0]
+        if route.length > self.config.viewpoint_range_m:
+            # Far from the target even if an ellipsoid is shared (long corridors): the quartic viewpoint cost
+            # would dominate by orders of magnitude and stall the solver, so drive there by waypoints first.
+            return _Setup("waypoint", (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]),
+                          angles, np.array([1.0, 1.0]), np.zeros(2), 0.0, np.stack([wp1, wp2]))
         if len(seq) == 1:
             mode, w_wp, w_vp = "viewpoint", [0.0, 0.0], [1.0, 1.0]
             aims = viewpoint[None]
@@ -328,10 +360,22 @@ class TrackerController:
                       np.array(w_wp), np.array(w_vp), 0.0, aims)
 
     def _hold_setup(self, x: FloatArray) -> _Setup:
-        e = self.planner.nearest_ellipsoid(x[:2])
+        """Brake to rest: M_1 = the ellipsoid around the tracker that best holds its straight stopping point,
+        M_2 = the neighbour holding that point best if M_1 does not (a fast tracker needs the room)."""
+        ells = self.planner.graph.ellipsoids
+        lim = self.config.mpc.limits
+        stop = x[:2] + x[3] ** 2 / (2.0 * lim.a_max) * np.array([math.cos(x[2]), math.sin(x[2])])
+        around = self.planner.containing(x[:2])
+        if around.size == 0:
+            around = np.array([self.planner.nearest_ellipsoid(x[:2])])
+        e1 = int(min(around, key=lambda e: ells[e].level(stop)[0]))
+        e2 = e1
+        if ells[e1].level(stop)[0] > self.config.mpc.level_max:
+            options = [e1] + list(self.planner.graph.neighbors(e1))
+            e2 = int(min(options, key=lambda e: ells[e].level(stop)[0]))
         n = self.n
         here = np.tile(x[:2], (2, 1))
-        return _Setup("hold", (e, e), here, np.tile(x[:2], (2, n, 1)), np.tile([1.0, 0.0], (2, n, 1)),
+        return _Setup("hold", (e1, e2), here, np.tile(x[:2], (2, n, 1)), np.tile([1.0, 0.0], (2, n, 1)),
                       np.zeros(n), np.zeros(2), np.zeros(2), 1.0, x[None, :2].copy())
 
     def _parameters(self, x: FloatArray, setup: _Setup, guess: Trajectory,

@@ -51,6 +51,7 @@ SOLVERS = ("fatrop", "ipopt")
 INF = float("inf")
 KNOT_LEVEL_OFFSET = 1e-3  # knot rows use level_max - this (see MpcNlp.ubg)
 FUNNEL_ALLOWANCE = 0.01  # the recovery funnel starts this far above the tracker's level
+RENEW_AFTER_ITERATIONS = 30  # a FATROP solve this long (or failed) gets a fresh solver instance (MpcNlp._renew_solver)
 
 
 @dataclass(frozen=True)
@@ -268,14 +269,22 @@ class MpcNlp:
     def _make_solver(self) -> ca.Function:
         plugin, opts = self._solver_options()
         solver = ca.nlpsol(f"mpc_{plugin}", plugin, self._nlp, opts)
-        if not self.config.codegen:
-            return solver
-        library = compiled_library(solver, f"mpc_{plugin}_{self.config.collocation}")
-        if library is None:
-            return solver
+        self._library = None
+        if self.config.codegen:
+            self._library = compiled_library(solver, f"mpc_{plugin}_{self.config.collocation}")
+        self.compiled = self._library is not None
+        return self._load_compiled() if self.compiled else solver
+
+    def _load_compiled(self) -> ca.Function:
+        plugin, opts = self._solver_options()
         loaded = {k: v for k, v in opts.items() if k not in ("expand", "oracle_options")}
-        self.compiled = True
-        return ca.nlpsol(f"mpc_{plugin}_compiled", plugin, str(library), {**loaded, "calc_lam_p": False})
+        return ca.nlpsol(f"mpc_{plugin}_compiled", plugin, str(self._library), {**loaded, "calc_lam_p": False})
+
+    def _renew_solver(self) -> None:
+        """A solver with fresh memory.  FATROP keeps state between solves (its inertia-correction
+        regularisation among it): after a hard solve the next ones start badly regularised and can take
+        hundreds of iterations; a new instance starts clean (a few ms from the compiled library)."""
+        self._solver = self._load_compiled() if self.compiled else self._make_solver()
 
     # ------------------------------------------------------------------ per solve
     def pack(self, prm: NlpParameters) -> FloatArray:
@@ -349,10 +358,14 @@ class MpcNlp:
         )
         states, controls, helpers = self.unflatten(w)
         success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
+        iterations = int(stats.get("iter_count", -1))
+        if self.config.solver == "fatrop" and (not success or iterations > RENEW_AFTER_ITERATIONS):
+            self._renew_solver()
+            elapsed = time.perf_counter() - t0  # the renewal is part of this solve's cost
         return NlpSolution(
             success=success,
             status=str(stats.get("return_status", "unknown")),
-            iterations=int(stats.get("iter_count", -1)),
+            iterations=iterations,
             solve_time_s=elapsed,
             states=states,
             controls=controls,

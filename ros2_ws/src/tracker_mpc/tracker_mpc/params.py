@@ -47,6 +47,9 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("recovery_knots", 16, "Knots over which a tracker starting above level_max is funnelled back inside."),
     ParamSpec("view_distance_m", 1.0, "Desired viewing distance r of the viewpoint cost (m)."),
     ParamSpec("waypoint_radius_m", 0.5, "h_t: first predicted knot this close to waypoint 1 starts cost 2 (m)."),
+    ParamSpec("waypoint_reached_m", 1.0, "The tracker this close to waypoint 1 uses cost 2 over the whole horizon (m)."),
+    ParamSpec("viewpoint_range_m", 4.0,
+              "The viewpoint cost is used only when the route to the viewing cone is this short (m)."),
     ParamSpec("visit_radius_m", 2.0, "Viewing cone radius r_max for h_t in viewpoint mode (m)."),
     ParamSpec("visit_half_angle_rad", math.pi / 6, "Viewing cone half angle theta/2 for h_t (rad)."),
     ParamSpec("route_switch_margin_m", 1.0,
@@ -105,6 +108,7 @@ def controller_config(values: Mapping[str, Any], dt_s: float) -> ControllerConfi
     """ControllerConfig from parameter values (defaults for the missing ones); ConfigError on bad values."""
     p = resolved(values)
     positive = ["horizon_steps", "max_iter", "tol", "view_distance_m", "waypoint_radius_m", "visit_radius_m",
+                "waypoint_reached_m", "viewpoint_range_m",
                 "v_max_mps", "omega_max_radps", "a_max_mps2", "alpha_max_radps2", "visit_half_angle_rad"]
     for name in positive:
         if p[name] <= 0:
@@ -154,6 +158,8 @@ def controller_config(values: Mapping[str, Any], dt_s: float) -> ControllerConfi
     return ControllerConfig(
         mpc=mpc,
         waypoint_radius_m=p["waypoint_radius_m"],
+        waypoint_reached_m=p["waypoint_reached_m"],
+        viewpoint_range_m=p["viewpoint_range_m"],
         visit_radius_m=p["visit_radius_m"],
         visit_half_angle_rad=p["visit_half_angle_rad"],
         route_switch_margin_m=p["route_switch_margin_m"],

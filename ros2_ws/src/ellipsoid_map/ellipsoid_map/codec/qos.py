@@ -12,12 +12,14 @@ LATCHED = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
-# Lockstep state and commands: reliable, and transient-local with a short
-# history so a node that subscribes after the first tick was sent (start-up
-# races) still receives it instead of deadlocking the lockstep.
+# Lockstep state and commands: reliable, and transient-local so a node that
+# subscribes after the first tick was sent (start-up races) still receives it
+# instead of deadlocking the lockstep.  The history (100 ticks = 12.5 s) also
+# lets a passive subscriber that the world does not wait for (the recorder)
+# stall for a while without losing samples.
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

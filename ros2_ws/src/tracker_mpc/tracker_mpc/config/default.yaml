@@ -29,6 +29,10 @@
     view_distance_m: 1.0
     # h_t: first predicted knot this close to waypoint 1 starts cost 2 (m).
     waypoint_radius_m: 0.5
+    # The tracker this close to waypoint 1 uses cost 2 over the whole horizon (m).
+    waypoint_reached_m: 1.0
+    # The viewpoint cost is used only when the route to the viewing cone is this short (m).
+    viewpoint_range_m: 4.0
     # Viewing cone radius r_max for h_t in viewpoint mode (m).
     visit_radius_m: 2.0
     # Viewing cone half angle theta/2 for h_t (rad).
