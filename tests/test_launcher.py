@@ -247,6 +247,34 @@ def test_map_crash_stops_the_run_before_the_world(ros_env: dict[str, str], tmp_p
     assert _stray(tmp_path) == []
 
 
+@pytest.mark.ros
+def test_recorder_crash_stops_the_run_and_the_bag_is_recovered(ros_env: dict[str, str], tmp_path: Path) -> None:
+    import io
+    import threading
+
+    from monitoring_bringup.launcher import Mission
+
+    stream = io.StringIO()
+    mission = Mission(_mission(tmp_path, {"world": "wait"}), stream)
+
+    def kill_recorder_mid_run() -> None:
+        deadline = time.monotonic() + 60
+        while "world" not in mission.children and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)
+        os.kill(mission.children["recorder"].pid, signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_recorder_mid_run, daemon=True)
+    killer.start()
+    result = mission.run()
+    killer.join()
+    log = stream.getvalue()
+    assert result.crashed == ["recorder"] and result.stop_reason == "recorder crashed" and result.recovered, log
+    assert "recorder crashed (exit code -9)" in log and "recovered" in log
+    open_bag(result.bag_dir)  # valid again
+    assert _stray(tmp_path) == []
+
+
 DRIVER = textwrap.dedent(
     """
     import sys

@@ -19,6 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
+from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -333,7 +334,7 @@ def test_recorder_records_contract_discovered_and_latched_topics(ros_env: dict[s
         status = tmp_path / "status.json"
         proc, _ = _start_recorder(ros_env, bag_dir, f"status_file:={status}", "expected_nodes:=['/recorder']")
         clock = pub.node.create_publisher(Clock, "/clock", 10)
-        odom = pub.node.create_publisher(type(encode_odom(0, 0, np.zeros(5))), "/tracker_0/odom", qos.LOCKSTEP)
+        odom = pub.node.create_publisher(Odometry, "/tracker_0/odom", qos.LOCKSTEP)
         time.sleep(1.0)  # discovery of the recorder's subscriptions
         for k in range(30):
             clock.publish(clock_of_tick(k))

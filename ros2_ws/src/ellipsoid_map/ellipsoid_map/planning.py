@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .ellipsoid import stack_levels
 from .errors import PlanningError
 from .graph import EllipsoidGraph
 
@@ -44,53 +43,73 @@ class Planner:
         self.graph = graph
         self.snap_outside = snap_outside
         self._centers = np.stack([e.center for e in graph.ellipsoids])
+        self._shapes = np.stack([e.shape for e in graph.ellipsoids])
         self._warned = False
 
     # ------------------------------------------------------------------ queries
+    def levels(self, points: ArrayLike) -> FloatArray:
+        """(x - e_j)^T E_j (x - e_j) of every point in every ellipsoid: (n_points, n_ellipsoids)."""
+        p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        diff = p[:, None, :] - self._centers[None, :, :]
+        return np.einsum("pei,eij,pej->pe", diff, self._shapes, diff)
+
     def containing(self, x: ArrayLike) -> NDArray[np.int64]:
         """Indices of the ellipsoids that contain x (possibly empty)."""
-        levels = stack_levels(self.graph.ellipsoids, np.asarray(x, dtype=np.float64)[None])[:, 0]
-        return np.flatnonzero(levels <= 1.0 + 1e-9)
+        return np.flatnonzero(self.levels(x)[0] <= 1.0 + 1e-9)
 
     def nearest_ellipsoid(self, x: ArrayLike) -> int:
-        levels = stack_levels(self.graph.ellipsoids, np.asarray(x, dtype=np.float64)[None])[:, 0]
-        return int(np.argmin(levels))
+        return int(np.argmin(self.levels(x)[0]))
 
-    def _anchors(self, x: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
-        """Ellipsoids x attaches to and the augmented edge weights ||x - e_j||."""
-        inside = self.containing(x)
-        if inside.size == 0:
+    def _anchor_costs(self, points: FloatArray) -> FloatArray:
+        """Augmented edge weights ||x - e_j|| from each point to the ellipsoids it joins (inf elsewhere).
+
+        A point inside no ellipsoid joins the nearest one (smallest level) or,
+        without ``snap_outside``, raises PlanningError.
+        """
+        levels = self.levels(points)
+        inside = levels <= 1.0 + 1e-9
+        orphans = np.flatnonzero(~inside.any(axis=1))
+        if orphans.size:
+            x = points[orphans[0]]
             if not self.snap_outside:
                 raise PlanningError(f"point {np.round(x, 3).tolist()} lies outside every free-space ellipsoid")
-            inside = np.array([self.nearest_ellipsoid(x)])
+            nearest = np.argmin(levels[orphans], axis=1)
+            inside[orphans, nearest] = True
             if not self._warned:
                 log.warning(
                     "point %s lies outside every ellipsoid; joined to the nearest (%d)",
                     np.round(x, 3).tolist(),
-                    int(inside[0]),
+                    int(nearest[0]),
                 )
                 self._warned = True
-        return inside, np.linalg.norm(self._centers[inside] - x, axis=1)
+        dist = np.linalg.norm(points[:, None, :] - self._centers[None, :, :], axis=2)
+        return np.where(inside, dist, np.inf)
+
+    def _anchors(self, x: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
+        """Ellipsoids x attaches to and the augmented edge weights ||x - e_j||."""
+        costs = self._anchor_costs(x[None])[0]
+        idx = np.flatnonzero(np.isfinite(costs))
+        return idx, costs[idx]
 
     def distance(self, x1: ArrayLike, x2: ArrayLike) -> float:
         """D-hat(x1, x2): length of the augmented-graph shortest path (inf if unreachable)."""
         return float(self.distance_matrix(np.atleast_2d(x1), np.atleast_2d(x2))[0, 0])
 
     def distance_matrix(self, points_a: ArrayLike, points_b: ArrayLike) -> FloatArray:
-        """D-hat between every point of A and every point of B: array (len(A), len(B))."""
+        """D-hat between every point of A and every point of B: array (len(A), len(B)).
+
+        min over anchors i of a and j of b of ||a - e_i|| + dist[i, j] + ||b - e_j||,
+        or ||a - b|| where a and b share an ellipsoid (the same-ellipsoid shortcut).
+        """
         pa = np.atleast_2d(np.asarray(points_a, dtype=np.float64))
         pb = np.atleast_2d(np.asarray(points_b, dtype=np.float64))
-        anchors_a = [self._anchors(p) for p in pa]
-        anchors_b = [self._anchors(p) for p in pb]
-        out = np.empty((pa.shape[0], pb.shape[0]))
-        dist = self.graph.dist
-        for r, (ia, wa) in enumerate(anchors_a):
-            for c, (ib, wb) in enumerate(anchors_b):
-                if np.intersect1d(ia, ib).size:
-                    out[r, c] = float(np.linalg.norm(pa[r] - pb[c]))
-                else:
-                    out[r, c] = float(np.min(wa[:, None] + dist[np.ix_(ia, ib)] + wb[None, :]))
-        return out
+        ca = self._anchor_costs(pa)
+        cb = self._anchor_costs(pb)
+        via_a = np.min(ca[:, :, None] + self.graph.dist[None, :, :], axis=1)  # (na, n): a -> each ellipsoid j
+        out = np.min(via_a[:, None, :] + cb[None, :, :], axis=2)
+        shared = np.isfinite(ca).astype(np.float64) @ np.isfinite(cb).T.astype(np.float64) > 0
+        straight = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
+        return np.where(shared, straight, out)
 
     def plan(self, start: ArrayLike, goal: ArrayLike) -> Plan:
         s = np.asarray(start, dtype=np.float64)
