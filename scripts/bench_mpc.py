@@ -61,6 +61,7 @@ EXTRA_CONFIGS: dict[str, tuple[str, MpcConfig]] = {
 @dataclass
 class RunResult:
     solve_ms: list[float] = field(default_factory=list)
+    cpu_ms: list[float] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
     visit_tick: int | None = None
     ticks: int = 0
@@ -92,6 +93,7 @@ def run_one(ctl: TrackerController, fs: FreeSpace, pair, max_ticks: int) -> RunR
     states = np.array(log.states)
     return RunResult(
         solve_ms=list(log.solve_times_s() * 1e3),
+        cpu_ms=list(log.cpu_times_s() * 1e3),
         iterations=list(log.iterations()),
         visit_tick=log.visit_tick,
         ticks=log.ticks,
@@ -106,7 +108,10 @@ def run_one(ctl: TrackerController, fs: FreeSpace, pair, max_ticks: int) -> RunR
 def summarize(runs: list[RunResult]) -> dict:
     ms = np.concatenate([r.solve_ms for r in runs])
     its = np.concatenate([r.iterations for r in runs])
+    cpu = np.concatenate([r.cpu_ms for r in runs])
     return {
+        "cpu_median": float(np.median(cpu)),
+        "cpu_p99": float(np.percentile(cpu, 99)),
         "solves": int(ms.size),
         "median": float(np.median(ms)),
         "p90": float(np.percentile(ms, 90)),
@@ -145,14 +150,14 @@ def load() -> str:
 
 def table(rows: list[tuple[str, dict]]) -> list[str]:
     out = [
-        "| map | config | solves | median ms | p90 ms | p99 ms | max ms | iters median / p99 / max | goals reached |"
-        " worst level | bound viol. | obstacle hits | fallbacks |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| map | config | solves | median ms | p90 ms | p99 ms | max ms | CPU median / p99 ms | iters median / p99 / max |"
+        " goals reached | worst level | bound viol. | obstacle hits | fallbacks |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, s in rows:
         out.append(
             f"| {label} | {s['solves']} | {s['median']:.2f} | {s['p90']:.2f} | {s['p99']:.2f} | {s['max']:.1f} | "
-            f"{s['it_median']:.0f} / {s['it_p99']:.0f} / {s['it_max']} | {s['reached']}/{s['runs']} | "
+            f"{s['cpu_median']:.2f} / {s['cpu_p99']:.2f} | {s['it_median']:.0f} / {s['it_p99']:.0f} / {s['it_max']} | {s['reached']}/{s['runs']} | "
             f"{s['max_level']:.4f} | {s['bound_violations']} | {s['obstacle_hits']} | {s['fallbacks']} |"
         )
     return out
@@ -172,7 +177,8 @@ def report(results: dict, configs: dict, args: argparse.Namespace, command: str,
         f"rest with a random heading; goal = the viewing cone of a static target with a random viewing "
         f"direction), at most {args.max_ticks} ticks of 0.125 s each, every configuration on the same pairs, "
         "interleaved run by run.  A solve time is the wall time of one tick's solves (a retry or a braking "
-        "solve included).  Worst level: the largest (x-m)^T M (x-m) of any RK4 substep (10 per tick) in the "
+        "solve included); CPU = the solving thread's CPU time over the same span, which other processes on the "
+        "machine do not inflate (the wall times do: their tails mostly measure the load).  Worst level: the largest (x-m)^T M (x-m) of any RK4 substep (10 per tick) in the "
         "better of the tick's two constraint ellipsoids (<= 1 is inside their union).",
         "",
         "Configurations:",
@@ -205,7 +211,8 @@ def report(results: dict, configs: dict, args: argparse.Namespace, command: str,
         "Both maps pooled:",
         "",
         f"- default median solve {d['median']:.2f} ms (bar < 6 ms): {mark(d['median'] < 6.0)}",
-        f"- default p99 solve {d['p99']:.2f} ms (bar < 25 ms): {mark(d['p99'] < 25.0)}",
+        f"- default p99 solve {d['p99']:.2f} ms (bar < 25 ms): {mark(d['p99'] < 25.0)} "
+        f"(CPU time: median {d['cpu_median']:.2f} ms, p99 {d['cpu_p99']:.2f} ms)",
         f"- speed-up over the paper's IPOPT configuration: {speed_median:.1f}x at the median, {speed_p99:.1f}x at "
         f"the p99 (bar >= 3x): {mark(speed_median >= 3.0)}",
         f"- constraint satisfaction: default worst level {d['max_level']:.4f}, {d['bound_violations']} bound "

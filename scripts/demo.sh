@@ -7,4 +7,4 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$ROOT/scripts/env.sh"
 cd "$ROOT"
 exec python scripts/run_mission.py --map jagged --method dynamic-ellipsoid --trackers 4 --targets 15 \
-  --duration 60 --seed 1 --out out/demo "$@"
+  --duration 60 --seed 1 --out out/demo --overwrite "$@"

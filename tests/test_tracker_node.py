@@ -106,11 +106,12 @@ class Feeder:
             pub.publish(msg)
             self._map_pubs.append(pub)
 
-    def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
+    def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str, proc: "TrackerProcess | None" = None) -> None:
         deadline = time.monotonic() + timeout_s
         while not done():
             if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+                log = f"; tracker output:\n{proc.output()}" if proc is not None else ""
+                raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{log}")
             self.executor.spin_once(timeout_sec=0.02)
 
     def world_tick(self, tick: int, state: np.ndarray, targets: np.ndarray, headings: np.ndarray, eta: np.ndarray) -> None:
@@ -137,7 +138,7 @@ def test_lockstep_answers_every_tick(ros_env, free_space: FreeSpace) -> None:
     proc = TrackerProcess(ros_env, [f"tracker_index:={INDEX}", "codegen:=false", "assignment_grace_s:=0.3"])
     feeder = Feeder(free_space)
     try:
-        feeder.spin_until(lambda: proc.has(f"tracker_{INDEX} ready"), 90, "the tracker's ready line")
+        feeder.spin_until(lambda: proc.has(f"tracker_{INDEX} ready"), 90, "the tracker's ready line", proc)
         state = np.array([start[0], start[1], 0.3, 0.0, 0.0])
         for tick in range(6):
             feeder.world_tick(tick, state, targets, headings, eta)
@@ -175,7 +176,7 @@ def test_no_assignment_brakes(ros_env, free_space: FreeSpace) -> None:
     proc = TrackerProcess(ros_env, [f"tracker_index:={INDEX}", "codegen:=false", "assignment_grace_s:=0.2"])
     feeder = Feeder(free_space)
     try:
-        feeder.spin_until(lambda: proc.has(f"tracker_{INDEX} ready"), 90, "the tracker's ready line")
+        feeder.spin_until(lambda: proc.has(f"tracker_{INDEX} ready"), 90, "the tracker's ready line", proc)
         state = np.array([start[0], start[1], 0.0, 1.0, 0.0])
         for tick in range(3):
             feeder.world_tick(tick, state, np.zeros((1, 2)), np.zeros(1), np.zeros(1))

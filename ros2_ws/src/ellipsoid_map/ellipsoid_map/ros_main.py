@@ -13,6 +13,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from .errors import EllipsoidGraphsError
 
@@ -20,7 +21,13 @@ from .errors import EllipsoidGraphsError
 def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
     """Create the node with its own Context, spin until shutdown, always clean up."""
     context = Context()
-    rclpy.init(args=list(sys.argv if args is None else args), context=context)
+    # A non-default Context gets no signal handler unless asked: without this a
+    # node that spins without timers ignores SIGINT.
+    rclpy.init(
+        args=list(sys.argv if args is None else args),
+        context=context,
+        signal_handler_options=SignalHandlerOptions.ALL,
+    )
     node: Node | None = None
     code = 0
     try:

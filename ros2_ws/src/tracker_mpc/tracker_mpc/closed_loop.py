@@ -38,6 +38,9 @@ class ClosedLoopLog:
     def solve_times_s(self) -> FloatArray:
         return np.array([s.solve_time_s for s in self.stats])
 
+    def cpu_times_s(self) -> FloatArray:
+        return np.array([s.cpu_time_s for s in self.stats])
+
     def iterations(self) -> NDArray[np.int64]:
         return np.array([s.iterations for s in self.stats])
 
@@ -79,6 +82,7 @@ def run_closed_loop(
         if wrap_heading:
             seen[2] = wrap_angle(seen[2])
         result = controller.step(seen, targets)
+        controller.nlp.replenish()  # as the node does after publishing: off the measured solve time
         path = integrate_unicycle_substeps(x, result.accel, dt, substeps, lim)
         e1, e2 = result.stats.ellipsoids
         levels = np.minimum(ells[e1].level(path[:, :2]), ells[e2].level(path[:, :2]))

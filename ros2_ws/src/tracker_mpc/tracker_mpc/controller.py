@@ -99,6 +99,7 @@ class StepStats:
     status: int  # STATUS_OK / STATUS_SHIFTED / STATUS_BRAKE
     cause: str | None  # fallback cause of this tick (None when status is OK)
     solve_time_s: float  # wall time of this tick's solves (incl. a retry or a braking solve)
+    cpu_time_s: float  # their CPU time (the same without other load on the machine)
     iterations: int  # solver iterations of this tick's solves
     cost_mode: str  # one of COST_MODES, of the plan the command comes from
     h_t: int
@@ -174,7 +175,7 @@ class TrackerController:
     def step(self, state: ArrayLike, targets: Sequence[TargetObservation]) -> ControlResult:
         x = np.asarray(state, dtype=np.float64).reshape(STATE_DIM).copy()
         guess = self._aligned_guess(x)
-        solve_time, iterations = 0.0, 0
+        solve_time, cpu_time, iterations = 0.0, 0.0, 0
         cause: str | None = None
         unreachable = False
         setups: list[_Setup] = []
@@ -203,6 +204,7 @@ class TrackerController:
                 attempts += 1
                 if sol is not None:
                     solve_time += sol.solve_time_s
+                    cpu_time += sol.cpu_time_s
                     iterations += max(sol.iterations, 0)
                 if why is None and sol is not None:
                     self.retries += attempts - 1
@@ -211,8 +213,9 @@ class TrackerController:
                                        max(h_e - skipped, 1), setup.waypoints[0], solved=True)
                     if unreachable:  # holding instead of pursuing: a braking fallback by design
                         self.fallbacks_by_cause["unreachable_target"] += 1
-                        return self._finish(x, applied, STATUS_BRAKE, "unreachable_target", solve_time, iterations)
-                    return self._finish(x, applied, STATUS_OK, None, solve_time, iterations)
+                        return self._finish(x, applied, STATUS_BRAKE, "unreachable_target", solve_time, cpu_time,
+                                            iterations)
+                    return self._finish(x, applied, STATUS_OK, None, solve_time, cpu_time, iterations)
                 cause = cause or why
         if unreachable:
             cause = "unreachable_target"
@@ -222,12 +225,13 @@ class TrackerController:
         if prev is not None and prev.fresh_steps >= 1 and self._plan_matches(prev.traj, x):
             shifted = _Applied(self._aligned(prev.traj, x), prev.fresh_steps, prev.mode, prev.ellipsoids,
                                prev.h_t, prev.h_e, prev.waypoint, prev.solved)
-            return self._finish(x, shifted, STATUS_SHIFTED, cause, solve_time, iterations)
+            return self._finish(x, shifted, STATUS_SHIFTED, cause, solve_time, cpu_time, iterations)
         hold = self._hold_setup(x)
         prm, h_t, h_e, _ = self._parameters(x, hold, guess, False)
         sol, why = self._solve(prm, guess)
         if sol is not None:
             solve_time += sol.solve_time_s
+            cpu_time += sol.cpu_time_s
             iterations += max(sol.iterations, 0)
         if why is None and sol is not None:
             traj = Trajectory(sol.states, sol.controls, sol.helpers)
@@ -235,15 +239,15 @@ class TrackerController:
             traj = self._brake_rollout(x)
         braking = _Applied(traj, self.n if why is None else 0, hold.mode, hold.ellipsoids, h_t, h_e,
                            hold.waypoints[0], solved=why is None)
-        return self._finish(x, braking, STATUS_BRAKE, cause, solve_time, iterations)
+        return self._finish(x, braking, STATUS_BRAKE, cause, solve_time, cpu_time, iterations)
 
     # ------------------------------------------------------------------ pieces
     def _finish(self, x: FloatArray, applied: _Applied, status: int, cause: str | None,
-                solve_time: float, iterations: int) -> ControlResult:
+                solve_time: float, cpu_time: float, iterations: int) -> ControlResult:
         lim = self.config.mpc.limits
         accel = lim.clip_control(applied.traj.controls[0])
-        stats = StepStats(status, cause, solve_time, iterations, applied.mode, int(applied.h_t), int(applied.h_e),
-                          applied.ellipsoids, self.fallbacks_total, dict(self.fallbacks_by_cause))
+        stats = StepStats(status, cause, solve_time, cpu_time, iterations, applied.mode, int(applied.h_t),
+                          int(applied.h_e), applied.ellipsoids, self.fallbacks_total, dict(self.fallbacks_by_cause))
         predicted = applied.traj.states.copy()
         # Indices refer to the horizon, which moves one step on: a switch that was due keeps its time.
         h_t_next = applied.h_t - 1 if applied.h_t <= self.n else applied.h_t

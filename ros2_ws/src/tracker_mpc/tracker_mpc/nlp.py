@@ -120,7 +120,8 @@ class NlpSolution:
     success: bool
     status: str
     iterations: int
-    solve_time_s: float
+    solve_time_s: float  # wall time
+    cpu_time_s: float  # CPU time of this thread (insensitive to other load on the machine)
     states: FloatArray  # (N+1, 5)
     controls: FloatArray  # (N, 2)
     helpers: FloatArray  # (N, nz)
@@ -140,7 +141,9 @@ class MpcNlp:
         self.stage_width = STATE_DIM + CONTROL_DIM + self.nz
         self.n_var = self.n * self.stage_width + STATE_DIM
         self.compiled = False
+        self._spare: ca.Function | None = None
         self._build()
+        self.replenish()
 
     # ------------------------------------------------------------------ building
     def _param_layout(self) -> dict[str, tuple[int, int]]:
@@ -280,11 +283,22 @@ class MpcNlp:
         loaded = {k: v for k, v in opts.items() if k not in ("expand", "oracle_options")}
         return ca.nlpsol(f"mpc_{plugin}_compiled", plugin, str(self._library), {**loaded, "calc_lam_p": False})
 
+    def _new_instance(self) -> ca.Function:
+        return self._load_compiled() if self.compiled else self._make_solver()
+
     def _renew_solver(self) -> None:
-        """A solver with fresh memory.  FATROP keeps state between solves (its inertia-correction
+        """Switch to a solver with fresh memory.  FATROP keeps state between solves (its inertia-correction
         regularisation among it): after a hard solve the next ones start badly regularised and can take
-        hundreds of iterations; a new instance starts clean (a few ms from the compiled library)."""
-        self._solver = self._load_compiled() if self.compiled else self._make_solver()
+        hundreds of iterations; a new instance starts clean.  The spare instance made by `replenish` makes
+        the switch free; without one a new instance is built now (a few ms compiled, ~0.3 s uncompiled)."""
+        self._solver = self._spare if self._spare is not None else self._new_instance()
+        self._spare = None
+
+    def replenish(self) -> None:
+        """Build the spare FATROP instance if it was used up; call it off the critical path (after a command
+        went out).  A no-op for IPOPT and when the spare is still there."""
+        if self.config.solver == "fatrop" and self._spare is None:
+            self._spare = self._new_instance()
 
     # ------------------------------------------------------------------ per solve
     def pack(self, prm: NlpParameters) -> FloatArray:
@@ -346,9 +360,9 @@ class MpcNlp:
         """One solve from the primal ``guess`` (flattened, see `flatten`)."""
         p = self.pack(prm)
         ubg = self.ubg(prm)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         res = self._solver(x0=guess, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=ubg)
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0
         stats = self._solver.stats()
         w = np.asarray(res["x"]).reshape(-1)
         gval = np.asarray(res["g"]).reshape(-1)
@@ -361,12 +375,13 @@ class MpcNlp:
         iterations = int(stats.get("iter_count", -1))
         if self.config.solver == "fatrop" and (not success or iterations > RENEW_AFTER_ITERATIONS):
             self._renew_solver()
-            elapsed = time.perf_counter() - t0  # the renewal is part of this solve's cost
+            elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0  # the renewal is part of the cost
         return NlpSolution(
             success=success,
             status=str(stats.get("return_status", "unknown")),
             iterations=iterations,
             solve_time_s=elapsed,
+            cpu_time_s=cpu,
             states=states,
             controls=controls,
             helpers=helpers,

@@ -185,6 +185,7 @@ class TrackerMpcNode(Node):
             self._publish(tick, result)
         self._last_tick = tick
         self._prune(tick)
+        self._controller.nlp.replenish()  # after the command went out: the world is not kept waiting
 
     def _publish(self, tick: int, result: ControlResult) -> None:
         self._cmd_pub.publish(encode_cmd(tick, result.accel))
