@@ -64,6 +64,9 @@ def base_params(s: RunSettings) -> dict[str, Any]:
                 "method": s.method,
                 "duration_s": float(s.duration_s),
                 "use_sim_time": True,
+                # viewing cone: read by the coordinator, recorded by the world in /run/config
+                "r_max_m": 2.0,
+                "view_half_angle_deg": 30.0,
             }
         },
         "world": {"ros__parameters": {"realtime": bool(s.realtime)}},

@@ -73,6 +73,10 @@ PARAMS: tuple[Param, ...] = (
     Param("plant_substeps", 4, _INT, "RK4 substeps per tick of the tracker plants"),
     Param("initial_margin_m", 0.5, _DBL, "clearance of random initial positions from obstacles and bounds"),
     Param("view_distance_m", 1.0, _DBL, "desired viewing distance r (viewpoint = target + r eta)"),
+    # The coordinator's viewing cone, declared here only so /run/config records it for the scorer
+    # (set both under /** so the coordinator and the world agree).
+    Param("r_max_m", 2.0, _DBL, "viewing cone radius (recorded in /run/config)"),
+    Param("view_half_angle_deg", 30.0, _DBL, "viewing cone half opening angle, degrees (recorded in /run/config)"),
     Param("eta_offsets_rad", None, _ARR, "eta = heading + offset: unset -> 0, one value -> all, or M"),
     Param("tracker_initial_poses", None, _ARR, "flat [x, y, theta] per tracker; unset -> random (seed)"),
     Param("target_initial_poses", None, _ARR, "flat [x, y, heading] per target; unset -> random (seed)"),

@@ -15,6 +15,8 @@ world:
     plant_substeps: 4
     initial_margin_m: 0.5
     view_distance_m: 1.0
+    r_max_m: 2.0
+    view_half_angle_deg: 30.0
     target_speed_mps: 0.3
     target_heading_kp: 2.0
     target_heading_kd: 0.1
