@@ -32,7 +32,7 @@ def test_defaults_give_the_paper_problem() -> None:
     assert (lim.v_min, lim.v_max, lim.a_max, lim.omega_max, lim.alpha_max) == (0.0, 3.0, 1.0, 3.0, 2.0)
     assert cfg.mpc.horizon_steps * cfg.mpc.dt_s == pytest.approx(5.0)
     assert cfg.mpc.solver == "fatrop" and cfg.mpc.view_distance_m == 1.0
-    assert cfg.visit_radius_m == 2.0 and cfg.visit_half_angle_rad == pytest.approx(math.pi / 6)
+    assert cfg.visit_radius_m == 2.0 and cfg.visit_half_angle_rad == pytest.approx(math.pi / 6)  # r_max_m, 30 deg
 
 
 def test_overrides_and_int_for_float() -> None:

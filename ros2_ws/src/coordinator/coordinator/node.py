@@ -19,10 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from std_msgs.msg import Int32MultiArray
 
@@ -33,6 +31,7 @@ from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
+from ellipsoid_map.ros_params import declare_checked
 
 from .assignment import Method
 from .core import CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
@@ -108,19 +107,7 @@ class CoordinatorNode(Node):
         self.get_logger().info(f"{NODE_NAME} waiting for the map (method {self._config.method.value})")
 
     def _declare(self, name: str, default: object, description: str) -> object:
-        is_float = name in FLOAT_PARAMETERS
-        descriptor = ParameterDescriptor(
-            description=description,
-            type=ParameterType.PARAMETER_DOUBLE if is_float else ParameterType.PARAMETER_NOT_SET,
-            dynamic_typing=is_float,
-        )
-        try:
-            value = self.declare_parameter(name, default, descriptor).value
-        except InvalidParameterTypeException as exc:
-            raise ConfigError(f"parameter {name}: expected {type(default).__name__} ({exc})") from None
-        if is_float and (isinstance(value, bool) or not isinstance(value, int | float)):
-            raise ConfigError(f"parameter {name}: {value!r} is not a number")
-        return value
+        return declare_checked(self, name, default, description, is_float=name in FLOAT_PARAMETERS)
 
     # -- start-up --------------------------------------------------------------------------------
 

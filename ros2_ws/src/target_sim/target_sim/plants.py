@@ -1,8 +1,8 @@
 """Tracker plants: the second-order unicycle [x, y, theta, v, omega] driven by [a, alpha].
 
 The dynamics and bounds are `tracker_mpc.dynamics` (one implementation, shared with the MPC's
-prediction); this module only adds the braking command the world applies when a tracker's
-command is missing, and the plant step with theta wrapped to [-pi, pi).  No ROS imports.
+prediction); this module fixes the paper's bounds for the braking command the world applies when a
+tracker's command is missing, and adds the plant step with theta wrapped to [-pi, pi).  No ROS imports.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tracker_mpc.dynamics import UnicycleLimits, integrate_unicycle, wrap_angle
+from tracker_mpc.dynamics import braking_command as _braking_command
 
 FloatArray = NDArray[np.float64]
 
@@ -18,9 +19,9 @@ LIMITS = UnicycleLimits()  # the paper's bounds (Sec. V-A)
 
 
 def braking_command(state: ArrayLike, dt_s: float, limits: UnicycleLimits = LIMITS) -> FloatArray:
-    """[a, alpha] that drives v and omega towards 0 as fast as the bounds allow, without overshoot."""
-    s = np.asarray(state, dtype=np.float64)
-    return limits.clip_control([-s[3] / dt_s, -s[4] / dt_s])
+    """[a, alpha] that drives v and omega towards 0 as fast as the bounds allow, without overshoot
+    (tracker_mpc.dynamics.braking_command with the paper's bounds)."""
+    return _braking_command(state, dt_s, limits)
 
 
 def step_plant(state: ArrayLike, accel: ArrayLike, dt_s: float, substeps: int) -> FloatArray:

@@ -30,7 +30,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from ellipsoid_map.ellipsoid import stack_levels
 from ellipsoid_map.errors import PlanningError
 from ellipsoid_map.planning import Planner
 from numpy.typing import ArrayLike, NDArray
@@ -316,12 +315,12 @@ class TrackerController:
         pos = np.asarray(target.position, dtype=np.float64)
         here = self._applied.ellipsoids[0] if self._applied is not None else self.planner.nearest_ellipsoid(tracker_xy)
         mine = self._component == self._component[here]
-        ells, lmax = self.planner.graph.ellipsoids, self.config.mpc.level_max
+        lmax = self.config.mpc.level_max
         offsets = self._cone_offsets(target.eta_rad)
-        if (stack_levels(ells, pos + offsets[:1])[mine, 0] <= lmax).any():  # the usual case: one point to test
+        if (self.planner.levels(pos + offsets[:1]).T[mine, 0] <= lmax).any():  # the usual case: one point to test
             return pos + offsets[0]
         cands = pos + offsets[1:]
-        levels = stack_levels(ells, cands)[mine]
+        levels = self.planner.levels(cands).T[mine]
         hits = np.flatnonzero(levels.min(axis=0) <= lmax) if levels.size else []
         return cands[hits[0]] if len(hits) else pos
 

@@ -21,10 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseArray
 from nav_msgs.msg import Odometry, Path
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
@@ -36,6 +34,7 @@ from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
+from ellipsoid_map.ros_params import declare_checked
 
 from .controller import ControlResult, TargetObservation, TrackerController
 from .dynamics import braking_command
@@ -72,21 +71,7 @@ class TrackerMpcNode(Node):
         self.get_logger().info(f"{self._name} waiting for the map (solver {self._config.mpc.solver})")
 
     def _declare(self, name: str, default: object, description: str) -> object:
-        is_float = isinstance(default, float)
-        descriptor = ParameterDescriptor(
-            description=description,
-            type=ParameterType.PARAMETER_DOUBLE if is_float else ParameterType.PARAMETER_NOT_SET,
-            dynamic_typing=is_float,
-        )
-        try:
-            value = self.declare_parameter(name, default, descriptor).value
-        except InvalidParameterTypeException as exc:
-            raise ConfigError(f"parameter {name}: expected {type(default).__name__} ({exc})") from None
-        if is_float:
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(f"parameter {name}: {value!r} is not a number")
-            value = float(value)
-        return value
+        return declare_checked(self, name, default, description, is_float=isinstance(default, float))
 
     # ------------------------------------------------------------------ start-up
     def _on_map(self, free_space: FreeSpace) -> None:

@@ -50,8 +50,9 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("waypoint_reached_m", 1.0, "The tracker this close to waypoint 1 uses cost 2 over the whole horizon (m)."),
     ParamSpec("viewpoint_range_m", 4.0,
               "The viewpoint cost is used only when the route to the viewing cone is this short (m)."),
-    ParamSpec("visit_radius_m", 2.0, "Viewing cone radius r_max for h_t in viewpoint mode (m)."),
-    ParamSpec("visit_half_angle_rad", math.pi / 6, "Viewing cone half angle theta/2 for h_t (rad)."),
+    ParamSpec("r_max_m", 2.0,
+              "Viewing cone radius r_max (m), as the coordinator's visit test (shared under /** in run params)."),
+    ParamSpec("view_half_angle_deg", 30.0, "Viewing cone half opening angle theta/2 (degrees), as r_max_m."),
     ParamSpec("route_switch_margin_m", 1.0,
               "A fresh ellipsoid route replaces the current ellipsoid pair only if shorter by this (m)."),
     ParamSpec("plan_match_tol_m", 0.3, "A shifted previous plan is reused as fallback only within this of the state (m)."),
@@ -107,9 +108,9 @@ def resolved(values: Mapping[str, Any]) -> dict[str, Any]:
 def controller_config(values: Mapping[str, Any], dt_s: float) -> ControllerConfig:
     """ControllerConfig from parameter values (defaults for the missing ones); ConfigError on bad values."""
     p = resolved(values)
-    positive = ["horizon_steps", "max_iter", "tol", "view_distance_m", "waypoint_radius_m", "visit_radius_m",
+    positive = ["horizon_steps", "max_iter", "tol", "view_distance_m", "waypoint_radius_m", "r_max_m",
                 "waypoint_reached_m", "viewpoint_range_m",
-                "v_max_mps", "omega_max_radps", "a_max_mps2", "alpha_max_radps2", "visit_half_angle_rad"]
+                "v_max_mps", "omega_max_radps", "a_max_mps2", "alpha_max_radps2", "view_half_angle_deg"]
     for name in positive:
         if p[name] <= 0:
             raise ConfigError(f"tracker_mpc parameter '{name}': must be > 0, got {p[name]!r}")
@@ -160,8 +161,8 @@ def controller_config(values: Mapping[str, Any], dt_s: float) -> ControllerConfi
         waypoint_radius_m=p["waypoint_radius_m"],
         waypoint_reached_m=p["waypoint_reached_m"],
         viewpoint_range_m=p["viewpoint_range_m"],
-        visit_radius_m=p["visit_radius_m"],
-        visit_half_angle_rad=p["visit_half_angle_rad"],
+        visit_radius_m=p["r_max_m"],
+        visit_half_angle_rad=math.radians(p["view_half_angle_deg"]),
         route_switch_margin_m=p["route_switch_margin_m"],
         plan_match_tol_m=p["plan_match_tol_m"],
     )

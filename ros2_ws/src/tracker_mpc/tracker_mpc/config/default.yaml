@@ -33,10 +33,10 @@
     waypoint_reached_m: 1.0
     # The viewpoint cost is used only when the route to the viewing cone is this short (m).
     viewpoint_range_m: 4.0
-    # Viewing cone radius r_max for h_t in viewpoint mode (m).
-    visit_radius_m: 2.0
-    # Viewing cone half angle theta/2 for h_t (rad).
-    visit_half_angle_rad: 0.5235987755982988
+    # Viewing cone radius r_max (m), as the coordinator's visit test (shared under /** in run params).
+    r_max_m: 2.0
+    # Viewing cone half opening angle theta/2 (degrees), as r_max_m.
+    view_half_angle_deg: 30.0
     # A fresh ellipsoid route replaces the current ellipsoid pair only if shorter by this (m).
     route_switch_margin_m: 1.0
     # A shifted previous plan is reused as fallback only within this of the state (m).
