@@ -187,7 +187,14 @@ def test_sigint_mid_run_leaves_a_valid_bag_and_no_process(tmp_path: Path) -> Non
         lines.append(line)
         if "world started" in line or time.monotonic() > deadline:
             break
-    time.sleep(3.0)  # mid-run
+    # mid-run: the world has logged its progress line at 10 s of simulated time (of 30 s); the
+    # start gate can hold the first tick back for a few seconds, so a fixed sleep is not enough
+    world_log = out / "logs" / "world.log"
+    while time.monotonic() < deadline:
+        if world_log.exists() and "sim time 10.000" in world_log.read_text():
+            break
+        assert proc.poll() is None, "the run ended before it could be interrupted"
+        time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     rest, _ = proc.communicate(timeout=120)
     text = "".join(lines) + rest
