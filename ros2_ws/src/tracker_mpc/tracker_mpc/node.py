@@ -67,6 +67,7 @@ class TrackerMpcNode(Node):
         self._complete_since: dict[int, float] = {}
         self._last_tick = -1
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._plan_msg: Path | None = None  # reused by encode_plan every tick
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{self._name} waiting for the map (solver {self._config.mpc.solver})")
 
@@ -174,7 +175,8 @@ class TrackerMpcNode(Node):
 
     def _publish(self, tick: int, result: ControlResult) -> None:
         self._cmd_pub.publish(encode_cmd(tick, result.accel))
-        self._plan_pub.publish(encode_plan(tick, result.predicted_states))
+        self._plan_msg = encode_plan(tick, result.predicted_states, reuse=self._plan_msg)
+        self._plan_pub.publish(self._plan_msg)
         s = result.stats
         self._stats_pub.publish(
             encode_mpc_stats(

@@ -75,22 +75,34 @@ class MpcStats:
 
 
 # ------------------------------------------------------------------ plan
-def encode_plan(tick: int, states: ArrayLike) -> Path:
-    """Predicted states (N+1, >= 3) [x, y, theta, ...] of tick ``tick``; pose j is stamped tick + j."""
+def encode_plan(tick: int, states: ArrayLike, reuse: Path | None = None) -> Path:
+    """Predicted states (N+1, >= 3) [x, y, theta, ...] of tick ``tick``; pose j is stamped tick + j.
+
+    ``reuse``: a Path from an earlier call with the same number of poses, filled in place
+    (building 41 PoseStamped messages from scratch every tick cost a tracker ~4 ms).
+    """
     s = np.asarray(states, dtype=np.float64)
     if s.ndim != 2 or s.shape[1] < 3:
         raise TrackerMessageError(f"plan: states must be (N+1, >= 3), got shape {s.shape}")
-    msg = Path()
+    if reuse is not None and len(reuse.poses) == s.shape[0]:
+        msg = reuse
+    else:
+        msg = Path()
+        msg.header.frame_id = FRAME_ID
+        msg.poses = [PoseStamped() for _ in range(s.shape[0])]
+        for pose in msg.poses:
+            pose.header.frame_id = FRAME_ID
     msg.header.stamp = stamp_of_tick(tick)
-    msg.header.frame_id = FRAME_ID
-    for j, row in enumerate(s):
-        pose = PoseStamped()
+    half = 0.5 * s[:, 2]
+    sin_half, cos_half = np.sin(half).tolist(), np.cos(half).tolist()
+    xs, ys = s[:, 0].tolist(), s[:, 1].tolist()
+    for j, pose in enumerate(msg.poses):
         pose.header.stamp = stamp_of_tick(tick + j)
-        pose.header.frame_id = FRAME_ID
-        pose.pose.position.x = float(row[0])
-        pose.pose.position.y = float(row[1])
-        pose.pose.orientation = yaw_to_quaternion(float(row[2]))
-        msg.poses.append(pose)
+        position, orientation = pose.pose.position, pose.pose.orientation
+        position.x = xs[j]
+        position.y = ys[j]
+        orientation.z = sin_half[j]  # rotation by yaw about +z, as world_msgs.yaw_to_quaternion
+        orientation.w = cos_half[j]
     return msg
 
 
