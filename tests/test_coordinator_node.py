@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -27,6 +26,7 @@ from visualization_msgs.msg import MarkerArray
 
 from coordinator import DEFAULT_PARAMS_FILE
 from coordinator.assignment import Method, build_static_regions
+from helpers.node_process import NodeProcess
 from ellipsoid_map.codec import map_msgs, qos
 from ellipsoid_map.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
 from ellipsoid_map.codec.world_msgs import encode_odom, encode_target_poses, encode_viewpoints
@@ -40,41 +40,12 @@ N_TRACKERS = 2
 N_TARGETS = 3
 
 
-class CoordinatorProcess:
+class CoordinatorProcess(NodeProcess):
     """`python -m coordinator.node` with its output collected line by line."""
 
     def __init__(self, env: dict[str, str], params: list[str]):
-        cmd = [sys.executable, "-m", "coordinator.node", "--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE)]
-        for p in params:
-            cmd += ["-p", p]
-        self.proc = subprocess.Popen(
-            cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1
-        )
-        self.lines: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def output(self) -> str:
-        return "\n".join(self.lines)
-
-    def has(self, text: str) -> bool:
-        return any(text in line for line in self.lines)
-
-    def stop(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(2)  # SIGINT: run_node shuts down cleanly
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._reader.join(timeout=5)
-        return int(self.proc.returncode)
+        argv = [sys.executable, "-m", "coordinator.node", "--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE)]
+        super().__init__(argv, env, params)
 
 
 class Feeder:

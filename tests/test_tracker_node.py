@@ -8,10 +8,8 @@ RK4 plant and checks that cmd_accel, plan and mpc_stats answer the right ticks.
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable
 
@@ -25,6 +23,7 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 from visualization_msgs.msg import MarkerArray
 
+from helpers.node_process import NodeProcess
 from ellipsoid_map.codec import map_msgs, qos
 from ellipsoid_map.codec.coordinator_msgs import encode_assignment
 from ellipsoid_map.codec.tracker_msgs import MpcStats, decode_mpc_stats, decode_plan
@@ -40,39 +39,13 @@ INDEX = 1
 NS = f"/tracker_{INDEX}"
 
 
-class TrackerProcess:
+class TrackerProcess(NodeProcess):
+    """`python -m tracker_mpc.node` in its namespace."""
+
     def __init__(self, env: dict[str, str], params: list[str]):
-        cmd = [sys.executable, "-m", "tracker_mpc.node", "--ros-args", "-r", f"__ns:={NS}",
-               "--params-file", str(DEFAULT_PARAMS_FILE)]
-        for p in params:
-            cmd += ["-p", p]
-        self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     bufsize=1)
-        self.lines: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def has(self, text: str) -> bool:
-        return any(text in line for line in self.lines)
-
-    def output(self) -> str:
-        return "\n".join(self.lines)
-
-    def stop(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._reader.join(timeout=5)
-        return int(self.proc.returncode)
+        argv = [sys.executable, "-m", "tracker_mpc.node", "--ros-args", "-r", f"__ns:={NS}",
+                "--params-file", str(DEFAULT_PARAMS_FILE)]
+        super().__init__(argv, env, params)
 
 
 class Feeder:

@@ -1,0 +1,45 @@
+"""A node started as a real process, with its output collected line by line (tests only)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import threading
+from collections.abc import Sequence
+
+
+class NodeProcess:
+    """`argv --ros-args <ros_args> -p <param>...`; stop() sends SIGINT, then kills after 10 s."""
+
+    def __init__(self, argv: Sequence[str], env: dict[str, str], params: Sequence[str]) -> None:
+        cmd = list(argv)
+        for p in params:
+            cmd += ["-p", p]
+        self.proc = subprocess.Popen(
+            cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1
+        )
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def has(self, text: str) -> bool:
+        return any(text in line for line in self.lines)
+
+    def output(self) -> str:
+        return "\n".join(self.lines)
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)  # run_node shuts down cleanly
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._reader.join(timeout=5)
+        return int(self.proc.returncode)
