@@ -11,8 +11,8 @@ so m_0 = b and m_1 = a.  Some m_l lies in both ellipsoids iff they intersect.
   concave on [0, 1] and max F <= 1 iff the ellipsoids overlap
   (Gilitschenski-Hanebeck's K(s) = 1 - F(s) >= 0).
 * `arc_length_many` integrates ||dm/dl|| with composite Gauss-Legendre
-  quadrature in the logit of lambda (64 panels x 8 nodes); against a dense
-  polyline reference the relative error is below 1e-7 on random pairs whose
+  quadrature in the logit of lambda (128 panels x 8 nodes); against a dense
+  polyline reference the relative error is below 1e-6 on random pairs whose
   sizes differ by up to 1e4 (tests/test_intersection.py).
 """
 
@@ -213,13 +213,13 @@ def overlap_exact(a: Ellipsoid, b: Ellipsoid) -> bool:
     return contact_function_max(a, b) <= 1.0
 
 
-# Composite Gauss-Legendre rule on [0, 1] (64 panels x 8 nodes), mapped per pair
+# Composite Gauss-Legendre rule on [0, 1] (128 panels x 8 nodes), mapped per pair
 # onto the logit s = log(l / (1 - l)): the curve's speed in s is a smooth bump
 # whose width is set by the log-ratio of the two shape matrices, so a uniform
 # rule in s stays accurate even when the two ellipsoids differ by orders of
 # magnitude in size (a uniform rule in lambda does not: the speed spikes).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-_PANELS = 64
+_PANELS = 128
 _UNIT_NODES = ((np.arange(_PANELS)[:, None] + 0.5 * (_GL_X[None, :] + 1.0)) / _PANELS).ravel()
 _UNIT_WEIGHTS = np.tile(_GL_W / (2.0 * _PANELS), _PANELS)
 _TAIL_FRACTION = 1e-14  # lambda-mass left to the analytic end corrections
