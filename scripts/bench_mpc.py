@@ -30,7 +30,7 @@ from ellipsoid_map.cli import cli_main
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.map_loading import load_map
-from tracker_mpc.closed_loop import run_closed_loop, static_target
+from tracker_mpc.closed_loop import run_closed_loop, start_goal_pairs, static_target
 from tracker_mpc.controller import ControllerConfig, TrackerController
 from tracker_mpc.nlp import MpcConfig
 
@@ -70,18 +70,6 @@ class RunResult:
     obstacle_hits: int = 0
     fallbacks: dict[str, int] = field(default_factory=dict)
     ellipsoids_used: int = 0
-
-
-def start_goal_pairs(fs: FreeSpace, seed: int, count: int, min_ellipsoids: int = 5):
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        a, b = fs.obstacle_map.sample_free(rng, 2, margin=0.5)
-        if not (fs.planner.containing(a).size and fs.planner.containing(b).size):
-            continue
-        if len(fs.planner.plan(a, b).ellipsoids) >= min_ellipsoids:
-            out.append((a, b, float(rng.uniform(-np.pi, np.pi)), float(rng.uniform(-np.pi, np.pi))))
-    return out
 
 
 def run_one(ctl: TrackerController, fs: FreeSpace, pair, max_ticks: int) -> RunResult:

@@ -19,7 +19,7 @@ from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.graph import build_graph
 from ellipsoid_map.map_loading import load_map
 from ellipsoid_map.planning import Planner
-from tracker_mpc.closed_loop import ClosedLoopLog, run_closed_loop, static_target, straight_moving_target
+from tracker_mpc.closed_loop import ClosedLoopLog, run_closed_loop, start_goal_pairs, static_target, straight_moving_target
 from tracker_mpc.controller import (
     FALLBACK_CAUSES,
     STATUS_BRAKE,
@@ -42,20 +42,6 @@ def spaces() -> dict[str, FreeSpace]:
 @pytest.fixture(scope="module")
 def nlp() -> MpcNlp:
     return MpcNlp(CONFIG.mpc)  # one NLP shared by the controllers of this module (it is stateless)
-
-
-def start_goal_pairs(fs: FreeSpace, seed: int, count: int, min_ellipsoids: int = 5):
-    """Free start/goal pairs whose planned route crosses at least ``min_ellipsoids`` ellipsoids."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        a, b = fs.obstacle_map.sample_free(rng, 2, margin=0.5)
-        if not (fs.planner.containing(a).size and fs.planner.containing(b).size):
-            continue
-        plan = fs.planner.plan(a, b)
-        if len(plan.ellipsoids) >= min_ellipsoids:
-            out.append((a, b, float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(-math.pi, math.pi))))
-    return out
 
 
 def assert_safe(log: ClosedLoopLog, fs: FreeSpace) -> None:

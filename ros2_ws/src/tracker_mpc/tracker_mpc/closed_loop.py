@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from coordinator.visits import in_viewing_cone
@@ -17,6 +18,9 @@ from numpy.typing import NDArray
 
 from .controller import ControlResult, StepStats, TargetObservation, TrackerController
 from .dynamics import integrate_unicycle_substeps, wrap_angle
+
+if TYPE_CHECKING:
+    from ellipsoid_map.free_space import FreeSpace
 
 FloatArray = NDArray[np.float64]
 TargetsAt = Callable[[int], Sequence[TargetObservation]]
@@ -124,3 +128,21 @@ def straight_moving_target(start: FloatArray, heading_rad: float, speed_mps: flo
         return [TargetObservation(pos, heading_rad, heading_rad + eta_offset_rad, speed_mps)]
 
     return at
+
+
+def start_goal_pairs(
+    free_space: "FreeSpace", seed: int, count: int, min_ellipsoids: int = 5
+) -> list[tuple[FloatArray, FloatArray, float, float]]:
+    """Free start/goal pairs whose planned route crosses at least ``min_ellipsoids`` ellipsoids,
+    each with a random start heading and viewing direction (the closed-loop tests' and the
+    benchmark's scenario generator; deterministic for a seed)."""
+    rng = np.random.default_rng(seed)
+    out: list[tuple[FloatArray, FloatArray, float, float]] = []
+    planner = free_space.planner
+    while len(out) < count:
+        a, b = free_space.obstacle_map.sample_free(rng, 2, margin=0.5)
+        if not (planner.containing(a).size and planner.containing(b).size):
+            continue
+        if len(planner.plan(a, b).ellipsoids) >= min_ellipsoids:
+            out.append((a, b, float(rng.uniform(-np.pi, np.pi)), float(rng.uniform(-np.pi, np.pi))))
+    return out
