@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -26,7 +25,7 @@ from visualization_msgs.msg import MarkerArray
 
 from coordinator import DEFAULT_PARAMS_FILE
 from coordinator.assignment import Method, build_static_regions
-from helpers.node_process import NodeProcess
+from helpers.node_process import NodeProcess, spin_until
 from ellipsoid_map.codec import map_msgs, qos
 from ellipsoid_map.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
 from ellipsoid_map.codec.world_msgs import encode_odom, encode_target_poses, encode_viewpoints
@@ -93,11 +92,7 @@ class Feeder:
         self.partition = decode_partition(msg)
 
     def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not done():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, done, timeout_s, what)
 
     def tick(self, tick: int, tracker_xy: dict[int, tuple[float, float]], targets: np.ndarray, eta: np.ndarray) -> None:
         """Publish tick k like the world (odometry of the given trackers, then poses, viewpoints)."""

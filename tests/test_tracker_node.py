@@ -23,7 +23,7 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from helpers.node_process import NodeProcess
+from helpers.node_process import NodeProcess, spin_until
 from ellipsoid_map.codec import map_msgs, qos
 from ellipsoid_map.codec.coordinator_msgs import encode_assignment
 from ellipsoid_map.codec.tracker_msgs import MpcStats, decode_mpc_stats, decode_plan
@@ -80,12 +80,8 @@ class Feeder:
             self._map_pubs.append(pub)
 
     def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str, proc: "TrackerProcess | None" = None) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not done():
-            if time.monotonic() > deadline:
-                log = f"; tracker output:\n{proc.output()}" if proc is not None else ""
-                raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{log}")
-            self.executor.spin_once(timeout_sec=0.02)
+        detail = (lambda: f"; tracker output:\n{proc.output()}") if proc is not None else None
+        spin_until(self.executor, done, timeout_s, what, detail)
 
     def world_tick(self, tick: int, state: np.ndarray, targets: np.ndarray, headings: np.ndarray, eta: np.ndarray) -> None:
         self.odom_pub.publish(encode_odom(INDEX, tick, state))

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from helpers.node_process import spin_until
 from helpers.stub_controller import read_record, stub_command
 
 from ellipsoid_map.codec import qos, sim_time, world_msgs
@@ -108,11 +109,7 @@ class Observer:
         self.run_config = world_msgs.decode_run_config(msg)
 
     def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not done():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, done, timeout_s, what)
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds

@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import threading
+import time
 from collections.abc import Sequence
 
 
@@ -43,3 +44,13 @@ class NodeProcess:
                 self.proc.wait()
         self._reader.join(timeout=5)
         return int(self.proc.returncode)
+
+
+def spin_until(executor, done, timeout_s: float, what: str, detail=None) -> None:  # type: ignore[no-untyped-def]
+    """Spin ``executor`` until ``done()``; AssertionError naming ``what`` (plus ``detail()``) on timeout."""
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        if time.monotonic() > deadline:
+            extra = detail() if detail is not None else ""
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{extra}")
+        executor.spin_once(timeout_sec=0.02)
