@@ -101,23 +101,15 @@ class ObstacleMap:
             import shapely
 
             return shapely.distance(self._union_2d(), shapely.points(p)).astype(np.float64)
-        from scipy.optimize import minimize  # 3D fallback: exact projection per piece
+        # 3D: the same exact closest-point query IRIS uses (Euclidean metric: C = I)
+        from .iris import ObstacleSet, _closest_in_metric
 
-        out = np.full(p.shape[0], np.inf)
-        for a, b in self._cached_halfspaces():
-            for k, x in enumerate(p):
-                if np.all(a @ x <= b):
-                    out[k] = 0.0
-                    continue
-                res = minimize(
-                    lambda y: float(np.sum((y - x) ** 2)),
-                    x,
-                    jac=lambda y: 2 * (y - x),
-                    constraints=[{"type": "ineq", "fun": lambda y: b - a @ y, "jac": lambda y: -a}],
-                    method="SLSQP",
-                )
-                out[k] = min(out[k], float(np.sqrt(res.fun)))
-        return out
+        pieces = self.__dict__.get("_obstacle_set")
+        if pieces is None:
+            pieces = ObstacleSet.from_pieces(self.convex_obstacles)
+            object.__setattr__(self, "_obstacle_set", pieces)
+        eye = np.eye(self.dim)
+        return np.array([float(_closest_in_metric(eye, x, pieces)[1].min()) for x in p])
 
     def sample_free(self, rng: np.random.Generator, count: int, margin: float = 0.0) -> FloatArray:
         """``count`` uniform random points in bounds with clearance > ``margin`` (rejection)."""
