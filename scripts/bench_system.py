@@ -5,7 +5,8 @@
 
 Runs the launcher (no scoring) and samples the CPU time of every thread of every node from
 /proc while the world runs.  Split of the run's time:
-  MPC solves     sum of solve_time_s of /tracker_<i>/mpc_stats (from the bag)
+  MPC solves     sum of solve_cpu_s (CPU time) of /tracker_<i>/mpc_stats (from the bag); the wall
+                 time of the solves (solve_time_s) is printed too: it also counts preemption
   Python         CPU of each node's main thread (Python, rclpy executor, message conversion,
                  planning; for trackers minus the solve time)
   middleware     CPU of the other threads (Fast DDS transport and event threads)
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import math
 import os
 import sys
 import threading
@@ -91,6 +93,12 @@ class Sampler(threading.Thread):
         return main, other
 
 
+def _cpu_of(stats: object) -> float:
+    """CPU seconds of a tick's solves; the wall time for bags without the CPU column."""
+    cpu = float(getattr(stats, "solve_cpu_s", math.nan))
+    return cpu if math.isfinite(cpu) else float(getattr(stats, "solve_time_s"))
+
+
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -118,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     ticks = len(run.ticks)
     sim = (ticks - 1) * run.dt_s
     rtf = sim / wall
-    solve = [sum(float(s.solve_time_s) for s in per) for per in run.mpc_stats]
+    solve = [sum(_cpu_of(s) for s in per) for per in run.mpc_stats]
     rows = []
     total_cpu = 0.0
     for name in mission.children:
@@ -144,10 +152,11 @@ def main(argv: list[str] | None = None) -> int:
           f"Python {100 * py_all / budget:.0f}%, middleware {100 * mw_all / budget:.0f}%, "
           f"waiting/idle {100 * waiting / budget:.0f}%")
     stats = [s for per in run.mpc_stats for s in per]
-    times = sorted(float(s.solve_time_s) for s in stats)
-    if times:
-        print(f"MPC solve time per call: mean {1e3 * sum(times) / len(times):.1f} ms, "
-              f"median {1e3 * times[len(times) // 2]:.1f} ms, max {1e3 * times[-1]:.1f} ms over {len(times)} solves")
+    for label, times in (("wall", sorted(float(s.solve_time_s) for s in stats)),
+                         ("CPU", sorted(_cpu_of(s) for s in stats))):
+        if times:
+            print(f"MPC solve time per tick ({label}): mean {1e3 * sum(times) / len(times):.1f} ms, "
+                  f"median {1e3 * times[len(times) // 2]:.1f} ms, max {1e3 * times[-1]:.1f} ms over {len(times)} ticks")
     print(f"bag: {result.bag_dir}")
     return 0 if rtf >= BAR_RTF else 1
 

@@ -58,6 +58,7 @@ def _stats() -> MpcStats:
         h_t=9,
         h_e=41,
         ellipsoids=(4, 7),
+        solve_cpu_s=0.0028,
     )
 
 
@@ -67,6 +68,18 @@ def test_stats_round_trip_with_labelled_columns() -> None:
     assert cols[:5] == ["tick", "solve_time_s", "iterations", "status", "fallbacks_total"]
     assert "fallbacks_solver_failed" in cols and len(cols) == len(msg.data) == msg.layout.dim[1].size
     assert decode_mpc_stats(msg) == _stats()
+
+
+def test_stats_without_cpu_column_decode_cpu_as_nan() -> None:
+    """Bags recorded before the solve_cpu_s column existed still decode."""
+    msg = encode_mpc_stats(_stats())
+    cols = msg.layout.dim[1].label.split(",")
+    keep = [i for i, c in enumerate(cols) if c != "solve_cpu_s"]
+    msg.layout.dim[1].label = ",".join(cols[i] for i in keep)
+    msg.data = [msg.data[i] for i in keep]
+    msg.layout.dim[1].size = len(keep)
+    decoded = decode_mpc_stats(msg)
+    assert math.isnan(decoded.solve_cpu_s) and decoded.solve_time_s == _stats().solve_time_s
 
 
 def test_stats_decoding_goes_by_column_name() -> None:

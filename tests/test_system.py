@@ -142,7 +142,7 @@ def test_rosbags_reads_the_recorded_bag(runs: dict[str, object]) -> None:
 
 
 def _run_data(bag: Bag) -> dict[str, list[tuple[int, bytes]]]:
-    """(log time, data) per topic; MPC statistics without their wall-clock solve time; latched
+    """(log time, data) per topic; MPC statistics without their solve times (wall and CPU); latched
     topics without log time (filed under the newest /clock, which depends on arrival order)."""
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
@@ -157,7 +157,7 @@ def _run_data(bag: Bag) -> dict[str, list[tuple[int, bytes]]]:
             rows = []
             for m in msgs:
                 stats = decode_mpc_stats(deserialize_message(m.data, Float64MultiArray))
-                rows.append((m.log_time_ns, repr({**vars(stats), "solve_time_s": None}).encode()))
+                rows.append((m.log_time_ns, repr({**vars(stats), "solve_time_s": None, "solve_cpu_s": None}).encode()))
             out[topic] = rows
         else:
             out[topic] = [(0 if topic in latched else m.log_time_ns, m.data) for m in msgs]

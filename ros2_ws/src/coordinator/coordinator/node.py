@@ -123,7 +123,8 @@ class CoordinatorNode(Node):
         partition_pub.publish(encode_partition(self._core.partition))
         self._partition_pub = partition_pub  # kept alive: it serves the latched message to late joiners
         self._subscribe_lockstep()
-        self.create_timer(min(0.05, max(self._grace_s, 0.005)), self._try_process, clock=self._wall)
+        # One-shot, armed only while a tick waits for the odometry of a live tracker.
+        self._grace_timer = self.create_timer(1.0, self._on_grace, clock=self._wall, autostart=False)
         regions = self._core.assigner.regions
         centres = "" if regions is None else f", k-center ellipsoids {regions.centers.tolist()}"
         self.get_logger().info(
@@ -188,8 +189,16 @@ class CoordinatorNode(Node):
             superseded = k < len(complete) - 1  # a newer tick is complete: do not hold this one back
             waited_out = now - inputs.complete_since >= self._grace_s
             if not (superseded or waited_out or self._odom_complete(tick)):
+                left_s = self._grace_s - (now - inputs.complete_since)
+                self._grace_timer.timer_period_ns = max(int(left_s * 1e9), 1_000_000)
+                self._grace_timer.reset()
                 return
+            self._grace_timer.cancel()
             self._process(tick, inputs)
+
+    def _on_grace(self) -> None:
+        self._grace_timer.cancel()
+        self._try_process()
 
     def _process(self, tick: int, inputs: _TickInputs) -> None:
         assert self._core is not None and inputs.target_xy is not None and inputs.eta is not None

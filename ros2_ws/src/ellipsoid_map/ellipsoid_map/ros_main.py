@@ -11,11 +11,12 @@ from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from .errors import EllipsoidGraphsError
+from .lean_executor import LeanExecutor
 
 
 def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
@@ -32,7 +33,7 @@ def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = 
     code = 0
     try:
         node = make_node(context)
-        executor = SingleThreadedExecutor(context=context)
+        executor = LeanExecutor(context=context)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -143,6 +143,16 @@ class _Applied:
     solved: bool = False  # the plan is a solution of the NLP with these indices (so its knot h_e is in both)
 
 
+@dataclass(frozen=True)
+class ControllerCheckpoint:
+    """What `TrackerController.step` changes, to undo a step whose command is not used."""
+
+    applied: _Applied | None
+    fallbacks_by_cause: dict[str, int]
+    retries: int
+    unreachable: bool
+
+
 class TrackerController:
     """Stateful per-tracker MPC; build once per map (the NLP is built in the constructor)."""
 
@@ -169,6 +179,18 @@ class TrackerController:
     def reset(self) -> None:
         """Forget the previous plan (e.g. after the tracker was lost and rejoined)."""
         self._applied = None
+
+    def checkpoint(self) -> ControllerCheckpoint:
+        """The controller's state before a step (plans are never changed in place, so no deep copy)."""
+        return ControllerCheckpoint(self._applied, dict(self.fallbacks_by_cause), self.retries, self._unreachable)
+
+    def restore(self, checkpoint: ControllerCheckpoint) -> None:
+        """Undo the steps since ``checkpoint`` (the solver's internal memory is not undone: see
+        MpcNlp.renew_solver for making the next solve independent of it)."""
+        self._applied = checkpoint.applied
+        self.fallbacks_by_cause = dict(checkpoint.fallbacks_by_cause)
+        self.retries = checkpoint.retries
+        self._unreachable = checkpoint.unreachable
 
     # ------------------------------------------------------------------ the tick
     def step(self, state: ArrayLike, targets: Sequence[TargetObservation]) -> ControlResult:

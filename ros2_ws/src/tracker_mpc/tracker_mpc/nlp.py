@@ -51,7 +51,7 @@ SOLVERS = ("fatrop", "ipopt")
 INF = float("inf")
 KNOT_LEVEL_OFFSET = 1e-3  # knot rows use level_max - this (see MpcNlp.ubg)
 FUNNEL_ALLOWANCE = 0.01  # the recovery funnel starts this far above the tracker's level
-RENEW_AFTER_ITERATIONS = 30  # a FATROP solve this long (or failed) gets a fresh solver instance (MpcNlp._renew_solver)
+RENEW_AFTER_ITERATIONS = 30  # a FATROP solve this long (or failed) gets a fresh solver instance (MpcNlp.renew_solver)
 
 
 @dataclass(frozen=True)
@@ -286,7 +286,7 @@ class MpcNlp:
     def _new_instance(self) -> ca.Function:
         return self._load_compiled() if self.compiled else self._make_solver()
 
-    def _renew_solver(self) -> None:
+    def renew_solver(self) -> None:
         """Switch to a solver with fresh memory.  FATROP keeps state between solves (its inertia-correction
         regularisation among it): after a hard solve the next ones start badly regularised and can take
         hundreds of iterations; a new instance starts clean.  The spare instance made by `replenish` makes
@@ -374,7 +374,7 @@ class MpcNlp:
         success = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
         iterations = int(stats.get("iter_count", -1))
         if self.config.solver == "fatrop" and (not success or iterations > RENEW_AFTER_ITERATIONS):
-            self._renew_solver()
+            self.renew_solver()
             elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0  # the renewal is part of the cost
         return NlpSolution(
             success=success,

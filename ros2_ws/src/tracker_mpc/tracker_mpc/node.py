@@ -36,7 +36,7 @@ from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
 from ellipsoid_map.ros_params import declare_checked
 
-from .controller import ControlResult, TargetObservation, TrackerController
+from .controller import ControllerCheckpoint, ControlResult, TargetObservation, TrackerController
 from .dynamics import braking_command
 from .params import PARAMS, controller_config
 from .target_tracking import TargetSpeedEstimator
@@ -48,6 +48,16 @@ NODE_NAME = "tracker_mpc"
 class _Targets:
     positions: np.ndarray
     headings: np.ndarray
+
+
+@dataclass
+class _Speculation:
+    """Tick k solved before assignment k arrived, for the first target of the assignment before it."""
+
+    tick: int
+    first: int | None
+    checkpoint: ControllerCheckpoint
+    result: ControlResult | None
 
 
 class TrackerMpcNode(Node):
@@ -68,6 +78,9 @@ class TrackerMpcNode(Node):
         self._last_tick = -1
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._plan_msg: Path | None = None  # reused by encode_plan every tick
+        self._speculation: _Speculation | None = None
+        self._speeds_tick = -1
+        self._speeds_now = np.zeros(0)
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{self._name} waiting for the map (solver {self._config.mpc.solver})")
 
@@ -86,7 +99,8 @@ class TrackerMpcNode(Node):
         self.create_subscription(Int32MultiArray, "assignment", self._on_assignment, qos.LOCKSTEP)
         self.create_subscription(PoseArray, "/targets/poses", self._on_poses, qos.LOCKSTEP)
         self.create_subscription(PoseArray, "/targets/viewpoints", self._on_viewpoints, qos.LOCKSTEP)
-        self.create_timer(0.02, self._try_solve, clock=self._wall)  # assignment grace expiry
+        # One-shot, armed only while a complete tick waits for its assignment.
+        self._grace_timer = self.create_timer(1.0, self._on_grace, clock=self._wall, autostart=False)
         compiled = "compiled" if self._controller.nlp.compiled else "uncompiled"
         self.get_logger().info(
             f"{self._name} ready: {self._config.mpc.solver} ({compiled}, {self._config.mpc.collocation}), "
@@ -125,33 +139,99 @@ class TrackerMpcNode(Node):
         if not ready:
             return
         tick = ready[-1]  # the newest complete tick; older ones are stale
-        if tick not in self._assignments:
-            since = self._complete_since.setdefault(tick, time.monotonic())
-            if time.monotonic() - since < self._grace_s:
-                return
-            older = [t for t in self._assignments if t <= tick]
-            if older:
-                self.get_logger().warning(
-                    f"{self._name}: no assignment for tick {tick} after {self._grace_s:.1f} s; "
-                    f"using the one of tick {max(older)}"
-                )
-        self._solve(tick)
+        if tick in self._assignments:
+            self._grace_timer.cancel()
+            self._solve(tick, self._assignments[tick])
+            return
+        # The coordinator is still at tick k: solve meanwhile for the first target of the assignment
+        # we have (usually the same one), and publish when assignment k confirms it.
+        self._speculate(tick)
+        since = self._complete_since.setdefault(tick, time.monotonic())
+        left_s = self._grace_s - (time.monotonic() - since)
+        if left_s > 0:
+            self._grace_timer.timer_period_ns = max(int(left_s * 1e9), 1_000_000)
+            self._grace_timer.reset()
+            return
+        older = [t for t in self._assignments if t <= tick]
+        if older:
+            self.get_logger().warning(
+                f"{self._name}: no assignment for tick {tick} after {self._grace_s:.1f} s; "
+                f"using the one of tick {max(older)}"
+            )
+        self._solve(tick, self._assignment_for(tick))
+
+    def _on_grace(self) -> None:
+        self._grace_timer.cancel()
+        self._try_solve()
 
     def _assignment_for(self, tick: int) -> list[int]:
         older = [t for t in self._assignments if t <= tick]
         return self._assignments[max(older)] if older else []
 
-    def _solve(self, tick: int) -> None:
+    def _speculate(self, tick: int) -> None:
+        """Solve tick k for the newest assignment before k, keeping the controller's state to undo."""
+        if self._speculation is not None:
+            if self._speculation.tick == tick:
+                return
+            self._controller.restore(self._speculation.checkpoint)  # type: ignore[union-attr]  # never answered
+        self._prepare(tick)
+        ids = self._assignment_for(tick - 1)
+        checkpoint = self._controller.checkpoint()  # type: ignore[union-attr]
+        self._speculation = _Speculation(tick, self._first_known(tick, ids), checkpoint, self._step(tick, ids))
+
+    def _solve(self, tick: int, ids: list[int]) -> None:
+        """Answer tick k with assignment ``ids``: the speculative result if it was solved for the same first
+        target (the controller uses no other), else undo it and solve again.
+
+        Determinism: when the first target changes, the solve runs on a fresh solver instance whether or not
+        a speculative solve came first, so the result does not depend on which message arrived first.
+        """
+        assert self._controller is not None
+        self._prepare(tick)
+        spec, self._speculation = self._speculation, None
+        first = self._first_known(tick, ids)
+        if spec is not None and spec.tick == tick and spec.first == first:
+            result = spec.result
+        else:
+            if spec is not None and spec.tick == tick:
+                self._controller.restore(spec.checkpoint)
+            if first != self._first_known(tick, self._assignment_for(tick - 1)):
+                self._controller.nlp.renew_solver()
+            result = self._step(tick, ids)
+        if result is None:
+            self._publish_brake(tick, self._odom[tick])
+        else:
+            self._publish(tick, result)
+        self._last_tick = tick
+        self._prune(tick)
+        self._controller.nlp.replenish()  # after the command went out: the world is not kept waiting
+
+    def _prepare(self, tick: int) -> None:
+        """What happens once per tick before its first solve (target speeds, the reset after a gap)."""
+        assert self._controller is not None
+        if self._speeds_tick == tick:
+            return
+        self._speeds_tick, self._speeds_now = tick, self._speeds.update(tick, self._poses[tick].positions)
+        if self._last_tick >= 0 and tick != self._last_tick + 1:
+            self._controller.reset()  # the plant did not follow our last plan (missed or lost ticks)
+
+    def _known(self, tick: int, target_id: int) -> bool:
+        return 0 <= target_id < len(self._poses[tick].positions) and target_id < len(self._etas[tick])
+
+    def _first_known(self, tick: int, ids: list[int]) -> int | None:
+        """The target the controller steers for (it uses only the first of its observations)."""
+        return next((t for t in ids if self._known(tick, t)), None)
+
+    def _step(self, tick: int, ids: list[int]) -> ControlResult | None:
+        """One controller step for tick k with the assigned ``ids`` (None: it raised; brake)."""
         assert self._controller is not None
         state = self._odom[tick]
         targets = self._poses[tick]
         etas = self._etas[tick]
-        speeds = self._speeds.update(tick, targets.positions)
-        if self._last_tick >= 0 and tick != self._last_tick + 1:
-            self._controller.reset()  # the plant did not follow our last plan (missed or lost ticks)
+        speeds = self._speeds_now
         observations = []
-        for target_id in self._assignment_for(tick):
-            if not 0 <= target_id < len(targets.positions) or target_id >= len(etas):
+        for target_id in ids:
+            if not self._known(tick, target_id):
                 self.get_logger().warning(f"{self._name}: assignment names unknown target {target_id}; ignored")
                 continue
             observations.append(
@@ -163,15 +243,10 @@ class TrackerMpcNode(Node):
                 )
             )
         try:
-            result = self._controller.step(state, observations)
+            return self._controller.step(state, observations)
         except Exception as exc:  # noqa: BLE001 - a controller bug must not stall the lockstep: brake and say so
             self.get_logger().error(f"{self._name}: controller failed at tick {tick}: {exc!r}; braking")
-            self._publish_brake(tick, state)
-        else:
-            self._publish(tick, result)
-        self._last_tick = tick
-        self._prune(tick)
-        self._controller.nlp.replenish()  # after the command went out: the world is not kept waiting
+            return None
 
     def _publish(self, tick: int, result: ControlResult) -> None:
         self._cmd_pub.publish(encode_cmd(tick, result.accel))
@@ -183,6 +258,7 @@ class TrackerMpcNode(Node):
                 MpcStats(
                     tick=tick,
                     solve_time_s=s.solve_time_s,
+                    solve_cpu_s=s.cpu_time_s,
                     iterations=s.iterations,
                     status=s.status,
                     fallbacks_total=s.fallbacks_total,

@@ -17,6 +17,8 @@ mpc_stats: one row of labelled float64 columns, laid out as /map/graph is:
                     (0 hold, 1 waypoint, 2 adjacent = waypoint then viewpoint, 3 viewpoint)
     h_t, h_e        the cost and constraint switching indices (1..N+1; N+1 = never)
     ellipsoid_1, ellipsoid_2   graph indices of the two constraint ellipsoids
+    solve_cpu_s     CPU time of the same solves (optional: NaN when a bag has no such column);
+                    on a loaded machine solve_time_s also counts time the solver was not running
     fallbacks_<cause>          one column per fallback cause (running counts), e.g.
                     fallbacks_solver_failed, fallbacks_max_iter, fallbacks_timeout,
                     fallbacks_constraint_violation, fallbacks_solver_exception,
@@ -53,6 +55,7 @@ FIXED_COLUMNS = (
     "ellipsoid_1",
     "ellipsoid_2",
 )
+CPU_COLUMN = "solve_cpu_s"
 CAUSE_PREFIX = "fallbacks_"
 
 
@@ -72,6 +75,7 @@ class MpcStats:
     h_t: int = 0
     h_e: int = 0
     ellipsoids: tuple[int, int] = (-1, -1)
+    solve_cpu_s: float = float("nan")
 
 
 # ------------------------------------------------------------------ plan
@@ -114,7 +118,7 @@ def decode_plan(msg: Path) -> tuple[int, FloatArray]:
 
 # ------------------------------------------------------------------ mpc_stats
 def stats_columns(causes: list[str]) -> list[str]:
-    return list(FIXED_COLUMNS) + [CAUSE_PREFIX + c for c in causes]
+    return list(FIXED_COLUMNS) + [CPU_COLUMN] + [CAUSE_PREFIX + c for c in causes]
 
 
 def encode_mpc_stats(stats: MpcStats) -> Float64MultiArray:
@@ -133,6 +137,7 @@ def encode_mpc_stats(stats: MpcStats) -> Float64MultiArray:
         float(stats.h_e),
         float(stats.ellipsoids[0]),
         float(stats.ellipsoids[1]),
+        float(stats.solve_cpu_s),
     ] + [float(stats.fallbacks_by_cause[c]) for c in causes]
     msg = Float64MultiArray()
     msg.layout = MultiArrayLayout(
@@ -172,4 +177,5 @@ def decode_mpc_stats(msg: Float64MultiArray) -> MpcStats:
         h_t=int(row["h_t"]),
         h_e=int(row["h_e"]),
         ellipsoids=(int(row["ellipsoid_1"]), int(row["ellipsoid_2"])),
+        solve_cpu_s=float(row.get(CPU_COLUMN, float("nan"))),
     )
