@@ -113,3 +113,27 @@ def test_realtime_hold_uses_the_newest_command_until_it_goes_stale() -> None:
     assert h.live == [0]
     _, events = h.commands(12, 11.9)
     assert events == []  # no repeated events
+
+
+def test_command_for_the_next_tick_counts_when_that_tick_begins() -> None:
+    """With its odometry k+1 published early, a tracker may answer k+1 before the world moved on."""
+    g = LockstepGate(2)
+    g.begin_tick(0)
+    g.on_command(0, 0, U)
+    assert g.on_command(0, 1, 2 * U) is None and g.pending == {1}  # kept, not a tick-0 answer
+    assert g.on_command(0, 1, 3 * U) is None  # a duplicate: the first answer counts
+    g.on_command(1, 0, U)
+    assert g.complete
+    np.testing.assert_array_equal(g.commands()[0], U)
+    assert g.begin_tick(1) == [0]
+    assert g.pending == {1}
+    np.testing.assert_array_equal(g.commands()[0], 2 * U)
+    assert g.begin_tick(2) == []  # kept commands are for one tick only
+    assert g.pending == {0, 1}
+
+
+def test_kept_command_is_dropped_if_the_tick_does_not_follow() -> None:
+    g = LockstepGate(1)
+    g.begin_tick(3)
+    g.on_command(0, 4, U)
+    assert g.begin_tick(7) == [] and g.pending == {0}

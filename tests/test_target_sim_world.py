@@ -205,3 +205,37 @@ def test_target_waypoints_end_at_destination() -> None:
     for m in range(2):
         wps = w.target_waypoints(m)
         np.testing.assert_array_equal(wps[-1], w.target_destinations[m])
+
+
+@given(st.lists(st.booleans(), min_size=60, max_size=60), st.integers(0, 3))
+@settings(max_examples=15, deadline=None)
+def test_early_targets_and_tracker_states_match_plain_stepping(early: list[bool], seed: int) -> None:
+    """The lockstep world publishes tick k+1's targets and a tracker's next state before `step`:
+    whether or not it looked ahead at a tick, the run is the same bit for bit."""
+    fs = blocks_free_space()
+    plain, ahead = make_world(seed, 2, 4, fs), make_world(seed, 2, 4, fs)
+    for k, look in enumerate(early):
+        commands = command_schedule(k, 2)
+        if look:
+            before = ahead.target_positions.copy()
+            nxt = ahead.next_targets()
+            np.testing.assert_array_equal(ahead.target_positions, before)  # still shows tick k
+            early_states = {i: ahead.next_tracker_state(i, u) for i, u in commands.items()}
+        ahead.step(commands)
+        plain.step(commands)
+        if look:
+            np.testing.assert_array_equal(nxt.positions, ahead.target_positions)
+            np.testing.assert_array_equal(nxt.eta_angles, ahead.eta_angles)
+            for i, state in early_states.items():
+                np.testing.assert_array_equal(state, ahead.tracker_states[i])
+        np.testing.assert_array_equal(plain.tracker_states, ahead.tracker_states)
+        np.testing.assert_array_equal(plain.target_positions, ahead.target_positions)
+        np.testing.assert_array_equal(plain.target_headings, ahead.target_headings)
+        np.testing.assert_array_equal(plain.target_turn_rates, ahead.target_turn_rates)
+    assert plain.destinations_drawn == ahead.destinations_drawn
+
+
+def test_next_tracker_state_rejects_a_bad_command() -> None:
+    w = make_world()
+    with pytest.raises(ValueError, match=r"tracker 1: command must be 2 finite numbers"):
+        w.next_tracker_state(1, [float("nan"), 0.0])

@@ -186,7 +186,9 @@ class CoordinatorNode(Node):
             inputs = self._inputs[tick]
             if inputs.complete_since is None:
                 inputs.complete_since = now
-            superseded = k < len(complete) - 1  # a newer tick is complete: do not hold this one back
+            # A newer tick with its odometry in: do not hold this one back.  (Targets alone do not count:
+            # the world publishes tick k+1's targets as soon as tick k is out.)
+            superseded = any(self._odom_complete(t) for t in complete[k + 1 :])
             waited_out = now - inputs.complete_since >= self._grace_s
             if not (superseded or waited_out or self._odom_complete(tick)):
                 left_s = self._grace_s - (now - inputs.complete_since)

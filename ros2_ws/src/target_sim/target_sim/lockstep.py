@@ -7,7 +7,9 @@ Lockstep (`LockstepGate`): at tick k the world waits for the command stamped k o
 tracker.  On the wall-clock timeout each tracker still pending misses (it brakes this step);
 `lost_after` consecutive misses mark it lost: no longer waited for, odometry no longer published.
 Any command from a lost tracker, whatever its stamp, is a rejoin: it is live again from the next
-tick.  Stale or duplicate commands are ignored.
+tick.  Stale or duplicate commands are ignored.  A command stamped k+1 that comes while the world
+still waits at tick k (a tracker whose odometry k+1 was published early answers it at once) is kept
+and counts as soon as tick k+1 begins.
 
 Realtime (`RealtimeHold`): the world steps at wall rate with the newest command of each tracker
 (zero-order hold).  A tracker whose newest command is older than the timeout brakes; each
@@ -48,6 +50,7 @@ class LockstepGate:
     pending: set[int] = field(default_factory=set)
     _commands: dict[int, FloatArray] = field(default_factory=dict)
     _misses: dict[int, int] = field(default_factory=dict)
+    _ahead: dict[int, FloatArray] = field(default_factory=dict)  # commands stamped tick + 1
 
     @property
     def live(self) -> list[int]:
@@ -58,10 +61,24 @@ class LockstepGate:
         """Every tracker waited for at this tick has answered."""
         return not self.pending
 
-    def begin_tick(self, tick: int) -> None:
+    def begin_tick(self, tick: int) -> list[int]:
+        """Wait for every live tracker at ``tick``; returns the trackers already answered (early commands)."""
+        ahead = self._ahead if int(tick) == self.tick + 1 else {}
         self.tick = int(tick)
         self.pending = set(self.live)
         self._commands = {}
+        self._ahead = {}
+        answered = []
+        for i in sorted(ahead):
+            if i in self.pending:
+                self._accept(i, ahead[i])
+                answered.append(i)
+        return answered
+
+    def _accept(self, tracker: int, accel: FloatArray) -> None:
+        self._commands[tracker] = np.asarray(accel, dtype=np.float64)
+        self.pending.discard(tracker)
+        self._misses[tracker] = 0
 
     def on_command(self, tracker: int, tick: int, accel: FloatArray) -> TrackerEvent | None:
         """Record a command; returns a REJOINED event for a lost tracker, else None."""
@@ -71,11 +88,12 @@ class LockstepGate:
             self.lost.discard(tracker)
             self._misses[tracker] = 0
             return TrackerEvent(EventKind.REJOINED, tracker, self.tick, 0)
+        if tick == self.tick + 1 and self.tick >= 0:
+            self._ahead.setdefault(tracker, np.asarray(accel, dtype=np.float64))  # counts when tick + 1 begins
+            return None
         if tick != self.tick or tracker not in self.pending:
-            return None  # stale (an earlier tick), early, or a duplicate
-        self._commands[tracker] = np.asarray(accel, dtype=np.float64)
-        self.pending.discard(tracker)
-        self._misses[tracker] = 0
+            return None  # stale (an earlier tick), further ahead, or a duplicate
+        self._accept(tracker, accel)
         return None
 
     def expire(self) -> list[TrackerEvent]:

@@ -116,6 +116,8 @@ class WorldNode(Node):
             self.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(n)
         ]
         self._cmd_subs: list = []
+        self._early_odom: dict[int, np.ndarray] = {}  # lockstep: odometry of tick k+1 already published
+        self._early_targets_tick = -1  # lockstep: the tick whose targets were already published
         self._gate = LockstepGate(n, self._p["lost_after"])
         self._hold: RealtimeHold | None = None
         steady = _steady_clock()
@@ -228,8 +230,12 @@ class WorldNode(Node):
     # -- lockstep ------------------------------------------------------------------------------
     def _await_commands(self) -> None:
         assert self._world is not None
-        self._gate.begin_tick(self._world.tick)
+        answered = self._gate.begin_tick(self._world.tick)
         self._waiting = True
+        self._publish_next_targets()
+        commands = self._gate.commands()
+        for i in answered:
+            self._publish_next_odom(i, commands[i])
         if self._gate.complete:  # nobody to wait for: step on the next executor turn
             self._idle_timer.reset()
             return
@@ -248,7 +254,10 @@ class WorldNode(Node):
         if self._hold is not None:
             self._log_event(self._hold.on_command(tracker, self._world.tick, accel, time.monotonic()))
             return
+        was_pending = tracker in self._gate.pending
         self._log_event(self._gate.on_command(tracker, tick, accel))
+        if was_pending and tracker not in self._gate.pending and self._waiting:
+            self._publish_next_odom(tracker, accel)
         if self._waiting and self._gate.complete:
             self._timeout_timer.cancel()
             self._advance()
@@ -271,10 +280,36 @@ class WorldNode(Node):
         if self._waiting and not self._finished:
             self._advance()
 
+    def _publish_next_targets(self) -> None:
+        """Tick k+1's targets as soon as tick k is out: they do not depend on the trackers, and a tracker
+        whose next odometry is out too can start on tick k+1 while the others still work on tick k."""
+        world = self._world
+        assert world is not None
+        k = world.tick + 1
+        nxt = world.next_targets()
+        self._poses_pub.publish(world_msgs.encode_target_poses(k, nxt.positions, nxt.headings))
+        self._view_pub.publish(world_msgs.encode_viewpoints(k, nxt.positions, nxt.eta_angles,
+                                                            self._cfg.view_distance_m))
+        self._early_targets_tick = k
+
+    def _publish_next_odom(self, tracker: int, accel: np.ndarray) -> None:
+        """Tracker i's odometry of tick k+1 as soon as its command of tick k is in (its plant depends on
+        nothing else); `_advance` checks that the step gave the same state."""
+        world = self._world
+        assert world is not None
+        state = world.next_tracker_state(tracker, accel)
+        self._odom_pubs[tracker].publish(world_msgs.encode_odom(tracker, world.tick + 1, state))
+        self._early_odom[tracker] = state
+
     def _advance(self) -> None:
         assert self._world is not None
         self._waiting = False
         self._world.step(self._gate.commands())
+        states = self._world.tracker_states
+        for i, early in self._early_odom.items():
+            if not np.array_equal(early, states[i]):  # a bug, not a runtime condition: say so loudly
+                self.get_logger().error(f"tracker_{i}: early odometry of tick {self._world.tick} differs "
+                                        f"from the step: {early.tolist()} vs {states[i].tolist()}")
         self._publish_tick(self._gate.live)
         if not self._check_finished():
             self._await_commands()
@@ -293,18 +328,22 @@ class WorldNode(Node):
 
     # -- output --------------------------------------------------------------------------------
     def _publish_tick(self, live: list[int]) -> None:
+        """Tick k: what was not published early (targets, odometry of trackers that answered k-1), then /clock."""
         world = self._world
         assert world is not None
         k = world.tick
-        self._clock_pub.publish(sim_time.clock_of_tick(k))
         states = world.tracker_states
         for i in live:
-            self._odom_pubs[i].publish(world_msgs.encode_odom(i, k, states[i]))
-        positions = world.target_positions
-        self._poses_pub.publish(world_msgs.encode_target_poses(k, positions, world.target_headings))
-        self._view_pub.publish(
-            world_msgs.encode_viewpoints(k, positions, world.eta_angles, self._cfg.view_distance_m)
-        )
+            if i not in self._early_odom:
+                self._odom_pubs[i].publish(world_msgs.encode_odom(i, k, states[i]))
+        self._early_odom = {}
+        if self._early_targets_tick != k:
+            positions = world.target_positions
+            self._poses_pub.publish(world_msgs.encode_target_poses(k, positions, world.target_headings))
+            self._view_pub.publish(
+                world_msgs.encode_viewpoints(k, positions, world.eta_angles, self._cfg.view_distance_m)
+            )
+        self._clock_pub.publish(sim_time.clock_of_tick(k))
         if k > 0 and k % self._progress_every == 0:
             self.get_logger().info(
                 f"tick {k}, sim time {world.time_s:.3f} s, "

@@ -5,12 +5,17 @@ numpy Generator seeded by `WorldConfig.seed`, in a fixed order (tracker position
 headings, target positions, target headings, then destinations as they are needed).
 State accessors return read-only arrays; stepping replaces them, so a returned array stays a
 valid snapshot of the tick it was read at.  No ROS imports.
+
+Targets do not depend on the trackers, so `next_targets` can move them to the next tick before the
+trackers' commands are in (the lockstep world publishes them early, see docs/architecture.md §3);
+`step` then uses that step instead of taking another, so both orders give the same run.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,6 +38,23 @@ def _frozen(a: FloatArray) -> FloatArray:
     v = a.view()
     v.flags.writeable = False
     return v
+
+
+@dataclass(frozen=True)
+class TargetSnapshot:
+    """The targets at one tick (read-only arrays)."""
+
+    positions: FloatArray  # (M, 2)
+    headings: FloatArray  # (M,)
+    turn_rates: FloatArray  # (M,) applied by the step into this tick
+    eta_angles: FloatArray  # (M,) desired viewing directions, in [-pi, pi)
+
+
+def _checked_command(tracker: int, command: ArrayLike) -> FloatArray:
+    cmd = np.asarray(command, dtype=np.float64).reshape(-1)
+    if cmd.shape != (2,) or not np.all(np.isfinite(cmd)):
+        raise ValueError(f"tracker {tracker}: command must be 2 finite numbers [a, alpha], got {cmd.tolist()}")
+    return cmd
 
 
 class World:
@@ -73,6 +95,8 @@ class World:
             target_poses[:, 2],
             config.dt_s,
         )
+        self._shown = self._fleet_snapshot()  # the targets at self._tick
+        self._fleet_ahead = False  # next_targets() already stepped the fleet to self._tick + 1
 
     @classmethod
     def from_free_space(cls, config: WorldConfig, free_space: object) -> World:
@@ -150,28 +174,44 @@ class World:
 
     @property
     def target_positions(self) -> FloatArray:
-        return _frozen(self._targets.positions)
+        return self._shown.positions
 
     @property
     def target_headings(self) -> FloatArray:
-        return _frozen(self._targets.headings)
+        return self._shown.headings
 
     @property
     def target_turn_rates(self) -> FloatArray:
         """(M,) turn rates applied by the last step."""
-        return _frozen(self._targets.turn_rates)
+        return self._shown.turn_rates
 
     @property
     def eta_angles(self) -> FloatArray:
         """(M,) desired viewing directions eta = heading + per-target offset, in [-pi, pi)."""
-        return _frozen(wrap_angle(self._targets.headings + self._eta_offsets))
+        return self._shown.eta_angles
 
     @property
     def viewpoints(self) -> FloatArray:
         """(M, 2) desired viewpoints target + view_distance_m * [cos eta, sin eta]."""
         eta = self.eta_angles
         r = self._cfg.view_distance_m
-        return _frozen(self._targets.positions + r * np.column_stack([np.cos(eta), np.sin(eta)]))
+        return _frozen(self._shown.positions + r * np.column_stack([np.cos(eta), np.sin(eta)]))
+
+    def next_targets(self) -> TargetSnapshot:
+        """The targets at the next tick, computed now (they do not depend on the trackers' commands).
+
+        The current-tick accessors above keep showing this tick until `step`; the route accessors
+        below (destinations, waypoints, draws) show the next tick's routes once this was called.
+        """
+        if not self._fleet_ahead:
+            self._targets.step()
+            self._fleet_ahead = True
+        return self._fleet_snapshot()
+
+    def _fleet_snapshot(self) -> TargetSnapshot:
+        f = self._targets
+        return TargetSnapshot(_frozen(f.positions), _frozen(f.headings), _frozen(f.turn_rates),
+                              _frozen(wrap_angle(f.headings + self._eta_offsets)))
 
     @property
     def target_destinations(self) -> FloatArray:
@@ -202,6 +242,12 @@ class World:
         return braking_command(self._states[self._check_tracker(index)], self._cfg.dt_s)
 
     # -- stepping ------------------------------------------------------------------------------
+    def next_tracker_state(self, index: int, command: ArrayLike) -> FloatArray:
+        """Tracker ``index``'s state at the next tick under ``command`` (what `step` will give it)."""
+        i = self._check_tracker(index)
+        return _frozen(step_plant(self._states[i], _checked_command(i, command), self._cfg.dt_s,
+                                  self._cfg.plant_substeps))
+
     def step(self, commands: Mapping[int, ArrayLike]) -> None:
         """Apply ``commands`` {tracker index: [a, alpha]} over one tick; absent trackers brake.
 
@@ -212,16 +258,14 @@ class World:
         for i in range(n):
             applied[i] = braking_command(self._states[i], self._cfg.dt_s)
         for i, u in commands.items():
-            cmd = np.asarray(u, dtype=np.float64).reshape(-1)
-            if cmd.shape != (2,) or not np.all(np.isfinite(cmd)):
-                raise ValueError(
-                    f"tracker {i}: command must be 2 finite numbers [a, alpha], got {cmd.tolist()}"
-                )
-            applied[self._check_tracker(i)] = cmd
+            applied[self._check_tracker(i)] = _checked_command(i, u)
         new_states = np.empty_like(self._states)
         for i in range(n):
             new_states[i] = step_plant(self._states[i], applied[i], self._cfg.dt_s, self._cfg.plant_substeps)
-        self._targets.step()
+        if not self._fleet_ahead:
+            self._targets.step()
+        self._fleet_ahead = False
+        self._shown = self._fleet_snapshot()
         self._states = _frozen(new_states)
         self._last_commands = _frozen(applied)
         self._tick += 1
