@@ -5,8 +5,14 @@ context manager per subscription, timer, service and QoS-event handler) and
 wraps every callback it runs in a Task; in the lockstep nodes, which wake up
 several times per 0.125 s tick, that bookkeeping cost more CPU than the
 nodes' own work (docs/benchmarks/system.md).  This executor keeps its wait
-set and entity lists between wake-ups (rebuilt only when the nodes' entities
-change), runs every ready entity of one wait, and calls callbacks directly.
+set and entity lists between wake-ups (rebuilt only when rclpy signals that
+entities were created or destroyed, which it does through the executor's
+guard condition), runs every ready entity of one wait, and calls callbacks
+directly.  QoS-event handlers (two per publisher and subscription, for
+incompatible-QoS and -type warnings) join the wait set only every
+`EVENT_POLL_S` seconds: such events stay pending in the middleware until
+taken, so they are reported at most that late, and the many waits of a tick
+skip them.
 
 Semantics kept from rclpy: one message is taken per ready subscription per
 wait (the rest wake the next wait), timers are checked with
@@ -21,15 +27,20 @@ nodes have one).
 from __future__ import annotations
 
 import inspect
+import time
 from collections.abc import Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
 from rclpy.context import Context
+from rclpy.event_handler import EventHandler
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException, ShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
+
+
+EVENT_POLL_S = 0.2  # wall seconds between waits that include the QoS-event handlers
 
 
 def _run_to_completion(result: Any) -> Any:
@@ -49,13 +60,13 @@ def _run_to_completion(result: Any) -> Any:
 class _Entities:
     """What the nodes have, in the order the wait set holds it."""
 
-    key: tuple[int, ...]
     subscriptions: list[Any] = field(default_factory=list)
     timers: list[Any] = field(default_factory=list)
     clients: list[Any] = field(default_factory=list)
     services: list[Any] = field(default_factory=list)
     guards: list[Any] = field(default_factory=list)
-    waitables: list[Any] = field(default_factory=list)
+    waitables: list[Any] = field(default_factory=list)  # other than QoS-event handlers
+    event_handlers: list[Any] = field(default_factory=list)
 
 
 class LeanExecutor(Executor):
@@ -63,39 +74,39 @@ class LeanExecutor(Executor):
 
     def __init__(self, *, context: Context | None = None) -> None:
         super().__init__(context=context)
-        self._entities: _Entities | None = None
+        self._entities: _Entities | None = None  # None: rebuild before the next wait
         self._wait_set: Any = None
+        self._next_event_poll = 0.0
+
+    def add_node(self, node: Any) -> bool:
+        self._entities = None
+        return super().add_node(node)
+
+    def remove_node(self, node: Any) -> None:
+        self._entities = None
+        super().remove_node(node)
 
     # ------------------------------------------------------------------ entities
-    def _current_key(self) -> tuple[int, ...]:
-        key: list[int] = []
-        for node in self.get_nodes():
-            for group in (node.subscriptions, node.timers, node.clients, node.services, node.guards, node.waitables):
-                key.extend(id(e) for e in group)
-                key.append(-1)  # group separator: moving an entity between groups changes the key
-        return tuple(key)
-
     def _refresh(self) -> _Entities:
-        key = self._current_key()
-        if self._entities is not None and self._entities.key == key:
+        if self._entities is not None:
             return self._entities
-        ents = _Entities(key)
+        ents = _Entities()
         for node in self.get_nodes():
             ents.subscriptions.extend(node.subscriptions)
             ents.timers.extend(node.timers)
             ents.clients.extend(node.clients)
             ents.services.extend(node.services)
             ents.guards.extend(node.guards)
-            ents.waitables.extend(node.waitables)
-        num_events = sum(w.get_num_entities().num_events for w in ents.waitables)
-        extra = [w.get_num_entities() for w in ents.waitables]
+            for w in node.waitables:
+                (ents.event_handlers if isinstance(w, EventHandler) else ents.waitables).append(w)
+        extra = [w.get_num_entities() for w in ents.waitables + ents.event_handlers]
         self._wait_set = _rclpy.WaitSet(
             len(ents.subscriptions) + sum(e.num_subscriptions for e in extra),
             len(ents.guards) + 2 + sum(e.num_guard_conditions for e in extra),  # + wake guard, SIGINT guard
             len(ents.timers) + sum(e.num_timers for e in extra),
             len(ents.clients) + sum(e.num_clients for e in extra),
             len(ents.services) + sum(e.num_services for e in extra),
-            num_events,
+            sum(e.num_events for e in extra),
             self._context.handle,
         )
         self._entities = ents
@@ -131,17 +142,28 @@ class LeanExecutor(Executor):
             ws.add_guard_condition(self._sigint_gc.handle)
             for wt in ents.waitables:
                 wt.add_to_wait_set(ws)
+            now = time.monotonic()
+            events = ents.event_handlers if now >= self._next_event_poll else []
+            for wt in events:
+                wt.add_to_wait_set(ws)
+            if events:
+                self._next_event_poll = now + EVENT_POLL_S
+            if ents.event_handlers:  # wake for the next poll even if nothing else happens
+                poll_ns = max(int((self._next_event_poll - now) * 1e9), 0)
+                timeout_ns = poll_ns if timeout_ns < 0 else min(timeout_ns, poll_ns)
             ws.wait(timeout_ns)
             if self._is_shutdown:
                 raise ShutdownException()
             if not self._context.ok():
                 raise ExternalShutdownException()
-            ready_waitables = [wt for wt in ents.waitables if wt.is_ready(ws)]
+            ready_waitables = [wt for wt in ents.waitables + events if wt.is_ready(ws)]
             subs_ready = set(ws.get_ready_entities("subscription"))
             timers_ready = set(ws.get_ready_entities("timer"))
             guards_ready = set(ws.get_ready_entities("guard_condition"))
             clients_ready = set(ws.get_ready_entities("client"))
             services_ready = set(ws.get_ready_entities("service"))
+        if self._guard.handle.pointer in guards_ready:
+            self._entities = None  # rclpy wakes the executor whenever a node creates or destroys an entity
         for wt in ready_waitables:
             _run_to_completion(wt.execute(wt.take_data()))
         for tmr in ents.timers:

@@ -185,8 +185,9 @@ class TrackerController:
         return ControllerCheckpoint(self._applied, dict(self.fallbacks_by_cause), self.retries, self._unreachable)
 
     def restore(self, checkpoint: ControllerCheckpoint) -> None:
-        """Undo the steps since ``checkpoint`` (the solver's internal memory is not undone: see
-        MpcNlp.renew_solver for making the next solve independent of it)."""
+        """Undo the steps since ``checkpoint``.  The solver's internal memory (FATROP keeps some between
+        solves) is not undone: a caller that must stay deterministic makes the undone solves depend only
+        on its data, as the tracker node does (or starts afresh with MpcNlp.renew_solver)."""
         self._applied = checkpoint.applied
         self.fallbacks_by_cause = dict(checkpoint.fallbacks_by_cause)
         self.retries = checkpoint.retries

@@ -139,13 +139,13 @@ class TrackerMpcNode(Node):
         if not ready:
             return
         tick = ready[-1]  # the newest complete tick; older ones are stale
+        # Solve first for the first target of the assignment before k (usually assignment k's too), so
+        # the work overlaps the coordinator's; publish when assignment k confirms it (see _solve).
+        self._speculate(tick)
         if tick in self._assignments:
             self._grace_timer.cancel()
             self._solve(tick, self._assignments[tick])
             return
-        # The coordinator is still at tick k: solve meanwhile for the first target of the assignment
-        # we have (usually the same one), and publish when assignment k confirms it.
-        self._speculate(tick)
         since = self._complete_since.setdefault(tick, time.monotonic())
         left_s = self._grace_s - (time.monotonic() - since)
         if left_s > 0:
@@ -183,20 +183,19 @@ class TrackerMpcNode(Node):
         """Answer tick k with assignment ``ids``: the speculative result if it was solved for the same first
         target (the controller uses no other), else undo it and solve again.
 
-        Determinism: when the first target changes, the solve runs on a fresh solver instance whether or not
-        a speculative solve came first, so the result does not depend on which message arrived first.
+        Determinism: every tick is solved speculatively first, even when assignment k is already in, so
+        the sequence of solves (and the solver's internal memory, which a solve changes) depends only on
+        the data, not on which message arrived first.  A new first target gets a fresh solver instance
+        (measured: FATROP's memory of the old problem made the new one slower, 4.3 against 3.8 ms CPU).
         """
         assert self._controller is not None
-        self._prepare(tick)
         spec, self._speculation = self._speculation, None
-        first = self._first_known(tick, ids)
-        if spec is not None and spec.tick == tick and spec.first == first:
+        assert spec is not None and spec.tick == tick, "_try_solve speculates before it solves"
+        if spec.first == self._first_known(tick, ids):
             result = spec.result
         else:
-            if spec is not None and spec.tick == tick:
-                self._controller.restore(spec.checkpoint)
-            if first != self._first_known(tick, self._assignment_for(tick - 1)):
-                self._controller.nlp.renew_solver()
+            self._controller.restore(spec.checkpoint)
+            self._controller.nlp.renew_solver()
             result = self._step(tick, ids)
         if result is None:
             self._publish_brake(tick, self._odom[tick])

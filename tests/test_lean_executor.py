@@ -1,0 +1,138 @@
+"""ellipsoid_map.lean_executor.LeanExecutor: what the nodes rely on, in one process with real DDS.
+
+Two Contexts per test: the node under test spins on a LeanExecutor in the first, a peer on rclpy's
+SingleThreadedExecutor in the second, so messages and service calls really cross the middleware.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import pytest
+import rclpy
+from helpers.node_process import spin_until
+from rcl_interfaces.srv import GetParameters
+from rclpy.context import Context
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Int32
+
+from ellipsoid_map.lean_executor import LeanExecutor
+
+pytestmark = pytest.mark.ros
+
+
+@dataclass
+class Pair:
+    node: Node
+    executor: LeanExecutor
+    peer: Node
+    peer_executor: SingleThreadedExecutor
+
+    def spin_both_until(self, done, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
+        def done_after_peer() -> bool:
+            self.peer_executor.spin_once(timeout_sec=0.0)
+            return bool(done())
+
+        spin_until(self.executor, done_after_peer, timeout_s, what)
+
+
+@pytest.fixture
+def pair(ros_env: dict[str, str]) -> Iterator[Pair]:
+    contexts = [Context(), Context()]
+    for c in contexts:
+        rclpy.init(context=c)
+    node = Node("lean_under_test", context=contexts[0])
+    peer = Node("lean_peer", context=contexts[1])
+    ex, peer_ex = LeanExecutor(context=contexts[0]), SingleThreadedExecutor(context=contexts[1])
+    ex.add_node(node)
+    peer_ex.add_node(peer)
+    try:
+        yield Pair(node, ex, peer, peer_ex)
+    finally:
+        for n, e, c in ((node, ex, contexts[0]), (peer, peer_ex, contexts[1])):
+            e.shutdown()
+            n.destroy_node()
+            if c.ok():
+                rclpy.shutdown(context=c)
+
+
+def test_subscription_created_while_spinning_gets_every_message(pair: Pair) -> None:
+    got: list[int] = []
+    pub = pair.peer.create_publisher(Int32, "/lean/numbers", 100)
+    # Created after the executor has built its wait set: rclpy's wake-up makes it rebuild.
+    spin_until(pair.executor, lambda: True, 1.0, "one wait")
+    pair.node.create_subscription(Int32, "/lean/numbers", lambda m: got.append(m.data), 100)
+    pair.spin_both_until(lambda: pub.get_subscription_count() > 0, 20.0, "discovery")
+    for i in range(50):
+        pub.publish(Int32(data=i))
+    pair.spin_both_until(lambda: len(got) == 50, 20.0, "50 messages")
+    assert got == list(range(50))
+
+
+def test_one_shot_timer_fires_once_per_reset(pair: Pair) -> None:
+    fired: list[int] = []
+
+    def on_timer() -> None:
+        fired.append(1)
+        timer.cancel()
+
+    timer = pair.node.create_timer(0.01, on_timer, autostart=False)
+    spin_until(pair.executor, lambda: True, 1.0, "one wait")
+    assert fired == []
+    timer.reset()
+    spin_until(pair.executor, lambda: len(fired) == 1, 5.0, "the timer")
+    for _ in range(10):
+        pair.executor.spin_once(timeout_sec=0.02)
+    assert fired == [1]  # cancelled in its callback: no second call
+
+
+def test_parameter_service_answers(pair: Pair) -> None:
+    pair.node.declare_parameter("answer", 42)
+    client = pair.peer.create_client(GetParameters, "/lean_under_test/get_parameters")
+    pair.spin_both_until(client.service_is_ready, 20.0, "the parameter service")
+    future = client.call_async(GetParameters.Request(names=["answer"]))
+    pair.spin_both_until(future.done, 20.0, "the response")
+    assert future.result().values[0].integer_value == 42
+
+
+def test_incompatible_qos_event_reaches_its_callback(pair: Pair) -> None:
+    """QoS events are polled (EVENT_POLL_S), not lost."""
+    events: list[object] = []
+    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    pair.node.create_subscription(Int32, "/lean/qos", lambda m: None, reliable,
+                                  event_callbacks=SubscriptionEventCallbacks(incompatible_qos=events.append))
+    pair.peer.create_publisher(Int32, "/lean/qos", best_effort)
+    pair.spin_both_until(lambda: bool(events), 20.0, "the incompatible-QoS event")
+
+
+def test_callback_exception_propagates_out_of_spin(pair: Pair) -> None:
+    def boom() -> None:
+        raise RuntimeError("callback failed on purpose")
+
+    pair.node.create_timer(0.01, boom)
+    with pytest.raises(RuntimeError, match="callback failed on purpose"):
+        for _ in range(200):
+            pair.executor.spin_once(timeout_sec=0.05)
+
+
+def test_shutdown_in_a_callback_ends_spin(pair: Pair) -> None:
+    pair.node.create_timer(0.01, lambda: rclpy.shutdown(context=pair.node.context))
+    pair.executor.spin()  # returns: the context is no longer ok
+    assert not pair.node.context.ok()
+
+
+def test_shutdown_while_waiting_raises_external_shutdown(pair: Pair) -> None:
+    """What SIGINT does to a node: run_node treats this exception as a clean end."""
+    stopper = threading.Timer(0.3, lambda: rclpy.shutdown(context=pair.node.context))
+    stopper.start()
+    try:
+        with pytest.raises(ExternalShutdownException):
+            pair.executor.spin()  # nothing to do: blocked in the wait when the shutdown comes
+    finally:
+        stopper.join()
