@@ -7,6 +7,12 @@ is cached under a key that hashes the generated source (any change in the
 problem, the options or the casadi version changes the source or the key).
 Processes that start together (one per tracker) share one compile: the first
 takes a file lock, the others wait for it and load the result.
+
+The code is built for this machine's CPU (-march=native: about 9 % less CPU
+per solve than portable -O2 code, docs/benchmarks.md), so the key also
+hashes the CPU's feature flags: a cache shared between different machines
+never hands one a library it cannot run.  If the compiler rejects
+-march=native, portable flags are used.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ import fcntl
 import hashlib
 import logging
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -25,7 +32,20 @@ import casadi as ca
 log = logging.getLogger(__name__)
 
 CACHE_ENV = "TRACKER_MPC_CACHE_DIR"
-COMPILER_FLAGS = ("-O2", "-fPIC", "-shared")
+COMPILER_FLAGS = ("-O2", "-march=native", "-fPIC", "-shared")
+PORTABLE_FLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def cpu_signature() -> str:
+    """This CPU's feature flags (Linux /proc/cpuinfo), else the platform's processor name."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                if line.startswith(("flags", "Features")):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return f"{platform.machine()} {platform.processor()}"
 
 
 def cache_dir() -> Path:
@@ -70,7 +90,8 @@ def _compiled_library(solver: ca.Function, tag: str, cc: str) -> Path | None:
         finally:
             os.chdir(cwd)
         source = Path(tmp) / f"{name}.c"
-        digest = hashlib.sha256(source.read_bytes() + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:16]
+        key = source.read_bytes() + " ".join(COMPILER_FLAGS).encode() + cpu_signature().encode()
+        digest = hashlib.sha256(key).hexdigest()[:16]
         target = directory / f"{tag}_{digest}.so"
         if target.exists():
             return target
@@ -83,6 +104,10 @@ def _compiled_library(solver: ca.Function, tag: str, cc: str) -> Path | None:
             result = subprocess.run(
                 [cc, *COMPILER_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True
             )
+            if result.returncode != 0 and "march" in result.stderr:  # a compiler without -march=native
+                result = subprocess.run(
+                    [cc, *PORTABLE_FLAGS, str(source), "-o", str(partial)], capture_output=True, text=True
+                )
             if result.returncode != 0:
                 log.warning("compiling the MPC functions failed (%s); running uncompiled", result.stderr[-300:])
                 return None
