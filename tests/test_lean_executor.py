@@ -18,6 +18,7 @@ from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Int32
 
@@ -74,6 +75,24 @@ def test_subscription_created_while_spinning_gets_every_message(pair: Pair) -> N
     assert got == list(range(50))
 
 
+def test_subscription_destroyed_in_its_callback_stops_cleanly(pair: Pair) -> None:
+    got: list[int] = []
+    pub = pair.peer.create_publisher(Int32, "/lean/once", 100)
+
+    def once(msg: Int32) -> None:
+        got.append(msg.data)
+        pair.node.destroy_subscription(sub)
+
+    sub = pair.node.create_subscription(Int32, "/lean/once", once, 100)
+    pair.spin_both_until(lambda: pub.get_subscription_count() > 0, 20.0, "discovery")
+    for i in range(5):
+        pub.publish(Int32(data=i))
+    pair.spin_both_until(lambda: bool(got), 20.0, "the first message")
+    for _ in range(20):
+        pair.executor.spin_once(timeout_sec=0.01)
+    assert got == [0]
+
+
 def test_one_shot_timer_fires_once_per_reset(pair: Pair) -> None:
     fired: list[int] = []
 
@@ -109,6 +128,13 @@ def test_incompatible_qos_event_reaches_its_callback(pair: Pair) -> None:
                                   event_callbacks=SubscriptionEventCallbacks(incompatible_qos=events.append))
     pair.peer.create_publisher(Int32, "/lean/qos", best_effort)
     pair.spin_both_until(lambda: bool(events), 20.0, "the incompatible-QoS event")
+
+
+def test_spin_until_future_complete(pair: Pair) -> None:
+    future = Future()
+    pair.node.create_timer(0.05, lambda: None if future.done() else future.set_result("done"))
+    pair.executor.spin_until_future_complete(future, timeout_sec=10.0)
+    assert future.result() == "done"
 
 
 def test_callback_exception_propagates_out_of_spin(pair: Pair) -> None:

@@ -6,8 +6,7 @@ wraps every callback it runs in a Task; in the lockstep nodes, which wake up
 several times per 0.125 s tick, that bookkeeping cost more CPU than the
 nodes' own work (docs/benchmarks/system.md).  This executor keeps its wait
 set and entity lists between wake-ups (rebuilt only when rclpy signals that
-entities were created or destroyed, which it does through the executor's
-guard condition), runs every ready entity of one wait, and calls callbacks
+entities were created or destroyed, which it does by calling `wake`), runs every ready entity of one wait, and calls callbacks
 directly.  QoS-event handlers (two per publisher and subscription, for
 incompatible-QoS and -type warnings) join the wait set only every
 `EVENT_POLL_S` seconds: such events stay pending in the middleware until
@@ -78,6 +77,11 @@ class LeanExecutor(Executor):
         self._wait_set: Any = None
         self._next_event_poll = 0.0
 
+    def wake(self) -> None:
+        """rclpy calls this whenever a node creates or destroys an entity: rebuild before the next wait."""
+        self._entities = None
+        super().wake()
+
     def add_node(self, node: Any) -> bool:
         self._entities = None
         return super().add_node(node)
@@ -118,6 +122,11 @@ class LeanExecutor(Executor):
             self._spin_once(timeout_sec)
         except InvalidHandle:
             self._entities = None  # an entity was destroyed under us: rebuild on the next wait
+
+    def spin_once_until_future_complete(self, future: Any, timeout_sec: Any = None) -> None:
+        """One wait, woken when ``future`` completes (what `spin_until_future_complete` calls)."""
+        future.add_done_callback(lambda _: self.wake())
+        self.spin_once(getattr(timeout_sec, "timeout", timeout_sec))  # a float or rclpy's TimeoutObject
 
     def _spin_once(self, timeout_sec: float | None) -> None:
         if self._is_shutdown:
@@ -162,8 +171,6 @@ class LeanExecutor(Executor):
             guards_ready = set(ws.get_ready_entities("guard_condition"))
             clients_ready = set(ws.get_ready_entities("client"))
             services_ready = set(ws.get_ready_entities("service"))
-        if self._guard.handle.pointer in guards_ready:
-            self._entities = None  # rclpy wakes the executor whenever a node creates or destroys an entity
         for wt in ready_waitables:
             _run_to_completion(wt.execute(wt.take_data()))
         for tmr in ents.timers:
