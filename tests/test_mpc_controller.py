@@ -215,3 +215,26 @@ def test_runs_are_deterministic(spaces, nlp) -> None:
     runs = [run_closed_loop(TrackerController(CONFIG, fs.planner, nlp), np.array([*start, heading, 0, 0]),
                             static_target(goal, eta), 20).states for _ in range(2)]
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def test_restore_undoes_a_discarded_step(spaces) -> None:
+    """What the tracker node does when a speculative step was for the wrong target: restore the state,
+    take a fresh solver, step again -- the same result as never having taken the discarded step."""
+    fs = spaces["jagged"]
+    (start, goal_a, heading, eta_a), (_, goal_b, _, eta_b) = start_goal_pairs(fs, seed=0, count=2)
+    target_a, target_b = static_target(goal_a, eta_a)(0), static_target(goal_b, eta_b)(0)
+    x0 = np.array([start[0], start[1], heading, 0.0, 0.0])
+    with_discard, direct = (TrackerController(CONFIG, fs.planner, MpcNlp(CONFIG.mpc)) for _ in range(2))
+    x1 = with_discard.step(x0, target_a).predicted_states[1]
+    assert np.array_equal(direct.step(x0, target_a).predicted_states[1], x1)
+
+    checkpoint = with_discard.checkpoint()
+    with_discard.step(x1, target_a)  # the discarded step
+    with_discard.restore(checkpoint)
+    with_discard.nlp.renew_solver()
+    direct.nlp.renew_solver()
+    a, b = with_discard.step(x1, target_b), direct.step(x1, target_b)
+    np.testing.assert_array_equal(a.accel, b.accel)
+    np.testing.assert_array_equal(a.predicted_states, b.predicted_states)
+    assert (a.stats.status, a.stats.iterations, a.stats.fallbacks_by_cause) == \
+        (b.stats.status, b.stats.iterations, b.stats.fallbacks_by_cause)

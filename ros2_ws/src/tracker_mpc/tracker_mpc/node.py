@@ -2,12 +2,15 @@
 
 Waits for the map (MapListener), builds the controller (the NLP, compiled on
 first use), logs "tracker_<i> ready", then subscribes to its odom and
-assignment and to /targets/poses and /targets/viewpoints.  Tick k is solved
-once odom k, poses k and viewpoints k are in and either assignment k is in or
-`assignment_grace_s` wall seconds passed (then the newest assignment it has
-is used); it publishes cmd_accel, plan and mpc_stats stamped k.  Older ticks
-are ignored; a gap in the ticks (the world braked or lost this tracker)
-resets the warm start.
+assignment and to /targets/poses and /targets/viewpoints.  Once odom k,
+poses k and viewpoints k are in, tick k is solved for the first target of the
+assignment before k (speculatively: the controller steers for the first
+target only); it is answered when assignment k is in (the speculative result
+if the first target is the same, else a new solve) or after
+`assignment_grace_s` wall seconds with the newest assignment it has; it
+publishes cmd_accel, plan and mpc_stats stamped k.  Older ticks are ignored;
+a gap in the ticks (the world braked or lost this tracker) resets the warm
+start.
 
 Run: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 -p tracker_index:=0
      [--params-file tracker_mpc/config/default.yaml]
