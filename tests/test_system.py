@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -139,6 +140,30 @@ def test_rosbags_reads_the_recorded_bag(runs: dict[str, object]) -> None:
         first = next(reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[odom]))
     assert counts["/tracker_2/odom"] == TICKS + 1
     assert first.child_frame_id == "tracker_2/base_link" and first.header.stamp.sec == 0
+
+
+FOXGLOVE_CHECK = REPO / "scripts" / "check_bag_foxglove.sh"
+
+
+@pytest.mark.skipif(not (shutil.which("node") and shutil.which("npm")), reason="needs node and npm (Debian: nodejs, npm)")
+def test_foxglove_libraries_read_every_message(bag: Bag, runs: dict[str, object], tmp_path: Path) -> None:
+    """The MCAP and ROS 2 message libraries Foxglove opens bags with read the whole bag (CRCs,
+    ros2msg schemas, CDR decoding), and reject a damaged copy with one line."""
+    mcap = next((Path(runs["first"]) / "bag").glob("*.mcap"))  # type: ignore[arg-type]
+    done = subprocess.run(["bash", str(FOXGLOVE_CHECK), str(mcap.parent)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["profile"] == "ros2"
+    assert summary["channels"] == {t: len(bag.messages(t)) for t in bag.topics if bag.messages(t)}
+
+    damaged = tmp_path / "damaged.mcap"
+    data = bytearray(mcap.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 2] = bytes(b ^ 0xFF for b in data[middle : middle + 2])
+    damaged.write_bytes(bytes(data))
+    bad = subprocess.run(["bash", str(FOXGLOVE_CHECK), str(damaged)], capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2
+    assert bad.stderr.startswith("error: ") and "damaged.mcap" in bad.stderr and bad.stderr.count("\n") == 1
 
 
 def _run_data(bag: Bag) -> dict[str, list[tuple[int, bytes]]]:
