@@ -6,8 +6,8 @@ wraps every callback it runs in a Task; in the lockstep nodes, which wake up
 several times per 0.125 s tick, that bookkeeping cost more CPU than the
 nodes' own work (docs/benchmarks/system.md).  This executor keeps its wait
 set and entity lists between wake-ups (rebuilt only when rclpy signals that
-entities were created or destroyed, which it does by calling `wake`), runs every ready entity of one wait, and calls callbacks
-directly.  QoS-event handlers (two per publisher and subscription, for
+entities were created or destroyed, which it does by calling `wake`), runs
+every ready entity of one wait, and calls callbacks directly.  QoS-event handlers (two per publisher and subscription, for
 incompatible-QoS and -type warnings) join the wait set only every
 `EVENT_POLL_S` seconds: such events stay pending in the middleware until
 taken, so they are reported at most that late, and the many waits of a tick
