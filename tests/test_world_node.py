@@ -319,13 +319,15 @@ def test_bad_parameter_is_one_line_error_exit_2(ros_env: dict[str, str]) -> None
 def test_realtime_mode_advances_at_wall_rate_with_the_newest_commands(
     procs: Processes, observer_factory: Callable[[int], Observer], tmp_path: Path
 ) -> None:
-    duration_s, rate = 10.0, 2.0
+    # The start-up timeout leaves tracker 0's stub time for DDS discovery on a loaded machine (3 s was
+    # once too short); tracker 1, without a controller, is lost after it plus two command timeouts.
+    duration_s, rate = 16.0, 2.0
     total = int(duration_s / DT)
     map_file = write_map(tmp_path)
     params = write_params(
         tmp_path,
         {"map_file": str(map_file), "num_trackers": 2, "num_targets": 2, "seed": 3, "duration_s": duration_s},
-        {"realtime": True, "realtime_rate": rate, "cmd_timeout_s": 0.5, "startup_timeout_s": 3.0,
+        {"realtime": True, "realtime_rate": rate, "cmd_timeout_s": 0.5, "startup_timeout_s": 6.0,
          "lost_after": 2},
     )
     obs = observer_factory(2)
