@@ -27,6 +27,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from ellipsoid_map.cli import cli_main
+from ellipsoid_map.codec.tracker_msgs import MpcStats
 from monitoring_bringup.launcher import Mission, MissionConfig
 from monitoring_bringup.run_params import RunSettings
 
@@ -93,10 +94,9 @@ class Sampler(threading.Thread):
         return main, other
 
 
-def _cpu_of(stats: object) -> float:
-    """CPU seconds of a tick's solves; the wall time for bags without the CPU column."""
-    cpu = float(getattr(stats, "solve_cpu_s", math.nan))
-    return cpu if math.isfinite(cpu) else float(getattr(stats, "solve_time_s"))
+def _cpu_of(stats: MpcStats) -> float:
+    """CPU seconds of a tick's solves; the wall time for bags without the CPU column (decoded as NaN)."""
+    return stats.solve_cpu_s if math.isfinite(stats.solve_cpu_s) else stats.solve_time_s
 
 
 @cli_main

@@ -116,7 +116,7 @@ class WorldNode(Node):
             self.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(n)
         ]
         self._cmd_subs: list = []
-        self._early_odom: dict[int, np.ndarray] = {}  # lockstep: odometry of tick k+1 already published
+        self._early_odom: set[int] = set()  # lockstep: trackers whose odometry of tick k+1 is out
         self._early_targets_tick = -1  # lockstep: the tick whose targets were already published
         self._gate = LockstepGate(n, self._p["lost_after"])
         self._hold: RealtimeHold | None = None
@@ -294,22 +294,17 @@ class WorldNode(Node):
 
     def _publish_next_odom(self, tracker: int, accel: np.ndarray) -> None:
         """Tracker i's odometry of tick k+1 as soon as its command of tick k is in (its plant depends on
-        nothing else); `_advance` checks that the step gave the same state."""
+        nothing else; the step reuses this state)."""
         world = self._world
         assert world is not None
         state = world.next_tracker_state(tracker, accel)
         self._odom_pubs[tracker].publish(world_msgs.encode_odom(tracker, world.tick + 1, state))
-        self._early_odom[tracker] = state
+        self._early_odom.add(tracker)
 
     def _advance(self) -> None:
         assert self._world is not None
         self._waiting = False
         self._world.step(self._gate.commands())
-        states = self._world.tracker_states
-        for i, early in self._early_odom.items():
-            if not np.array_equal(early, states[i]):  # a bug, not a runtime condition: say so loudly
-                self.get_logger().error(f"tracker_{i}: early odometry of tick {self._world.tick} differs "
-                                        f"from the step: {early.tolist()} vs {states[i].tolist()}")
         self._publish_tick(self._gate.live)
         if not self._check_finished():
             self._await_commands()
@@ -336,7 +331,7 @@ class WorldNode(Node):
         for i in live:
             if i not in self._early_odom:
                 self._odom_pubs[i].publish(world_msgs.encode_odom(i, k, states[i]))
-        self._early_odom = {}
+        self._early_odom = set()
         if self._early_targets_tick != k:
             positions = world.target_positions
             self._poses_pub.publish(world_msgs.encode_target_poses(k, positions, world.target_headings))

@@ -97,6 +97,7 @@ class World:
         )
         self._shown = self._fleet_snapshot()  # the targets at self._tick
         self._fleet_ahead = False  # next_targets() already stepped the fleet to self._tick + 1
+        self._next_states: dict[int, tuple[FloatArray, FloatArray]] = {}  # next_tracker_state: (command, state)
 
     @classmethod
     def from_free_space(cls, config: WorldConfig, free_space: object) -> World:
@@ -243,10 +244,13 @@ class World:
 
     # -- stepping ------------------------------------------------------------------------------
     def next_tracker_state(self, index: int, command: ArrayLike) -> FloatArray:
-        """Tracker ``index``'s state at the next tick under ``command`` (what `step` will give it)."""
+        """Tracker ``index``'s state at the next tick under ``command`` (what `step` will give it: `step`
+        reuses this integration when it applies the same command)."""
         i = self._check_tracker(index)
-        return _frozen(step_plant(self._states[i], _checked_command(i, command), self._cfg.dt_s,
-                                  self._cfg.plant_substeps))
+        cmd = _checked_command(i, command)
+        state = _frozen(step_plant(self._states[i], cmd, self._cfg.dt_s, self._cfg.plant_substeps))
+        self._next_states[i] = (cmd, state)
+        return state
 
     def step(self, commands: Mapping[int, ArrayLike]) -> None:
         """Apply ``commands`` {tracker index: [a, alpha]} over one tick; absent trackers brake.
@@ -261,7 +265,12 @@ class World:
             applied[self._check_tracker(i)] = _checked_command(i, u)
         new_states = np.empty_like(self._states)
         for i in range(n):
-            new_states[i] = step_plant(self._states[i], applied[i], self._cfg.dt_s, self._cfg.plant_substeps)
+            early = self._next_states.get(i)
+            if early is not None and np.array_equal(early[0], applied[i]):
+                new_states[i] = early[1]
+            else:
+                new_states[i] = step_plant(self._states[i], applied[i], self._cfg.dt_s, self._cfg.plant_substeps)
+        self._next_states = {}
         if not self._fleet_ahead:
             self._targets.step()
         self._fleet_ahead = False
