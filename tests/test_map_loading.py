@@ -388,13 +388,14 @@ def test_block_coarsening_is_conservative(tmp_path: Path) -> None:
     ],
 )
 def test_bad_map_files(name: str, match: str) -> None:
+    """Strict loading (today's rule for messy polygons); non-strict repairs are tested in test_map_repair."""
     path = DATA / name
     if name == "truncated.yaml":  # the message names the image file
         with pytest.raises(MapFileError, match=match) as info:
             load_map(path)
         assert "\n" not in str(info.value) and str(DATA / "truncated.pgm") in str(info.value)
         return
-    assert_one_line_error(path, match)
+    assert_one_line_error(path, match, strict=True)
 
 
 POLY_HEAD = "bounds: [[0, 10], [0, 10]]\n"
@@ -473,7 +474,7 @@ GRID_HEAD = "image: g.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n"
     ],
 )
 def test_bad_polygon_maps(tmp_path: Path, text: str, match: str) -> None:
-    assert_one_line_error(write(tmp_path, "bad.yaml", text), match)
+    assert_one_line_error(write(tmp_path, "bad.yaml", text), match, strict=True)
 
 
 @pytest.mark.parametrize(
@@ -592,7 +593,7 @@ def test_file_level_errors(tmp_path: Path) -> None:
 
 def test_draw_map_script_reports_a_bad_map_in_one_line() -> None:
     proc = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "draw_map.py"), str(DATA / "bad_self_intersecting.yaml")],
+        [sys.executable, str(REPO / "scripts" / "draw_map.py"), str(DATA / "bad_self_intersecting.yaml"), "--strict"],
         capture_output=True,
         text=True,
         timeout=60,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,6 +16,27 @@ from .obstacle_map import ObstacleMap
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
+
+
+AUTO_SEEDS = {2: 400, 3: 125}  # free lattice points the adaptive spacing aims for, per dimension
+AUTO_SPACING_RANGE = {2: (0.25, 1.0), 3: (0.5, 2.0)}  # m: the adaptive spacing is clipped to this
+SEED_RETRIES = 2  # fresh attempts (jittered seed, smaller start ball) after a numerical failure
+
+
+def auto_spacing(obstacle_map: ObstacleMap, free_fraction: float | None = None) -> float:
+    """The default lattice spacing d when the user gives none (docs/architecture.md §6).
+
+    d = (free measure / AUTO_SEEDS[dim]) ** (1 / dim), clipped to AUTO_SPACING_RANGE[dim]:
+    a small arena gets a fine lattice, a large warehouse a coarse one (at most
+    about AUTO_SEEDS seeds where d is not clipped).
+    """
+    dim = obstacle_map.dim
+    box = float(np.prod(obstacle_map.bounds[:, 1] - obstacle_map.bounds[:, 0]))
+    if free_fraction is None:
+        probe = lattice_points(obstacle_map.bounds, (box / 4096.0) ** (1.0 / dim))
+        free_fraction = float(np.mean(~obstacle_map.in_obstacle(probe)))
+    lo, hi = AUTO_SPACING_RANGE[dim]
+    return float(np.clip((max(free_fraction, 1e-9) * box / AUTO_SEEDS[dim]) ** (1.0 / dim), lo, hi))
 
 
 @dataclass(frozen=True)
@@ -46,19 +67,45 @@ def free_lattice_points(obstacle_map: ObstacleMap, spacing_m: float) -> FloatArr
     return points[~inside]
 
 
+def inflate_or_skip(
+    seed: FloatArray, obstacles: ObstacleSet, bounds: FloatArray, iris: IrisOptions, label: str
+) -> Ellipsoid | None:
+    """IRIS from ``seed``; on a numerical failure retry (jittered seed, fresh smaller start ball,
+    deterministic), then give up with one warning naming the seed (None)."""
+    rng = np.random.default_rng(abs(hash(tuple(np.round(seed, 9).tolist()))) % (2**32))
+    point, opts = np.asarray(seed, dtype=np.float64), iris
+    for attempt in range(SEED_RETRIES + 1):
+        try:
+            return inflate_ellipsoid(point, obstacles, bounds, opts).ellipsoid
+        except DecompositionError as exc:
+            error = exc
+        jitter = 1e-3 * (attempt + 1) * max(1.0, float(np.abs(bounds).max()) * 1e-3)
+        point = np.asarray(seed, dtype=np.float64) + rng.uniform(-jitter, jitter, size=point.size)
+        point = np.clip(point, bounds[:, 0] + 1e-9, bounds[:, 1] - 1e-9)
+        opts = replace(iris, initial_radius=iris.initial_radius * 0.1 ** (attempt + 1))
+    log.warning("%s: seed %s skipped after %d attempts (%s)", label, np.round(seed, 4).tolist(),
+                SEED_RETRIES + 1, error)
+    return None
+
+
 def decompose(
     obstacle_map: ObstacleMap,
-    spacing: float = 1.0,
+    spacing: float | None = None,
     options: DecompositionOptions | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[Ellipsoid]:
     """Ellipsoids whose union covers every free lattice point (paper Alg. 1).
 
     Each uncovered free lattice point seeds an IRIS inflation; every lattice
-    point inside the new ellipsoid is then culled.  ``progress(done, total)``
-    is called after each seed is consumed.
+    point inside the new ellipsoid is then culled.  A seed that fails
+    numerically is retried and then skipped with a warning
+    (`inflate_or_skip`); `DecompositionError` only if no ellipsoid at all
+    results.  ``spacing`` None: `auto_spacing`.  ``progress(done, total)`` is
+    called after each seed is consumed.
     """
-    opts = options or DecompositionOptions(spacing_m=spacing)
+    if options is None:
+        options = DecompositionOptions(spacing_m=auto_spacing(obstacle_map) if spacing is None else spacing)
+    opts = options
     seeds = free_lattice_points(obstacle_map, opts.spacing_m)
     if seeds.shape[0] == 0:
         raise DecompositionError(
@@ -77,12 +124,18 @@ def decompose(
         if not remaining[k]:
             continue
         remaining[k] = False
-        region = inflate_ellipsoid(seeds[k], obstacles, obstacle_map.bounds, opts.iris)
-        ellipsoids.append(region.ellipsoid)
-        idx = np.flatnonzero(remaining)
-        if idx.size:
-            remaining[idx[region.ellipsoid.contains(seeds[idx])]] = False
+        ellipsoid = inflate_or_skip(seeds[k], obstacles, obstacle_map.bounds, opts.iris, f"map '{obstacle_map.name}'")
+        if ellipsoid is not None:
+            ellipsoids.append(ellipsoid)
+            idx = np.flatnonzero(remaining)
+            if idx.size:
+                remaining[idx[ellipsoid.contains(seeds[idx])]] = False
         if progress is not None:
             progress(total - int(remaining.sum()), total)
+    if not ellipsoids:
+        raise DecompositionError(
+            f"map '{obstacle_map.name}': no ellipsoid could be made from {total} free seeds "
+            f"at spacing {opts.spacing_m:g} m"
+        )
     log.info("decomposed '%s' into %d ellipsoids from %d free seeds", obstacle_map.name, len(ellipsoids), total)
     return ellipsoids

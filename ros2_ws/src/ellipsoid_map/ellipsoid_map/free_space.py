@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .connectivity import ConnectReport, connect
 from .decomposition import decompose
 from .ellipsoid import Ellipsoid
 from .graph import EllipsoidGraph, build_graph
@@ -17,6 +18,7 @@ class FreeSpace:
     obstacle_map: ObstacleMap
     graph: EllipsoidGraph
     planner: Planner
+    report: ConnectReport | None = None  # set by build_free_space (None when rebuilt from messages)
 
     @property
     def ellipsoids(self) -> list[Ellipsoid]:
@@ -29,9 +31,15 @@ class FreeSpace:
 
 def build_free_space(
     obstacle_map: ObstacleMap,
-    spacing: float = 1.0,
+    spacing: float | None = None,
     progress: Callable[[int, int], None] | None = None,
+    bridge: bool = True,
 ) -> FreeSpace:
-    """Decompose (paper Alg. 1) and build the metric graph."""
+    """Decompose (paper Alg. 1; spacing None = `auto_spacing`), bridge until there is one graph
+    component per free region (`connectivity.connect`; ``bridge=False`` skips it) and build the
+    metric graph with MPC-usable edges."""
     ellipsoids = decompose(obstacle_map, spacing, progress=progress)
-    return FreeSpace.from_graph(obstacle_map, build_graph(ellipsoids))
+    if not bridge:
+        return FreeSpace.from_graph(obstacle_map, build_graph(ellipsoids))
+    graph, report = connect(obstacle_map, ellipsoids)
+    return FreeSpace(obstacle_map, graph, Planner(graph), report)

@@ -13,6 +13,7 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 from .ellipsoid import Ellipsoid
 from .errors import PlanningError
 from .intersection import arc_length_many, intersect_many
+from .mpc_levels import MPC_EDGE_LEVEL
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -52,6 +53,7 @@ class EllipsoidGraph:
 
     ellipsoids: list[Ellipsoid]
     edges: list[Edge]
+    unusable_edges: int = 0  # touching pairs dropped because their overlap does not survive the MPC tightening
     dist: FloatArray = field(init=False)
     _pred: NDArray[np.int32] = field(init=False, repr=False)
     _edge_index: dict[tuple[int, int], Edge] = field(init=False, repr=False)
@@ -122,23 +124,43 @@ def candidate_pairs(ellipsoids: list[Ellipsoid]) -> list[tuple[int, int]]:
     return list(zip(i.tolist(), j.tolist()))
 
 
-def build_graph(ellipsoids: list[Ellipsoid]) -> EllipsoidGraph:
+def tightened(ellipsoid: Ellipsoid, level: float) -> Ellipsoid:
+    """The sub-level set {x | level_E(x) <= level} as an ellipsoid."""
+    return Ellipsoid(ellipsoid.center, ellipsoid.shape / level)
+
+
+def usable_pairs(
+    ellipsoids: list[Ellipsoid], pairs: list[tuple[int, int]], edge_level: float = MPC_EDGE_LEVEL
+) -> tuple[list[tuple[tuple[int, int], FloatArray]], int]:
+    """(pairs whose ``edge_level`` sub-level sets intersect, with a common point; how many more only touch).
+
+    A pair that intersects at level 1 but not at ``edge_level`` gives an edge
+    the MPC (which bounds levels by ``MPC_EDGE_LEVEL``) could never cross.
+    """
+    touching = [p for p, h in zip(pairs, intersect_many([(ellipsoids[i], ellipsoids[j]) for i, j in pairs]))
+                if h.intersects]
+    tight = intersect_many([(tightened(ellipsoids[i], edge_level), tightened(ellipsoids[j], edge_level))
+                            for i, j in touching])
+    kept = [(p, h.point) for p, h in zip(touching, tight) if h.intersects]
+    return kept, len(touching) - len(kept)
+
+
+def build_graph(ellipsoids: list[Ellipsoid], edge_level: float = MPC_EDGE_LEVEL, warn: bool = True) -> EllipsoidGraph:
     """Edges by bisection, weights d-hat = arc length of m_lambda, then the metric update.
 
-    The metric update replaces each edge weight by the lowest-weight path
-    between its endpoints in the original graph, so weights obey the triangle
-    inequality (paper Sec. III-B).
+    Only pairs that still overlap when both are tightened to ``edge_level``
+    (the MPC's constraint level) become edges; the edge point is a common
+    point of the tightened pair.  The metric update replaces each edge weight
+    by the lowest-weight path between its endpoints in the original graph,
+    so weights obey the triangle inequality (paper Sec. III-B).
     """
-    pairs = candidate_pairs(ellipsoids)
-    ell_pairs = [(ellipsoids[i], ellipsoids[j]) for i, j in pairs]
-    hits = intersect_many(ell_pairs)
-    kept = [(p, h) for p, h in zip(pairs, hits) if h.intersects]
+    kept, unusable = usable_pairs(ellipsoids, candidate_pairs(ellipsoids), edge_level)
     lengths = arc_length_many([(ellipsoids[i], ellipsoids[j]) for (i, j), _ in kept])
-    raw = [Edge(i, j, float(w), h.point) for ((i, j), h), w in zip(kept, lengths)]
+    raw = [Edge(i, j, float(w), point) for ((i, j), point), w in zip(kept, lengths)]
     graph = EllipsoidGraph(list(ellipsoids), raw)
     metric = [Edge(e.i, e.j, float(min(e.weight, graph.dist[e.i, e.j])), e.point) for e in raw]
-    result = EllipsoidGraph(list(ellipsoids), metric)
-    warning = result.connectivity_report().warning()
+    result = EllipsoidGraph(list(ellipsoids), metric, unusable)
+    warning = result.connectivity_report().warning() if warn else None
     if warning:
         log.warning(warning)
     return result

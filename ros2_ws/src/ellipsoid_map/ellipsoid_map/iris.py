@@ -31,6 +31,7 @@ class IrisOptions:
     relative_volume_tolerance: float = 0.02
     initial_radius: float = 1e-3  # radius of the starting ball at the seed
     require_seed_containment: bool = True
+    seed_level: float = 1.0  # with containment: the seed ends at level <= this (< 1: deep inside, for bridging)
     # MVIE solver (A, b, start) -> Ellipsoid; None = max_volume_inscribed_ellipsoid.
     # Benchmarks swap in a generic conic solver here as the baseline.
     mvie: Callable[[FloatArray, FloatArray, Ellipsoid], Ellipsoid] | None = None
@@ -164,8 +165,10 @@ def _closest_points_2d(starts: FloatArray, ends: FloatArray, obstacles: Obstacle
     cross = starts[:, 0] * seg[:, 1] - starts[:, 1] * seg[:, 0]
     pos = np.add.reduceat((cross <= 0).astype(np.int64), offsets) == counts
     neg = np.add.reduceat((cross >= 0).astype(np.int64), offsets) == counts
+    # a degenerate piece (a point, or a segment: all crosses 0 on its line) has no inside
+    solid = np.add.reduceat((cross != 0).astype(np.int64), offsets) > 0
     dists = np.sqrt(dist2[best])
-    dists[pos | neg] = 0.0
+    dists[(pos | neg) & solid] = 0.0
     return pts[best], dists
 
 
@@ -288,9 +291,9 @@ def inflate_ellipsoid(
             candidate = max_volume_inscribed_ellipsoid(a_poly, b_poly, start=shrunk)
         else:
             candidate = options.mvie(a_poly, b_poly, shrunk)
-        if options.require_seed_containment and not candidate.contains(s[None, :], tol=0.0)[0]:
+        if options.require_seed_containment and candidate.level(s[None, :])[0] > options.seed_level:
             # `current` lies in this polytope too and contains the seed
-            candidate = _pull_toward_seed(candidate, current, s)
+            candidate = _pull_toward_seed(candidate, current, s, options.seed_level)
         new_volume = candidate.volume()
         grew = new_volume > volume * (1.0 + options.relative_volume_tolerance)
         if new_volume > volume:
@@ -300,8 +303,9 @@ def inflate_ellipsoid(
     return IrisRegion(current, a_poly, b_poly, iterations)
 
 
-def _pull_toward_seed(candidate: Ellipsoid, ball: Ellipsoid, seed: FloatArray) -> Ellipsoid:
-    """Largest t in [0, 1] with seed in E_t = (t C1 + (1-t) C0, t d1 + (1-t) d0) (bisection)."""
+def _pull_toward_seed(candidate: Ellipsoid, ball: Ellipsoid, seed: FloatArray, seed_level: float = 1.0) -> Ellipsoid:
+    """Largest t in [0, 1] with the seed at level <= seed_level in E_t = (t C1 + (1-t) C0, t d1 + (1-t) d0)
+    (bisection; the starting ball, centred on the seed, is t = 0)."""
     c1, d1 = candidate.affine_matrix(), candidate.center
     c0, d0 = ball.affine_matrix(), ball.center
 
@@ -311,7 +315,7 @@ def _pull_toward_seed(candidate: Ellipsoid, ball: Ellipsoid, seed: FloatArray) -
     lo, hi = 0.0, 1.0
     for _ in range(25):
         mid = 0.5 * (lo + hi)
-        if blend(mid).level(seed[None, :])[0] <= 1.0 - 1e-9:
+        if blend(mid).level(seed[None, :])[0] <= min(seed_level, 1.0 - 1e-9):
             lo = mid
         else:
             hi = mid

@@ -58,6 +58,7 @@ Shipped maps (`SHIPPED_MAPS`) load by name: ``load_map("jagged")``.
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -70,12 +71,17 @@ from numpy.typing import NDArray
 from .errors import MapFileError
 from .obstacle_map import FloatArray, ObstacleMap
 
+log = logging.getLogger(__name__)
+
 SHIPPED_MAPS: tuple[str, ...] = ("jagged", "spiral", "box3d", "depot")
 MAPS_DIR = Path(__file__).resolve().parent / "maps"
 
 BOUNDS_TOL = 1e-9  # an obstacle vertex further than this outside the bounds is an error
 GRID_BLOCK_M = 0.2  # map_server obstacle cells are coarsened (conservatively) to blocks of about this size
 INFLATION_QUAD_SEGS = 4  # arc segments per quarter circle when inflating 2D obstacles
+MIN_PIECE_AREA = 1e-6  # m^2: no convex piece leaves the loader with less area (slivers are fattened)
+SLIVER_WIDTH_M = 1e-3  # half-width given to degenerate obstacles and slivers (a conservative fattening)
+CROP_MARGIN_M = 1.0  # map_server maps: bounds = free cells' bounding box + this (0 = the whole image)
 _CONVEX_TOL = 1e-9  # cross products above -_CONVEX_TOL * |e1| |e2| count as convex turns
 _POLYGON_KEYS = {"name", "bounds", "robot_radius", "obstacles", "description"}
 _GRID_KEYS = {"image", "resolution", "origin", "occupied_thresh", "free_thresh", "negate", "mode"}
@@ -108,10 +114,18 @@ def resolve_map_path(path_or_name: str | Path) -> Path:
     return Path(path_or_name)
 
 
-def load_map(path_or_name: str | Path, *, grid_block_m: float = GRID_BLOCK_M) -> ObstacleMap:
+def load_map(
+    path_or_name: str | Path,
+    *,
+    grid_block_m: float = GRID_BLOCK_M,
+    strict: bool = False,
+    crop_margin_m: float = CROP_MARGIN_M,
+) -> ObstacleMap:
     """Load a polygon map or a map_server map (by path, or by shipped name) as an `ObstacleMap`.
 
-    ``grid_block_m`` only affects map_server maps: see the module docstring (0 keeps single cells).
+    ``strict``: reject messy polygons instead of repairing them (polygon maps).
+    ``grid_block_m`` and ``crop_margin_m`` only affect map_server maps: see
+    the module docstring (0 keeps single cells / the whole image).
     """
     path = resolve_map_path(path_or_name)
     if not path.exists():
@@ -130,8 +144,8 @@ def load_map(path_or_name: str | Path, *, grid_block_m: float = GRID_BLOCK_M) ->
     if not isinstance(doc, dict):
         raise MapFileError(f"{path}: expected a mapping at the top level, got {_type_name(doc)}")
     if "image" in doc:
-        return _load_grid_map(path, doc, grid_block_m)
-    return _load_polygon_map(path, doc)
+        return _load_grid_map(path, doc, grid_block_m, crop_margin_m)
+    return _load_polygon_map(path, doc, strict)
 
 
 def summarize_map(obstacle_map: ObstacleMap, samples: int = 200_000, seed: int = 0) -> MapSummary:
@@ -256,7 +270,7 @@ class _Fields:
 # --------------------------------------------------------------------------- polygon maps
 
 
-def _load_polygon_map(path: Path, doc: dict) -> ObstacleMap:
+def _load_polygon_map(path: Path, doc: dict, strict: bool) -> ObstacleMap:
     fields = _Fields(path, doc)
     fields.reject_unknown(_POLYGON_KEYS)
     name = fields.string("name", doc["name"]) if "name" in doc else path.stem
@@ -267,8 +281,14 @@ def _load_polygon_map(path: Path, doc: dict) -> ObstacleMap:
     raw_obstacles = fields.sequence("obstacles", fields.require("obstacles"))
     dim = bounds.shape[0]
     if dim == 2:
-        polygons = [_parse_polygon(fields, f"obstacles[{k}]", o, bounds) for k, o in enumerate(raw_obstacles)]
-        return _polygon_map_2d(path, name, bounds, radius, polygons)
+        polygons, warnings = [], []
+        for k, raw in enumerate(raw_obstacles):
+            polygon, note = _parse_polygon(fields, f"obstacles[{k}]", raw, bounds, strict)
+            polygons.append(polygon)
+            if note:
+                warnings.append(f"{path}: obstacles[{k}]: {note}")
+                log.warning(warnings[-1])
+        return _polygon_map_2d(path, name, bounds, radius, polygons, tuple(warnings))
     hulls = [_parse_polyhedron(fields, f"obstacles[{k}]", o, bounds) for k, o in enumerate(raw_obstacles)]
     return _polyhedron_map_3d(path, name, bounds, radius, hulls)
 
@@ -314,25 +334,45 @@ def _parse_vertices(fields: _Fields, field: str, value: Any, bounds: FloatArray)
     return vertices
 
 
-def _parse_polygon(fields: _Fields, field: str, value: Any, bounds: FloatArray) -> Any:
+def _parse_polygon(fields: _Fields, field: str, value: Any, bounds: FloatArray, strict: bool) -> tuple[Any, str]:
+    """(the obstacle as a valid shapely geometry, a repair note or "").
+
+    strict: every defect is an error (today's rule).  Otherwise repeated
+    vertices are dropped, a self-intersecting ring is repaired by the even-odd
+    rule (``make_valid``, linework), spikes and zero-width slivers go, and a
+    polygon with no area left (a segment or a point) becomes a wall of width
+    ``2 * SLIVER_WIDTH_M`` (the map still blocks it).
+    """
     vertices = _parse_vertices(fields, field, value, bounds)
     if len(vertices) > 1 and np.array_equal(vertices[0], vertices[-1]):
         vertices = vertices[:-1]  # an explicitly closed ring
     distinct = len(np.unique(vertices, axis=0))
-    if distinct < 3:
-        raise fields.error(field, f"a polygon needs at least 3 distinct vertices, got {distinct}")
-    if np.linalg.matrix_rank(vertices - vertices[0], tol=1e-12) < 2:
-        raise fields.error(field, "polygon has zero area (collinear vertices)")
+    flat = distinct < 3 or np.linalg.matrix_rank(vertices - vertices[0], tol=1e-12) < 2
+    if strict:
+        if distinct < 3:
+            raise fields.error(field, f"a polygon needs at least 3 distinct vertices, got {distinct}")
+        if flat:
+            raise fields.error(field, "polygon has zero area (collinear vertices)")
+    if flat:
+        thin = shapely.LineString(vertices) if distinct > 1 else shapely.Point(vertices[0])
+        return thin.buffer(SLIVER_WIDTH_M, quad_segs=1), "degenerate (no area): kept as a thin wall"
     polygon = shapely.Polygon(vertices)
-    if not polygon.is_valid:
-        reason = shapely.is_valid_reason(polygon)
+    if polygon.is_valid:
+        return polygon, ""
+    reason = shapely.is_valid_reason(polygon)
+    if strict:
         if "Self-intersection" in reason:
             raise fields.error(field, f"polygon is self-intersecting ({reason})")
         raise fields.error(field, f"invalid polygon ({reason})")
-    return polygon
+    repaired = shapely.union_all(_polygon_parts(shapely.make_valid(polygon, method="linework")))
+    if repaired.is_empty or repaired.area <= MIN_PIECE_AREA:
+        return polygon.exterior.buffer(SLIVER_WIDTH_M, quad_segs=1), f"{reason}: no area left, kept as a thin wall"
+    return repaired, f"{reason}: repaired by the even-odd rule"
 
 
-def _polygon_map_2d(path: Path, name: str, bounds: FloatArray, radius: float, polygons: list) -> ObstacleMap:
+def _polygon_map_2d(
+    path: Path, name: str, bounds: FloatArray, radius: float, polygons: list, warnings: tuple[str, ...] = ()
+) -> ObstacleMap:
     box = shapely.box(bounds[0, 0], bounds[1, 0], bounds[0, 1], bounds[1, 1])
     union = shapely.union_all(polygons) if polygons else shapely.Polygon()
     if radius > 0 and not union.is_empty:
@@ -342,8 +382,18 @@ def _polygon_map_2d(path: Path, name: str, bounds: FloatArray, radius: float, po
     parts = _polygon_parts(union)
     if box.area - sum(p.area for p in parts) <= 1e-12 * box.area:
         raise MapFileError(f"{path}: no free space: the obstacles cover the whole bounds")
-    pieces = [piece for part in parts for piece in convex_pieces(part)]
-    return ObstacleMap(name, bounds, tuple(pieces), radius, tuple(parts), str(path))
+    pieces = [_solid_piece(piece) for part in parts for piece in convex_pieces(part)]
+    return ObstacleMap(name, bounds, tuple(pieces), radius, tuple(parts), str(path), warnings)
+
+
+def _solid_piece(vertices: FloatArray) -> FloatArray:
+    """A convex piece with >= 3 distinct vertices and area > MIN_PIECE_AREA: slivers are fattened by
+    SLIVER_WIDTH_M (a superset, so no obstacle area is lost) instead of reaching IRIS degenerate."""
+    v = np.asarray(vertices, dtype=np.float64)
+    if len(np.unique(v, axis=0)) >= 3 and shapely.Polygon(v).area > MIN_PIECE_AREA:
+        return v
+    geom = shapely.MultiPoint(v).buffer(SLIVER_WIDTH_M, quad_segs=1).convex_hull
+    return _ccw_without_collinear(np.asarray(geom.exterior.coords)[:-1])
 
 
 def inflation_offset(radius: float) -> float:
@@ -360,7 +410,7 @@ def _polygon_parts(geometry: Any) -> list:
     for g in shapely.get_parts(geometry):
         if isinstance(g, shapely.MultiPolygon | shapely.GeometryCollection):
             out.extend(_polygon_parts(g))
-        elif isinstance(g, shapely.Polygon) and g.area > 0:
+        elif isinstance(g, shapely.Polygon) and g.area > MIN_PIECE_AREA:
             out.append(shapely.orient_polygons(g.simplify(0.0)))
     return out
 
@@ -500,7 +550,7 @@ def _has_free_point(obstacle_map: ObstacleMap, per_axis: int = 24) -> bool:
 # --------------------------------------------------------------------------- map_server occupancy grids
 
 
-def _load_grid_map(path: Path, doc: dict, grid_block_m: float) -> ObstacleMap:
+def _load_grid_map(path: Path, doc: dict, grid_block_m: float, crop_margin_m: float) -> ObstacleMap:
     fields = _Fields(path, doc)
     fields.reject_unknown(_GRID_KEYS)
     image_name = fields.string("image", doc["image"])
@@ -543,13 +593,30 @@ def _load_grid_map(path: Path, doc: dict, grid_block_m: float) -> ObstacleMap:
         raise MapFileError(
             f"{path}: no free space: no cell of {image_path.name} is below free_thresh {free_thresh:g}"
         )
+    free, origin_xy = _crop_to_free(free, resolution, origin[:2], crop_margin_m)
     height, width = free.shape
     width_m, height_m = width * resolution, height * resolution
-    bounds = np.array([[origin[0], origin[0] + width_m], [origin[1], origin[1] + height_m]])
+    bounds = np.array([[origin_xy[0], origin_xy[0] + width_m], [origin_xy[1], origin_xy[1] + height_m]])
     block = max(1, int(grid_block_m / resolution + 1e-9))
-    pieces = _grid_rectangles(_block_any(~free, block), resolution * block, origin[:2], height_m, bounds)
+    pieces = _grid_rectangles(_block_any(~free, block), resolution * block, origin_xy, height_m, bounds)
     polygons = _polygon_parts(shapely.union_all([shapely.Polygon(p) for p in pieces])) if pieces else []
     return ObstacleMap(path.stem, bounds, tuple(pieces), 0.0, tuple(polygons), str(path))
+
+
+def _crop_to_free(
+    free: NDArray[np.bool_], resolution: float, origin_xy: FloatArray, margin_m: float
+) -> tuple[NDArray[np.bool_], FloatArray]:
+    """The window of the image holding every free cell plus ``margin_m`` (row 0 = top) and its
+    lower-left corner; ``margin_m <= 0`` keeps the whole image."""
+    if margin_m <= 0:
+        return free, np.asarray(origin_xy, dtype=np.float64)
+    height, width = free.shape
+    pad = int(math.ceil(margin_m / resolution - 1e-9))
+    rows, cols = np.flatnonzero(free.any(axis=1)), np.flatnonzero(free.any(axis=0))
+    r0, r1 = max(0, rows[0] - pad), min(height, rows[-1] + 1 + pad)
+    c0, c1 = max(0, cols[0] - pad), min(width, cols[-1] + 1 + pad)
+    corner = np.array([origin_xy[0] + c0 * resolution, origin_xy[1] + (height - r1) * resolution])
+    return free[r0:r1, c0:c1], corner
 
 
 def _block_any(occupied: NDArray[np.bool_], block: int) -> NDArray[np.bool_]:

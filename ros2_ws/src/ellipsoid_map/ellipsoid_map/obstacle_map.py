@@ -24,6 +24,7 @@ class ObstacleMap:
         piece is its convex hull).  Pieces may overlap.
     obstacle_polygons: 2D only, the original (inflated) obstacles as shapely
         geometries, for drawing and exact clearance; empty in 3D.
+    warnings: what the loader repaired, one line each (also logged).
     """
 
     name: str
@@ -32,6 +33,7 @@ class ObstacleMap:
     robot_radius: float = 0.0
     obstacle_polygons: tuple = field(default=())
     source: str = ""
+    warnings: tuple[str, ...] = ()  # one line per repair the loader made (repaired polygons, ...)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bounds", np.asarray(self.bounds, dtype=np.float64).reshape(-1, 2))

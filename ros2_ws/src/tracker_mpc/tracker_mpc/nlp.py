@@ -40,6 +40,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from ellipsoid_map.mpc_levels import KNOT_LEVEL_OFFSET, MPC_LEVEL_MAX
+
 from .codegen import compiled_library
 from .collocation import CollocationScheme
 from .dynamics import CONTROL_DIM, STATE_DIM, UnicycleLimits
@@ -49,7 +51,6 @@ log = logging.getLogger(__name__)
 
 SOLVERS = ("fatrop", "ipopt")
 INF = float("inf")
-KNOT_LEVEL_OFFSET = 1e-3  # knot rows use level_max - this (see MpcNlp.ubg)
 FUNNEL_ALLOWANCE = 0.01  # the recovery funnel starts this far above the tracker's level
 RENEW_AFTER_ITERATIONS = 30  # a FATROP solve this long (or failed) gets a fresh solver instance (MpcNlp.renew_solver)
 
@@ -75,7 +76,7 @@ class MpcConfig:
     limits: UnicycleLimits = field(default_factory=UnicycleLimits)
     weights: CostWeights = field(default_factory=CostWeights)
     collocation: str = "hermite_simpson_explicit"
-    level_max: float = 0.995  # ellipsoid rows: level <= level_max (< 1 leaves room for the plant between points)
+    level_max: float = MPC_LEVEL_MAX  # ellipsoid rows: level <= level_max (< 1 leaves room for the plant between points)
     recovery_knots: int = 16  # funnel length when the tracker starts above level_max (see MpcNlp.ubg)
     view_distance_m: float = 1.0  # r of the viewpoint cost
     solver: str = "fatrop"

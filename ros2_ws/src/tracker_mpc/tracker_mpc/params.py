@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.mpc_levels import MPC_LEVEL_MAX
 
 from . import DEFAULT_PARAMS_FILE  # noqa: F401  (re-exported: the package's default params YAML)
 from .collocation import SCHEMES
@@ -43,7 +44,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("mu_init", 0.1, "FATROP initial barrier parameter."),
     ParamSpec("max_solve_time_s", 0.0,
               "Wall-clock cap per solve, 0 = off (keeps lockstep runs deterministic); exceeding it is a fallback."),
-    ParamSpec("level_max", 0.995, "Ellipsoid constraint bound on the level (x-m)^T M (x-m) (1 = boundary)."),
+    ParamSpec("level_max", MPC_LEVEL_MAX, "Ellipsoid constraint bound on the level (x-m)^T M (x-m) (1 = boundary)."),
     ParamSpec("recovery_knots", 16, "Knots over which a tracker starting above level_max is funnelled back inside."),
     ParamSpec("view_distance_m", 1.0, "Desired viewing distance r of the viewpoint cost (m)."),
     ParamSpec("waypoint_radius_m", 0.5, "h_t: first predicted knot this close to waypoint 1 starts cost 2 (m)."),

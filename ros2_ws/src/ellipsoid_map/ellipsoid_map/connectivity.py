@@ -1,0 +1,298 @@
+"""Free-space components on a raster, and bridging seeds until the graph has one component per region.
+
+`free_raster` samples the map on a grid of cells (``cell_m``, coarsened so at
+most ``MAX_RASTER_CELLS``), takes each free cell's clearance from a Euclidean
+distance transform (the bounds count as walls) and labels the connected
+components of the cells with clearance >= MIN_PASSAGE_WIDTH_M / 2: passages
+narrower than that do not join regions, and a region must hold a disc of
+radius MIN_REGION_RADIUS_M (smaller pockets are ignored).  `connect` then compares the graph's
+components with those regions (an ellipsoid is free space too, so the cells
+one ellipsoid covers belong to one region) and adds IRIS seeds where they
+differ: at the contact point of two ellipsoids whose overlap does not survive
+the MPC tightening, on the frontier between two components of one region, and
+in the uncovered cells of a region, until every region is one component and
+(2D) the union covers COVERAGE_TARGET of the free cells.  Graph components that
+cover no cell of any region (inside passages too narrow for a tracker) are
+dropped.  No ROS imports.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .decomposition import inflate_or_skip
+from .ellipsoid import Ellipsoid
+from .errors import DecompositionError
+from .graph import EllipsoidGraph, build_graph
+from .iris import IrisOptions, ObstacleSet
+from .mpc_levels import MPC_EDGE_LEVEL
+from .obstacle_map import ObstacleMap
+
+FloatArray = NDArray[np.float64]
+log = logging.getLogger(__name__)
+
+MIN_PASSAGE_WIDTH_M = 0.3  # narrower passages do not join free regions (and are not bridged)
+MIN_REGION_RADIUS_M = 0.25  # a region must hold a disc (ball) of this radius; smaller pockets are ignored
+RASTER_CELL_M = 0.1  # raster cell edge (coarsened on large maps to stay below MAX_RASTER_CELLS)
+MAX_RASTER_CELLS = 400_000
+COVERAGE_TARGET = 0.90  # 2D: bridging also seeds uncovered cells until this fraction of free cells is covered
+MAX_ROUNDS = 12  # bridging rounds (each: rebuild the graph, add a batch of seeds)
+MAX_SEEDS_PER_ROUND = 150  # coverage seeds per round
+SEEDS_PER_COMPONENT = 3  # frontier seeds per cut-off component per round
+BRIDGE_SEED_LEVEL = 0.5  # bridging seeds end this deep inside their ellipsoid (so both overlaps survive)
+
+
+@dataclass(frozen=True, eq=False)
+class FreeRaster:
+    """Cells of the bounds: centres (n, dim) row-major over ``shape``; free centre; clearance (m);
+    region label per cell (-1: occupied or clearance below MIN_PASSAGE_WIDTH_M / 2)."""
+
+    lower: FloatArray
+    cell_m: float
+    shape: tuple[int, ...]
+    centers: FloatArray
+    free: NDArray[np.bool_]
+    clearance: FloatArray
+    labels: NDArray[np.int64]
+    regions: int
+
+    def cells_in(self, ellipsoid: Ellipsoid, level: float = 1.0) -> NDArray[np.int64]:
+        """Flat indices of the cells whose centre lies in ``ellipsoid`` at level <= ``level``."""
+        half = np.sqrt(np.maximum(np.diag(np.linalg.inv(ellipsoid.shape)) * level, 0.0))
+        lo = np.floor((ellipsoid.center - half - self.lower) / self.cell_m - 0.5).astype(int)
+        hi = np.ceil((ellipsoid.center + half - self.lower) / self.cell_m - 0.5).astype(int)
+        lo = np.clip(lo, 0, np.array(self.shape) - 1)
+        hi = np.clip(hi, 0, np.array(self.shape) - 1)
+        axes = [np.arange(a, b + 1) for a, b in zip(lo, hi)]
+        flat = np.ravel_multi_index(np.meshgrid(*axes, indexing="ij"), self.shape).ravel()
+        return flat[ellipsoid.level(self.centers[flat]) <= level]
+
+
+def free_raster(obstacle_map: ObstacleMap, cell_m: float = RASTER_CELL_M,
+                min_width_m: float = MIN_PASSAGE_WIDTH_M) -> FreeRaster:
+    """Rasterise the free space and label its regions (see the module docstring)."""
+    b = obstacle_map.bounds
+    size = b[:, 1] - b[:, 0]
+    cell = max(cell_m, float((np.prod(size) / MAX_RASTER_CELLS) ** (1.0 / obstacle_map.dim)))
+    shape = tuple(max(1, int(np.ceil(s / cell - 1e-9))) for s in size)
+    axes = [b[k, 0] + (np.arange(n) + 0.5) * cell for k, n in enumerate(shape)]
+    centers = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    centers = np.minimum(centers, b[:, 1])
+    free = ~obstacle_map.in_obstacle(centers)
+    grid = np.pad(free.reshape(shape), 1, constant_values=False)  # the bounds are walls
+    edt = ndimage.distance_transform_edt(grid)[tuple(slice(1, -1) for _ in shape)] * cell
+    clearance = np.where(free, np.maximum(edt.ravel() - 0.5 * cell, 0.0), 0.0)
+    wide = (clearance >= 0.5 * min_width_m).reshape(shape)
+    labels, regions = ndimage.label(wide, structure=np.ones((3,) * obstacle_map.dim))
+    labels = labels.ravel().astype(np.int64)
+    if regions:
+        roomy = ndimage.maximum(clearance, labels, np.arange(1, regions + 1)) >= MIN_REGION_RADIUS_M
+        renumber = np.concatenate([[0], np.where(roomy, np.cumsum(roomy), 0)])
+        labels, regions = renumber[labels], int(roomy.sum())
+    labels = labels - 1
+    return FreeRaster(b[:, 0].copy(), cell, shape, centers, free, clearance, labels, int(regions))
+
+
+@dataclass
+class ConnectReport:
+    """What `connect` found: free regions, graph components, coverage of free cells, what it did."""
+
+    free_components: int
+    graph_components: int
+    coverage: float
+    bridging_seeds: int = 0
+    dropped: int = 0  # ellipsoids in passages narrower than MIN_PASSAGE_WIDTH_M (no region)
+    unusable_edges: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+
+def _regions_of(raster: FreeRaster, graph: EllipsoidGraph, covers: list[NDArray[np.int64]]) -> NDArray[np.int64]:
+    """Free region of each ellipsoid (-1: covers no region cell), merging raster labels joined by an
+    ellipsoid or an edge (both are obstacle-free, hence connected free space)."""
+    n, r = graph.size, raster.regions
+    rows, cols = [], []
+    for j, cells in enumerate(covers):
+        lab = np.unique(raster.labels[cells])
+        lab = lab[lab >= 0]
+        rows.extend([r + j] * lab.size)
+        cols.extend(lab.tolist())
+    for e in graph.edges:
+        rows.append(r + e.i)
+        cols.append(r + e.j)
+    mat = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(r + n, r + n))
+    _, comp = connected_components(mat, directed=False)
+    has_label = np.zeros(comp.max() + 1, dtype=bool)
+    has_label[comp[:r]] = True
+    out = comp[r:].astype(np.int64)
+    out[~has_label[out]] = -1
+    return out
+
+
+def _pick(raster: FreeRaster, candidates: NDArray[np.int64], limit: int) -> list[int]:
+    """Up to ``limit`` candidate cells, largest clearance first, none within another's clearance."""
+    if candidates.size == 0:
+        return []
+    order = candidates[np.argsort(-raster.clearance[candidates], kind="stable")]
+    chosen: list[int] = []
+    pts = raster.centers
+    for c in order:
+        if len(chosen) >= limit:
+            break
+        if chosen:
+            d = np.linalg.norm(pts[chosen] - pts[c], axis=1)
+            radius = np.maximum(raster.clearance[chosen], 2.0 * raster.cell_m)
+            if np.any(d < radius):
+                continue
+        chosen.append(int(c))
+    return chosen
+
+
+def _frontier_seeds(
+    raster: FreeRaster,
+    graph: EllipsoidGraph,
+    comp_of: NDArray[np.int64],
+    owner: NDArray[np.int64],
+    region_of: NDArray[np.int64],
+    split: set[int],
+    pair_a: NDArray[np.int64],
+    pair_b: NDArray[np.int64],
+    tried: set[int],
+) -> list[int]:
+    """Seeds on the border of every component but the largest of each split region: region cells of
+    that component next to a cell it does not cover, and those neighbours (a few per component)."""
+    out: list[int] = []
+    volume = np.zeros(comp_of.max() + 1)
+    np.add.at(volume, comp_of, [e.volume() for e in graph.ellipsoids])
+    in_region = raster.labels >= 0
+    for reg in sorted(split):
+        comps = sorted({int(comp_of[j]) for j in np.flatnonzero(region_of == reg)}, key=lambda c: -volume[c])
+        for c in comps[1:]:
+            mine = owner == c
+            edge = (mine[pair_a] != mine[pair_b]) & in_region[pair_a] & in_region[pair_b]
+            cells = np.unique(np.concatenate([pair_a[edge], pair_b[edge]]))
+            out.extend(_pick(raster, np.setdiff1d(cells, list(tried)), SEEDS_PER_COMPONENT))
+    return out
+
+
+def _neighbour_pairs(raster: FreeRaster) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Face-adjacent cell pairs (flat indices) of the raster."""
+    idx = np.arange(int(np.prod(raster.shape))).reshape(raster.shape)
+    a, b = [], []
+    for axis in range(len(raster.shape)):
+        lo = [slice(None)] * len(raster.shape)
+        hi = [slice(None)] * len(raster.shape)
+        lo[axis], hi[axis] = slice(0, -1), slice(1, None)
+        a.append(idx[tuple(lo)].ravel())
+        b.append(idx[tuple(hi)].ravel())
+    return np.concatenate(a), np.concatenate(b)
+
+
+def connect(
+    obstacle_map: ObstacleMap,
+    ellipsoids: list[Ellipsoid],
+    raster: FreeRaster | None = None,
+    iris: IrisOptions | None = None,
+    edge_level: float = MPC_EDGE_LEVEL,
+) -> tuple[EllipsoidGraph, ConnectReport]:
+    """Add bridging seeds until graph components match free regions (module docstring); the graph
+    (edges usable at ``edge_level``) and a report."""
+    raster = raster if raster is not None else free_raster(obstacle_map)
+    iris = replace(iris or IrisOptions(), seed_level=BRIDGE_SEED_LEVEL)
+    obstacles = ObstacleSet.from_pieces(obstacle_map.convex_obstacles)
+    label = f"map '{obstacle_map.name}' bridging"
+    ells = list(ellipsoids)
+    tried: set[int] = set()
+    added = 0
+    pair_a, pair_b = _neighbour_pairs(raster)
+    free_cells = np.flatnonzero(raster.free)
+    for round_no in range(MAX_ROUNDS + 1):
+        graph = build_graph(ells, edge_level, warn=False)
+        covers = [raster.cells_in(e, edge_level) for e in ells]
+        region_of = _regions_of(raster, graph, covers)
+        comp_of = np.empty(len(ells), dtype=np.int64)
+        for c, members in enumerate(graph.components()):
+            comp_of[members] = c
+        owner = np.full(raster.labels.size, -1, dtype=np.int64)  # a graph component covering the cell
+        for j, cells in enumerate(covers):
+            owner[cells] = comp_of[j]
+        loose = np.zeros(raster.labels.size, dtype=bool)
+        for e in ells:
+            loose[raster.cells_in(e, 1.0)] = True
+        coverage = float(loose[free_cells].mean()) if free_cells.size else 1.0
+        comps_in: dict[int, set[int]] = {}
+        for j, reg in enumerate(region_of):
+            if reg >= 0:
+                comps_in.setdefault(int(reg), set()).add(int(comp_of[j]))
+        split = {reg for reg, comps in comps_in.items() if len(comps) > 1}
+        # raster labels no ellipsoid reaches: their own regions, seeded at their widest cell
+        reached = np.unique(raster.labels[np.concatenate(covers)]) if covers else np.empty(0, np.int64)
+        empty_labels = np.setdiff1d(np.arange(raster.regions), reached)
+        seeds: list[int] = []
+        for lab in empty_labels:
+            cells = np.flatnonzero(raster.labels == lab)
+            seeds.append(int(cells[np.argmax(raster.clearance[cells])]))
+        if split:
+            seeds.extend(_frontier_seeds(raster, graph, comp_of, owner, region_of, split, pair_a, pair_b, tried))
+        if coverage < COVERAGE_TARGET and obstacle_map.dim == 2:
+            gaps = free_cells[~loose[free_cells] & (raster.clearance[free_cells] > raster.cell_m)]
+            seeds.extend(_pick(raster, np.setdiff1d(gaps, list(tried)), MAX_SEEDS_PER_ROUND))
+        seeds = [c for c in dict.fromkeys(seeds) if c not in tried]
+        if not seeds or round_no == MAX_ROUNDS:
+            break
+        for c in seeds:
+            tried.add(c)
+            ell = inflate_or_skip(raster.centers[c], obstacles, obstacle_map.bounds, iris, label)
+            if ell is not None:
+                ells.append(ell)
+                added += 1
+    keep = [j for j in range(len(ells)) if region_of[j] >= 0]
+    dropped = len(ells) - len(keep)
+    if not keep:
+        raise DecompositionError(
+            f"map '{obstacle_map.name}': no free region at least {MIN_PASSAGE_WIDTH_M} m wide holds an ellipsoid"
+        )
+    if dropped:
+        ells = [ells[j] for j in keep]
+        graph = build_graph(ells, edge_level, warn=False)
+        covers = [covers[j] for j in keep]
+        region_of = _regions_of(raster, graph, covers)
+    free_components = len(set(region_of.tolist()) | set(_unreached(raster, covers)))
+    report = ConnectReport(free_components, len(graph.components()), coverage, added, dropped, graph.unusable_edges)
+    if dropped:
+        report.warnings.append(
+            f"map '{obstacle_map.name}': dropped {dropped} ellipsoid(s) in passages narrower than "
+            f"{MIN_PASSAGE_WIDTH_M} m (no free region a tracker fits)"
+        )
+    if report.graph_components != report.free_components:
+        where = _split_places(raster, graph, region_of)
+        report.warnings.append(
+            f"map '{obstacle_map.name}': {report.graph_components} graph components for {free_components} free "
+            f"region(s): passages narrower than {MIN_PASSAGE_WIDTH_M} m or not bridged near {where}"
+        )
+    for w in report.warnings:
+        log.warning(w)
+    return graph, report
+
+
+def _unreached(raster: FreeRaster, covers: list[NDArray[np.int64]]) -> list[str]:
+    """Raster labels no ellipsoid covers (named, so they count as separate regions)."""
+    reached = np.unique(raster.labels[np.concatenate(covers)]) if covers else np.empty(0, np.int64)
+    return [f"label{k}" for k in np.setdiff1d(np.arange(raster.regions), reached)]
+
+
+def _split_places(raster: FreeRaster, graph: EllipsoidGraph, region_of: NDArray[np.int64]) -> str:
+    """Centres of the smaller components that share a region with another (for the warning)."""
+    places = []
+    comps = graph.components()
+    for reg in set(region_of.tolist()):
+        mine = [c for c in comps if region_of[c[0]] == reg]
+        for c in sorted(mine, key=len)[:-1]:
+            places.append(np.round(graph.ellipsoids[c[0]].center, 2).tolist())
+    return "; ".join(str(p) for p in places[:6]) or "unreached regions"
