@@ -24,8 +24,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("map", help="shipped map name (jagged, spiral, box3d, depot) or a map file")
     parser.add_argument(
-        "--spacing", type=float, default=1.0, help="lattice spacing of the seeds in m (default 1.0)"
+        "--spacing", type=float, default=None, help="lattice spacing of the seeds in m (default: adapted to the map)"
     )
+    parser.add_argument("--strict", action="store_true", help="reject messy polygons instead of repairing them")
     parser.add_argument("--out", type=Path, default=None, help="PNG to write (default out/<map name>.png)")
     parser.add_argument(
         "--obstacles-only", action="store_true", help="draw the obstacles without decomposing"
@@ -37,9 +38,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if not args.spacing > 0:
+    if args.spacing is not None and not args.spacing > 0:
         raise ConfigError(f"--spacing: must be > 0, got {args.spacing:g}")
-    obstacle_map = load_map(args.map)
+    obstacle_map = load_map(args.map, strict=args.strict)
     summary = summarize_map(obstacle_map)
     out = args.out if args.out is not None else Path("out") / f"{obstacle_map.name}.png"
     graph = None
@@ -48,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         from ellipsoid_map.free_space import build_free_space
 
         graph = build_free_space(obstacle_map, spacing=args.spacing).graph
-        counts += f", {len(graph.ellipsoids)} ellipsoids, {len(graph.edges)} edges"
+        counts += f", {len(graph.ellipsoids)} ellipsoids, {len(graph.edges)} edges, {len(graph.components())} component(s)"
     title = args.title if args.title is not None else f"{obstacle_map.name}: {counts}"
     save_map_figure(out, obstacle_map, graph=graph, title=title)
     print(f"{obstacle_map.name}: {counts} -> {out}")

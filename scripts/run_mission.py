@@ -34,6 +34,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-score", action="store_true", help="do not score the run at the end")
     parser.add_argument("--no-animation", action="store_true", help="score without animation.gif")
     parser.add_argument("--overwrite", action="store_true", help="replace a previous run in --out")
+    parser.add_argument("--strict", action="store_true", help="reject messy map polygons instead of repairing them")
     return parser.parse_args(argv)
 
 
@@ -41,7 +42,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
     settings = RunSettings(map_file=a.map, method=a.method, num_trackers=a.trackers, num_targets=a.targets,
-                           duration_s=a.duration, seed=a.seed, realtime=a.realtime)
+                           duration_s=a.duration, seed=a.seed, realtime=a.realtime, strict=a.strict)
     cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
                         score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite)
     result = run_mission(cfg)

@@ -74,10 +74,12 @@ def settings(**over: object) -> RunSettings:
 def test_params_yaml_shared_and_world_sections() -> None:
     p = base_params(settings(realtime=True))
     shared = p["/**"]["ros__parameters"]
-    assert shared == {"map_file": "jagged", "lattice_spacing": 1.0, "num_trackers": 2, "num_targets": 3,
+    assert shared == {"map_file": "jagged", "lattice_spacing": 0.0, "num_trackers": 2, "num_targets": 3,
                       "seed": 1, "method": "dynamic-ellipsoid", "duration_s": 5.0, "use_sim_time": True,
                       "r_max_m": 2.0, "view_half_angle_deg": 30.0}
     assert p["world"]["ros__parameters"]["realtime"] is True
+    assert p["map_node"]["ros__parameters"]["strict"] is False
+    assert base_params(settings(strict=True))["map_node"]["ros__parameters"]["strict"] is True
     assert "coordinator" not in p  # realtime: the nodes' own (short) graces
     lockstep = base_params(settings())
     assert lockstep["coordinator"]["ros__parameters"]["odom_grace_s"] == LOCKSTEP_GRACE_S

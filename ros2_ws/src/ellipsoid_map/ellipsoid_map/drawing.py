@@ -21,6 +21,19 @@ OBSTACLE_COLOR = "#6a3d9a"  # purple, as in the paper's figures
 ELLIPSOID_COLOR = "#1f78b4"  # blue
 EDGE_COLOR = "#e31a1c"
 BOUNDS_COLOR = "#333333"
+# colours of the graph components after the largest (which keeps ELLIPSOID_COLOR), cycled
+COMPONENT_COLORS = ("#ff7f00", "#33a02c", "#e7298a", "#b15928", "#a6cee3", "#fb9a99", "#b2df8a", "#cab2d6")
+
+
+def component_colors(graph: Any) -> list[str]:
+    """A colour per ellipsoid: the largest graph component blue, every other component its own colour,
+    so a cut-off region shows at a glance."""
+    colors = [ELLIPSOID_COLOR] * len(graph.ellipsoids)
+    comps = sorted(graph.components(), key=len, reverse=True)
+    for k, comp in enumerate(comps[1:]):
+        for j in comp:
+            colors[j] = COMPONENT_COLORS[k % len(COMPONENT_COLORS)]
+    return colors
 
 
 def _is_3d(ax: Any) -> bool:
@@ -147,8 +160,10 @@ def _draw_polyhedra_shadow(ax: Any, obstacle_map: ObstacleMap, kw: dict) -> None
         ax.add_collection(PolyCollection(shadows, **{"zorder": 2, **kw, "alpha": 0.45}))
 
 
-def draw_ellipsoids(ax: Any, ellipsoids: Sequence[Ellipsoid], **style: Any) -> None:
-    """Ellipsoids as translucent blue ellipses (2D; a 3D set on a 2D axes as x-y shadows) or 3D wireframes."""
+def draw_ellipsoids(ax: Any, ellipsoids: Sequence[Ellipsoid], colors: Sequence[str] | None = None,
+                    **style: Any) -> None:
+    """Ellipsoids as translucent ellipses (2D; a 3D set on a 2D axes as x-y shadows) or 3D wireframes;
+    blue, or ``colors`` (one per ellipsoid, 2D axes)."""
     if not ellipsoids:
         return
     if _is_3d(ax):
@@ -160,7 +175,8 @@ def draw_ellipsoids(ax: Any, ellipsoids: Sequence[Ellipsoid], **style: Any) -> N
     from matplotlib.collections import PolyCollection
 
     flat = [e if e.dim == 2 else project_ellipsoid(e) for e in ellipsoids]
-    kw = {"facecolor": ELLIPSOID_COLOR, "edgecolor": ELLIPSOID_COLOR, "alpha": 0.18, "linewidth": 0.6}
+    fill = list(colors) if colors is not None else ELLIPSOID_COLOR
+    kw = {"facecolor": fill, "edgecolor": fill, "alpha": 0.18, "linewidth": 0.6}
     kw.update(style)
     ax.add_collection(PolyCollection([ellipse_outline(e) for e in flat], **{"zorder": 3, **kw}))
 
@@ -208,6 +224,7 @@ def save_map_figure(
     dpi: int = 150,
 ) -> Path:
     """Write a PNG of the map, its ellipsoids and graph edges; 3D maps get a 3D view and an x-y shadow.
+    With a graph, each graph component has its own colour (`component_colors`).
 
     ``ellipsoids`` default to ``graph.ellipsoids`` when a graph is given.
     Returns the written path (parent directories are created).
@@ -237,7 +254,8 @@ def save_map_figure(
                 draw_graph_edges(ax, graph, alpha=0.35)
             draw_obstacles(ax, obstacle_map, alpha=0.8)
         else:
-            draw_ellipsoids(ax, ellipsoids, **faint)
+            colors = component_colors(graph) if graph is not None and graph.ellipsoids == ellipsoids else None
+            draw_ellipsoids(ax, ellipsoids, colors, **faint)
             if graph is not None:
                 draw_graph_edges(ax, graph, **({} if obstacle_map.dim == 2 else {"alpha": 0.35}))
             draw_obstacles(ax, obstacle_map, zorder=5)

@@ -43,3 +43,14 @@ def build_free_space(
         return FreeSpace.from_graph(obstacle_map, build_graph(ellipsoids))
     graph, report = connect(obstacle_map, ellipsoids)
     return FreeSpace(obstacle_map, graph, Planner(graph), report)
+
+
+def summary_line(free_space: FreeSpace, seconds: float) -> str:
+    """The one-line decomposition summary the map node logs and decompose_map.py prints."""
+    g, r = free_space.graph, free_space.report
+    text = (f"'{free_space.obstacle_map.name}' -> {g.size} ellipsoids, {len(g.edges)} edges, "
+            f"{len(g.components())} graph component(s)")
+    if r is not None:
+        text += (f" for {r.free_components} free region(s), coverage {r.coverage:.3f}, "
+                 f"{r.bridging_seeds} bridging seeds, {r.unusable_edges} unusable edges removed")
+    return text + f" in {seconds:.2f} s"

@@ -13,9 +13,9 @@ from visualization_msgs.msg import MarkerArray
 from .codec import qos
 from .codec.map_msgs import encode_ellipsoids, encode_graph, encode_obstacles
 from .errors import ConfigError
-from .free_space import build_free_space
+from .free_space import build_free_space, summary_line
 from .map_listener import TOPIC_ELLIPSOIDS, TOPIC_GRAPH, TOPIC_OBSTACLES
-from .map_loading import load_map
+from .map_loading import CROP_MARGIN_M, load_map
 from .ros_main import run_node
 
 
@@ -26,19 +26,31 @@ class MapNode(Node):
             "map_file", "", ParameterDescriptor(description="polygon map YAML/JSON, map_server YAML, or a shipped name")
         ).value
         spacing = self.declare_parameter(
-            "lattice_spacing", 1.0, ParameterDescriptor(description="seed lattice spacing d [m]")
+            "lattice_spacing", 0.0, ParameterDescriptor(description="seed lattice spacing d [m]; 0 = adapt to the map")
+        ).value
+        strict = self.declare_parameter(
+            "strict", False, ParameterDescriptor(description="reject messy polygons instead of repairing them")
+        ).value
+        crop = self.declare_parameter(
+            "crop_margin_m", CROP_MARGIN_M,
+            ParameterDescriptor(description="map_server maps: crop to the free cells + this margin [m]; 0 = off"),
         ).value
         if not map_file:
             raise ConfigError("map_node: parameter 'map_file' is required")
-        if not spacing or spacing <= 0:
-            raise ConfigError(f"map_node: parameter 'lattice_spacing' must be > 0, got {spacing}")
-        obstacle_map = load_map(map_file)
+        if isinstance(spacing, bool) or not isinstance(spacing, (int, float)) or spacing < 0:
+            raise ConfigError(f"map_node: parameter 'lattice_spacing' must be >= 0 (0 = adapt), got {spacing}")
+        if not isinstance(strict, bool):
+            raise ConfigError(f"map_node: parameter 'strict' must be a bool, got {strict!r}")
+        if isinstance(crop, bool) or not isinstance(crop, (int, float)) or crop < 0:
+            raise ConfigError(f"map_node: parameter 'crop_margin_m' must be >= 0, got {crop!r}")
+        obstacle_map = load_map(map_file, strict=strict, crop_margin_m=float(crop))
+        for line in obstacle_map.warnings:
+            self.get_logger().warning(line)
         t0 = time.perf_counter()
-        free_space = build_free_space(obstacle_map, float(spacing))
+        free_space = build_free_space(obstacle_map, float(spacing) if spacing > 0 else None)
         elapsed = time.perf_counter() - t0
-        report = free_space.graph.connectivity_report()
-        if report.warning():
-            self.get_logger().warning(report.warning() or "")
+        for line in free_space.report.warnings if free_space.report else []:
+            self.get_logger().warning(line)
         self._pubs = {
             TOPIC_OBSTACLES: self.create_publisher(MarkerArray, TOPIC_OBSTACLES, qos.LATCHED),
             TOPIC_ELLIPSOIDS: self.create_publisher(MarkerArray, TOPIC_ELLIPSOIDS, qos.LATCHED),
@@ -47,10 +59,7 @@ class MapNode(Node):
         self._pubs[TOPIC_OBSTACLES].publish(encode_obstacles(obstacle_map))
         self._pubs[TOPIC_ELLIPSOIDS].publish(encode_ellipsoids(free_space.ellipsoids))
         self._pubs[TOPIC_GRAPH].publish(encode_graph(free_space.graph))
-        self.get_logger().info(
-            f"map_node ready: '{obstacle_map.name}' -> {free_space.graph.size} ellipsoids, "
-            f"{len(free_space.graph.edges)} edges, {len(report.components)} component(s) in {elapsed:.2f} s"
-        )
+        self.get_logger().info(f"map_node ready: {summary_line(free_space, elapsed)}")
 
 
 def main(args: list[str] | None = None) -> int:

@@ -195,7 +195,7 @@ class Mission:
         s.validate()
         from ellipsoid_map.map_loading import load_map
 
-        load_map(s.map_file)  # a bad map is a one-line MapFileError here, not a crashed map node later
+        load_map(s.map_file, strict=s.strict)  # a bad map is a one-line MapFileError here, not a crashed map node later
         if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
             if not self.cfg.overwrite:
                 raise ConfigError(f"{self.out}: already holds a run (bag/ exists); choose another --out or --overwrite")

@@ -24,7 +24,8 @@ class RunSettings:
     duration_s: float
     seed: int
     realtime: bool = False
-    lattice_spacing: float = 1.0
+    lattice_spacing: float = 0.0  # 0 = the map node adapts it to the map (ellipsoid_map.decomposition.auto_spacing)
+    strict: bool = False  # map node: reject messy polygons instead of repairing them
 
     def validate(self) -> None:
         if self.method not in METHODS:
@@ -35,8 +36,8 @@ class RunSettings:
             raise ConfigError(f"--targets {self.num_targets}: need at least 1")
         if not self.duration_s > 0:
             raise ConfigError(f"--duration {self.duration_s}: must be > 0 s")
-        if not self.lattice_spacing > 0:
-            raise ConfigError(f"lattice_spacing {self.lattice_spacing}: must be > 0 m")
+        if not self.lattice_spacing >= 0:
+            raise ConfigError(f"lattice_spacing {self.lattice_spacing}: must be >= 0 m (0 = adapt to the map)")
 
 
 # Lockstep runs are reproducible only if no wall-clock grace decides anything: DDS discovery of
@@ -70,6 +71,7 @@ def base_params(s: RunSettings) -> dict[str, Any]:
             }
         },
         "world": {"ros__parameters": {"realtime": bool(s.realtime)}},
+        "map_node": {"ros__parameters": {"strict": bool(s.strict)}},
         **graces,
     }
 

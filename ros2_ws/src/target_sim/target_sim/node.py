@@ -55,7 +55,7 @@ _BOOL, _ARR = _T.PARAMETER_BOOL, _T.PARAMETER_DOUBLE_ARRAY
 PARAMS: tuple[Param, ...] = (
     # Shared run parameters (params YAML under /**).
     Param("map_file", "", _STR, "map name or file (recorded in /run/config; the map comes from /map/*)"),
-    Param("lattice_spacing", 1.0, _DBL, "decomposition lattice spacing in m (recorded in /run/config)"),
+    Param("lattice_spacing", 0.0, _DBL, "decomposition lattice spacing in m, 0 = adapted (recorded in /run/config)"),
     Param("num_trackers", 1, _INT, "number of tracker plants N"),
     Param("num_targets", 1, _INT, "number of targets M"),
     Param("seed", 0, _INT, "seed of the one random generator (initial poses, destinations)"),
@@ -196,6 +196,8 @@ class WorldNode(Node):
         if self._world is not None:
             return
         self._world = World.from_free_space(self._cfg, free_space)
+        if self._world.warning:
+            self.get_logger().warning(self._world.warning)
         self._config_pub.publish(world_msgs.encode_run_config(self._run_config(self._world)))
         for i in range(self._cfg.num_trackers):
             self._cmd_subs.append(

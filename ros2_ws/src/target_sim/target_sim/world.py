@@ -13,6 +13,7 @@ trackers' commands are in (the lockstep world publishes them early, see docs/arc
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -29,6 +30,8 @@ from .plants import braking_command, step_plant
 from .targets import PlannerLike, TargetFleet, bounds_clearance
 
 FloatArray = NDArray[np.float64]
+
+log = logging.getLogger(__name__)
 
 STATE_DIM = 5  # [x, y, theta, v, omega]
 _MAX_INITIAL_DRAWS = 1000
@@ -70,13 +73,8 @@ class World:
         self._planner = planner
         self._rng = np.random.default_rng(config.seed)
         self._tick = 0
-        # Random starts only in the largest graph component: an agent dropped into a small cut-off
-        # region could never reach (or be reached from) the rest of the map.
-        self._main_component = max(planner.graph.components(), key=len)
-
         n, m = config.num_trackers, config.num_targets
-        tracker_poses = self._initial_poses("tracker_initial_poses", config.tracker_initial_poses, n)
-        target_poses = self._initial_poses("target_initial_poses", config.target_initial_poses, m)
+        tracker_poses, target_poses = self._place_agents(n, m)
         self._initial_tracker_poses = _frozen(tracker_poses)
         self._initial_target_poses = _frozen(target_poses)
 
@@ -105,6 +103,34 @@ class World:
         return cls(config, free_space.obstacle_map, free_space.planner)  # type: ignore[attr-defined]
 
     # -- initial state -------------------------------------------------------------------------
+    def _place_agents(self, n: int, m: int) -> tuple[FloatArray, FloatArray]:
+        """Initial tracker and target poses, all random ones in one free region (graph component):
+        agents in different regions could never reach each other.  The largest region with room
+        for every agent is used (one warning if the map has others); PlanningError only when no
+        region has room."""
+        cfg = self._cfg
+        regions = sorted(self._planner.graph.components(), key=len, reverse=True)
+        self.warning: str | None = None
+        for rank, region in enumerate(regions):
+            self._main_component = region
+            try:
+                trackers = self._initial_poses("tracker_initial_poses", cfg.tracker_initial_poses, n)
+                targets = self._initial_poses("target_initial_poses", cfg.target_initial_poses, m)
+            except PlanningError:
+                continue
+            if len(regions) > 1:
+                self.warning = (
+                    f"map '{self._map.name}' has {len(regions)} separate free regions; targets and trackers "
+                    f"share the {'largest' if rank == 0 else f'{rank + 1}th largest'} one with room "
+                    f"({len(region)} of {sum(len(r) for r in regions)} ellipsoids)"
+                )
+                log.warning(self.warning)
+            return trackers, targets
+        raise PlanningError(
+            f"map '{self._map.name}': no free region has room for {n} tracker(s) and {m} target(s) "
+            f"with clearance {cfg.initial_margin_m} m ({len(regions)} region(s) tried)"
+        )
+
     def _initial_poses(self, name: str, given: tuple[tuple[float, ...], ...], count: int) -> FloatArray:
         """(count, 3) [x, y, heading]: the given rows (checked free), else random free ones."""
         if given:
@@ -122,7 +148,7 @@ class World:
 
     def _random_start(self) -> FloatArray:
         """A free point with the initial clearance margin (from obstacles and bounds), inside an
-        ellipsoid of the main graph component."""
+        ellipsoid of the region being filled (`_place_agents`)."""
         for _ in range(_MAX_INITIAL_DRAWS):
             p = self._map.sample_free(self._rng, 1, margin=self._cfg.initial_margin_m)[0]
             if bounds_clearance(self._map, p) <= self._cfg.initial_margin_m:
@@ -131,7 +157,7 @@ class World:
                 return p
         raise PlanningError(
             f"map '{self._map.name}': no free start point with clearance {self._cfg.initial_margin_m} m "
-            f"inside the main free-space component in {_MAX_INITIAL_DRAWS} draws"
+            f"inside the free region being filled in {_MAX_INITIAL_DRAWS} draws"
         )
 
     # -- read-only state -----------------------------------------------------------------------
