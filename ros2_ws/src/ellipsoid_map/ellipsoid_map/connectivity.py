@@ -12,8 +12,9 @@ differ: at the contact point of two ellipsoids whose overlap does not survive
 the MPC tightening, on the frontier between two components of one region, and
 in the uncovered cells of a region, until every region is one component and
 (2D) the union covers COVERAGE_TARGET of the free cells.  Graph components that
-cover no cell of any region (inside passages too narrow for a tracker) are
-dropped.  No ROS imports.
+cover no cell of any region (inside passages too narrow for a tracker) and
+slivers (a semi-axis below MIN_SEMI_AXIS_M, which the MPC cannot stay in)
+are dropped.  No ROS imports.
 """
 
 from __future__ import annotations
@@ -42,10 +43,11 @@ MIN_PASSAGE_WIDTH_M = 0.3  # narrower passages do not join free regions (and are
 MIN_REGION_RADIUS_M = 0.25  # a region must hold a disc (ball) of this radius; smaller pockets are ignored
 RASTER_CELL_M = 0.1  # raster cell edge (coarsened on large maps to stay below MAX_RASTER_CELLS)
 MAX_RASTER_CELLS = 400_000
-COVERAGE_TARGET = 0.90  # 2D: bridging also seeds uncovered cells until this fraction of free cells is covered
+COVERAGE_TARGET = 0.92  # 2D: bridging also seeds uncovered cells until this fraction of free cells is covered
 MAX_ROUNDS = 12  # bridging rounds (each: rebuild the graph, add a batch of seeds)
-MAX_SEEDS_PER_ROUND = 150  # coverage seeds per round
+MAX_SEEDS_PER_ROUND = 25  # coverage seeds per round
 SEEDS_PER_COMPONENT = 3  # frontier seeds per cut-off component per round
+MIN_SEMI_AXIS_M = MIN_PASSAGE_WIDTH_M / 4  # thinner ellipsoids (slivers in notches) are dropped: no use to a tracker
 BRIDGE_SEED_LEVEL = 0.5  # bridging seeds end this deep inside their ellipsoid (so both overlaps survive)
 
 
@@ -111,6 +113,10 @@ class ConnectReport:
     dropped: int = 0  # ellipsoids in passages narrower than MIN_PASSAGE_WIDTH_M (no region)
     unusable_edges: int = 0
     warnings: list[str] = field(default_factory=list)
+
+
+def _thick(ellipsoid: Ellipsoid) -> bool:
+    return float(ellipsoid.principal_axes()[0].min()) >= MIN_SEMI_AXIS_M
 
 
 def _regions_of(raster: FreeRaster, graph: EllipsoidGraph, covers: list[NDArray[np.int64]]) -> NDArray[np.int64]:
@@ -207,7 +213,8 @@ def connect(
     iris = replace(iris or IrisOptions(), seed_level=BRIDGE_SEED_LEVEL)
     obstacles = ObstacleSet.from_pieces(obstacle_map.convex_obstacles)
     label = f"map '{obstacle_map.name}' bridging"
-    ells = list(ellipsoids)
+    ells = [e for e in ellipsoids if _thick(e)]
+    slivers = len(ellipsoids) - len(ells)
     tried: set[int] = set()
     added = 0
     pair_a, pair_b = _neighbour_pairs(raster)
@@ -249,26 +256,30 @@ def connect(
         for c in seeds:
             tried.add(c)
             ell = inflate_or_skip(raster.centers[c], obstacles, obstacle_map.bounds, iris, label)
-            if ell is not None:
+            if ell is not None and _thick(ell):
                 ells.append(ell)
                 added += 1
     keep = [j for j in range(len(ells)) if region_of[j] >= 0]
-    dropped = len(ells) - len(keep)
+    dropped = len(ells) - len(keep) + slivers
     if not keep:
         raise DecompositionError(
             f"map '{obstacle_map.name}': no free region at least {MIN_PASSAGE_WIDTH_M} m wide holds an ellipsoid"
         )
-    if dropped:
+    if len(keep) < len(ells):
         ells = [ells[j] for j in keep]
         graph = build_graph(ells, edge_level, warn=False)
         covers = [covers[j] for j in keep]
         region_of = _regions_of(raster, graph, covers)
+        loose = np.zeros(raster.labels.size, dtype=bool)
+        for e in ells:
+            loose[raster.cells_in(e, 1.0)] = True
+        coverage = float(loose[free_cells].mean()) if free_cells.size else 1.0
     free_components = len(set(region_of.tolist()) | set(_unreached(raster, covers)))
     report = ConnectReport(free_components, len(graph.components()), coverage, added, dropped, graph.unusable_edges)
     if dropped:
         report.warnings.append(
-            f"map '{obstacle_map.name}': dropped {dropped} ellipsoid(s) in passages narrower than "
-            f"{MIN_PASSAGE_WIDTH_M} m (no free region a tracker fits)"
+            f"map '{obstacle_map.name}': dropped {dropped} ellipsoid(s) thinner than {MIN_SEMI_AXIS_M:g} m "
+            f"(semi-axis) or in passages narrower than {MIN_PASSAGE_WIDTH_M} m (no room for a tracker)"
         )
     if report.graph_components != report.free_components:
         where = _split_places(raster, graph, region_of)
