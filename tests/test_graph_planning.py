@@ -12,9 +12,10 @@ from hypothesis import strategies as st
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.errors import PlanningError
 from ellipsoid_map.free_space import FreeSpace, build_free_space
-from ellipsoid_map.graph import build_graph
+from ellipsoid_map.graph import build_graph, tightened
 from ellipsoid_map.intersection import contact_function_max_many
 from ellipsoid_map.map_loading import load_map
+from ellipsoid_map.mpc_levels import MPC_EDGE_LEVEL
 from ellipsoid_map.planning import Planner
 
 
@@ -33,16 +34,27 @@ def chain(n: int) -> list[Ellipsoid]:
     return [Ellipsoid.from_axes([1.5 * k, 0.0], [1.0, 1.0]) for k in range(n)]
 
 
-def test_edges_are_exactly_the_intersecting_pairs(jagged: FreeSpace) -> None:
+def test_edges_are_exactly_the_pairs_intersecting_at_the_mpc_level(jagged: FreeSpace) -> None:
     ells = jagged.ellipsoids
+    tight = [tightened(e, MPC_EDGE_LEVEL) for e in ells]
     pairs = list(itertools.combinations(range(len(ells)), 2))
-    exact = contact_function_max_many([(ells[i], ells[j]) for i, j in pairs])
+    exact = contact_function_max_many([(tight[i], tight[j]) for i, j in pairs])
     want = {p for p, f in zip(pairs, exact) if f <= 1.0 - 1e-9}
     have = {(e.i, e.j) for e in jagged.graph.edges}
     assert want <= have
     assert all(f <= 1.0 + 1e-9 for p, f in zip(pairs, exact) if p in have)
     for e in jagged.graph.edges:
-        assert ells[e.i].contains(e.point[None], tol=1e-8)[0] and ells[e.j].contains(e.point[None], tol=1e-8)[0]
+        assert tight[e.i].contains(e.point[None], tol=1e-8)[0] and tight[e.j].contains(e.point[None], tol=1e-8)[0]
+
+
+def test_pairs_touching_only_above_the_mpc_level_are_not_edges() -> None:
+    gap = 2.0 * np.sqrt(MPC_EDGE_LEVEL) + 1e-3  # unit circles overlap, but not once tightened to 0.994
+    touching = [Ellipsoid.from_axes([0.0, 0.0], [1.0, 1.0]), Ellipsoid.from_axes([gap, 0.0], [1.0, 1.0])]
+    g = build_graph(touching)
+    assert g.edges == [] and g.unusable_edges == 1
+    close = [touching[0], Ellipsoid.from_axes([gap - 2e-3, 0.0], [1.0, 1.0])]
+    g = build_graph(close)
+    assert len(g.edges) == 1 and g.unusable_edges == 0
 
 
 def test_metric_update_gives_the_triangle_inequality(jagged: FreeSpace) -> None:

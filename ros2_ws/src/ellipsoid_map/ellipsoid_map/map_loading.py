@@ -10,7 +10,7 @@ Polygon map (``.yaml``/``.yml``/``.json`` without an ``image`` key)::
     bounds: [[-15, 15], [-15, 15]]   # 2 rows (2D) or 3 rows (3D), each [min, max], min < max
     robot_radius: 0.0            # optional, >= 0: obstacles are inflated by it
     obstacles:
-      - [[x, y], [x, y], ...]    # 2D: polygon vertices (>= 3), may be non-convex, must not self-intersect
+      - [[x, y], [x, y], ...]    # 2D: polygon vertices, may be non-convex (messy rings: see below)
       - {box: {min: [..], max: [..]}}   # 2D or 3D axis-aligned box
       - [[x, y, z], ...]         # 3D: a convex polyhedron as its vertex list (>= 4, not flat)
 
@@ -50,7 +50,21 @@ ROS map_server map (``.yaml`` with an ``image`` key, as nav2_map_server reads it
   depot map from ~1300 pieces to ~170 (``grid_block_m=0`` keeps single cells).  The blocks are merged into
   axis-aligned rectangles (row runs, then equal runs of consecutive rows)
   clipped to the bounds; those are the convex pieces.  The bounds are the
-  whole image: [ox, ox + width * resolution] x [oy, oy + height * resolution].
+  bounding box of the free cells plus ``crop_margin_m`` (default
+  CROP_MARGIN_M; the window's top-left corner snapped to the block grid),
+  clipped to the image: a SLAM map's unknown sea around the explored part is
+  no longer part of the problem.  ``crop_margin_m=0`` keeps the whole image
+  [ox, ox + width * resolution] x [oy, oy + height * resolution].
+
+Messy 2D polygons (hand-drawn maps exported from other tools) are repaired,
+one warning line each (logged and kept in ``ObstacleMap.warnings``):
+repeated vertices are dropped, a self-intersecting ring (bow-tie,
+figure-eight, spikes) becomes its even-odd interior (shapely ``make_valid``,
+linework method), and a ring with no area (a segment or point) becomes a wall
+SLIVER_WIDTH_M thick.  No convex piece leaves the loader with fewer than 3
+distinct vertices or an area below MIN_PIECE_AREA (such slivers are fattened
+by SLIVER_WIDTH_M, a superset).  ``strict=True`` rejects all of these instead
+(one-line MapFileError), as the loader did before.
 
 Shipped maps (`SHIPPED_MAPS`) load by name: ``load_map("jagged")``.
 """
@@ -382,14 +396,18 @@ def _polygon_map_2d(
     parts = _polygon_parts(union)
     if box.area - sum(p.area for p in parts) <= 1e-12 * box.area:
         raise MapFileError(f"{path}: no free space: the obstacles cover the whole bounds")
-    pieces = [_solid_piece(piece) for part in parts for piece in convex_pieces(part)]
+    solid = (_solid_piece(piece) for part in parts for piece in convex_pieces(part))
+    pieces = [p for p in solid if p is not None]
     return ObstacleMap(name, bounds, tuple(pieces), radius, tuple(parts), str(path), warnings)
 
 
-def _solid_piece(vertices: FloatArray) -> FloatArray:
+def _solid_piece(vertices: FloatArray) -> FloatArray | None:
     """A convex piece with >= 3 distinct vertices and area > MIN_PIECE_AREA: slivers are fattened by
-    SLIVER_WIDTH_M (a superset, so no obstacle area is lost) instead of reaching IRIS degenerate."""
-    v = np.asarray(vertices, dtype=np.float64)
+    SLIVER_WIDTH_M (a superset, so no obstacle area is lost) instead of reaching IRIS degenerate;
+    None for a piece with no vertices left (collinear: no area to keep)."""
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 2)
+    if len(v) == 0:
+        return None
     if len(np.unique(v, axis=0)) >= 3 and shapely.Polygon(v).area > MIN_PIECE_AREA:
         return v
     geom = shapely.MultiPoint(v).buffer(SLIVER_WIDTH_M, quad_segs=1).convex_hull
@@ -593,28 +611,29 @@ def _load_grid_map(path: Path, doc: dict, grid_block_m: float, crop_margin_m: fl
         raise MapFileError(
             f"{path}: no free space: no cell of {image_path.name} is below free_thresh {free_thresh:g}"
         )
-    free, origin_xy = _crop_to_free(free, resolution, origin[:2], crop_margin_m)
+    block = max(1, int(grid_block_m / resolution + 1e-9))
+    free, origin_xy = _crop_to_free(free, resolution, origin[:2], crop_margin_m, block)
     height, width = free.shape
     width_m, height_m = width * resolution, height * resolution
     bounds = np.array([[origin_xy[0], origin_xy[0] + width_m], [origin_xy[1], origin_xy[1] + height_m]])
-    block = max(1, int(grid_block_m / resolution + 1e-9))
     pieces = _grid_rectangles(_block_any(~free, block), resolution * block, origin_xy, height_m, bounds)
     polygons = _polygon_parts(shapely.union_all([shapely.Polygon(p) for p in pieces])) if pieces else []
     return ObstacleMap(path.stem, bounds, tuple(pieces), 0.0, tuple(polygons), str(path))
 
 
 def _crop_to_free(
-    free: NDArray[np.bool_], resolution: float, origin_xy: FloatArray, margin_m: float
+    free: NDArray[np.bool_], resolution: float, origin_xy: FloatArray, margin_m: float, block: int
 ) -> tuple[NDArray[np.bool_], FloatArray]:
     """The window of the image holding every free cell plus ``margin_m`` (row 0 = top) and its
-    lower-left corner; ``margin_m <= 0`` keeps the whole image."""
+    lower-left corner; ``margin_m <= 0`` keeps the whole image.  The window's top-left corner is on
+    the image's ``block`` grid, so the coarsened obstacles are the same as without the crop."""
     if margin_m <= 0:
         return free, np.asarray(origin_xy, dtype=np.float64)
     height, width = free.shape
     pad = int(math.ceil(margin_m / resolution - 1e-9))
     rows, cols = np.flatnonzero(free.any(axis=1)), np.flatnonzero(free.any(axis=0))
-    r0, r1 = max(0, rows[0] - pad), min(height, rows[-1] + 1 + pad)
-    c0, c1 = max(0, cols[0] - pad), min(width, cols[-1] + 1 + pad)
+    r0, r1 = max(0, rows[0] - pad) // block * block, min(height, rows[-1] + 1 + pad)
+    c0, c1 = max(0, cols[0] - pad) // block * block, min(width, cols[-1] + 1 + pad)
     corner = np.array([origin_xy[0] + c0 * resolution, origin_xy[1] + (height - r1) * resolution])
     return free[r0:r1, c0:c1], corner
 
