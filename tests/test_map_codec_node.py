@@ -102,9 +102,9 @@ def test_map_node_bad_map_file_is_one_line(ros_env: dict[str, str], tmp_path) ->
     bad = tmp_path / "bad.yaml"
     bad.write_text("bounds: [[0, 10], [0, 10]]\nobstacles: [[[1, 1], [2, 2]]]\n")
     res = subprocess.run(
-        [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={bad}"],
+        [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={bad}", "-p", "strict:=true"],
         env=ros_env, capture_output=True, text=True, timeout=60,
-    )
+    )  # strict: a two-vertex polygon is rejected (non-strict loading keeps it as a thin wall)
     assert res.returncode != 0
     assert "Traceback" not in res.stderr
     assert str(bad) in res.stderr
