@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ellipsoid_map.errors import ConfigError, PlanningError
+from ellipsoid_map.errors import ConfigError, DecompositionError, PlanningError
 from ellipsoid_map.obstacle_map import ObstacleMap
 from tracker_mpc.dynamics import wrap_angle
 
@@ -116,7 +116,7 @@ class World:
             try:
                 trackers = self._initial_poses("tracker_initial_poses", cfg.tracker_initial_poses, n)
                 targets = self._initial_poses("target_initial_poses", cfg.target_initial_poses, m)
-            except PlanningError:
+            except (PlanningError, DecompositionError):  # no room in this region
                 continue
             if len(regions) > 1:
                 self.warning = (
