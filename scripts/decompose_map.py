@@ -20,9 +20,8 @@ import sys
 import time
 from pathlib import Path
 
-from ellipsoid_map.cli import cli_main
+from ellipsoid_map.cli import add_map_arguments, cli_main, load_map_arguments
 from ellipsoid_map.errors import ConfigError
-from ellipsoid_map.map_loading import load_map
 
 
 class _Collect(logging.Handler):
@@ -38,25 +37,21 @@ class _Collect(logging.Handler):
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("map", help="shipped map name (jagged, spiral, box3d, depot) or a map file")
-    parser.add_argument("--spacing", type=float, default=None, help="lattice spacing in m (default: adapted)")
+    add_map_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="JSON file to write (must not exist)")
     parser.add_argument("--png", type=Path, default=None, help="also draw the graph, one colour per component")
-    parser.add_argument("--strict", action="store_true", help="reject messy polygons instead of repairing them")
     return parser.parse_args(argv)
 
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if args.spacing is not None and not args.spacing > 0:
-        raise ConfigError(f"--spacing: must be > 0, got {args.spacing:g}")
     for flag, path in (("--out", args.out), ("--png", args.png)):
         if path is not None and path.exists():
             raise ConfigError(f"{flag} {path}: already exists (not overwritten)")
     collect = _Collect()
     logging.getLogger("ellipsoid_map").addHandler(collect)
-    obstacle_map = load_map(args.map, strict=args.strict)
+    obstacle_map = load_map_arguments(args)
     from ellipsoid_map.free_space import build_free_space, summary_line
 
     t0 = time.perf_counter()

@@ -14,19 +14,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from ellipsoid_map.cli import cli_main
+from ellipsoid_map.cli import add_map_arguments, cli_main, load_map_arguments
 from ellipsoid_map.drawing import save_map_figure
-from ellipsoid_map.errors import ConfigError
-from ellipsoid_map.map_loading import load_map, summarize_map
+from ellipsoid_map.map_loading import summarize_map
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("map", help="shipped map name (jagged, spiral, box3d, depot) or a map file")
-    parser.add_argument(
-        "--spacing", type=float, default=None, help="lattice spacing of the seeds in m (default: adapted to the map)"
-    )
-    parser.add_argument("--strict", action="store_true", help="reject messy polygons instead of repairing them")
+    add_map_arguments(parser)
     parser.add_argument("--out", type=Path, default=None, help="PNG to write (default out/<map name>.png)")
     parser.add_argument(
         "--obstacles-only", action="store_true", help="draw the obstacles without decomposing"
@@ -38,9 +33,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if args.spacing is not None and not args.spacing > 0:
-        raise ConfigError(f"--spacing: must be > 0, got {args.spacing:g}")
-    obstacle_map = load_map(args.map, strict=args.strict)
+    obstacle_map = load_map_arguments(args)
     summary = summarize_map(obstacle_map)
     out = args.out if args.out is not None else Path("out") / f"{obstacle_map.name}.png"
     graph = None

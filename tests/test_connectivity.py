@@ -165,3 +165,14 @@ def test_fuzzed_messy_polygon_maps_decompose_connect_and_plan(tmp_path: Path, te
     fs = build_or_documented_error(path)
     if fs is not None:
         check_invariants(fs, np.random.default_rng(len(text)))
+
+
+@pytest.mark.slow
+@given(st.one_of(occupancy_grids().map(lambda g: ("grid", g)), messy_polygon_maps().map(lambda t: ("poly", t))))
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_fuzzed_maps_at_length(tmp_path: Path, case) -> None:
+    kind, value = case
+    if kind == "grid":
+        test_fuzzed_grids_decompose_connect_and_plan.hypothesis.inner_test(tmp_path, value)
+    else:
+        test_fuzzed_messy_polygon_maps_decompose_connect_and_plan.hypothesis.inner_test(tmp_path, value)

@@ -87,7 +87,7 @@ def free_raster(obstacle_map: ObstacleMap, cell_m: float = RASTER_CELL_M,
     axes = [b[k, 0] + (np.arange(n) + 0.5) * cell for k, n in enumerate(shape)]
     centers = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
     centers = np.minimum(centers, b[:, 1])
-    free = ~obstacle_map.in_obstacle(centers)
+    free = ~_blocked(obstacle_map, b[:, 0], cell, shape, centers)
     grid = np.pad(free.reshape(shape), 1, constant_values=False)  # the bounds are walls
     edt = ndimage.distance_transform_edt(grid)[tuple(slice(1, -1) for _ in shape)] * cell
     clearance = np.where(free, np.maximum(edt.ravel() - 0.5 * cell, 0.0), 0.0)
@@ -100,6 +100,28 @@ def free_raster(obstacle_map: ObstacleMap, cell_m: float = RASTER_CELL_M,
         labels, regions = renumber[labels], int(roomy.sum())
     labels = labels - 1
     return FreeRaster(b[:, 0].copy(), cell, shape, centers, free, clearance, labels, int(regions))
+
+
+def _blocked(obstacle_map: ObstacleMap, lower: FloatArray, cell: float, shape: tuple[int, ...],
+             centers: FloatArray) -> NDArray[np.bool_]:
+    """Cells an obstacle touches: centre inside, or (2D) crossed by an obstacle boundary sampled every
+    cell / 4, so obstacles thinner than a cell still block; 3D: centre within a half-diagonal."""
+    if obstacle_map.dim != 2:
+        return obstacle_map.in_obstacle(centers, tol=-0.5 * cell * np.sqrt(obstacle_map.dim))
+    import shapely
+
+    blocked = obstacle_map.in_obstacle(centers)
+    geoms = obstacle_map.obstacle_polygons or tuple(shapely.Polygon(o) for o in obstacle_map.convex_obstacles)
+    for ring in shapely.get_parts(shapely.boundary(shapely.union_all(list(geoms)))) if geoms else []:
+        length = ring.length
+        if length <= 0:
+            continue
+        pts = shapely.get_coordinates(shapely.line_interpolate_point(ring, np.linspace(0.0, length, int(
+            np.ceil(4 * length / cell)) + 1)))
+        idx = np.floor((pts - lower) / cell).astype(int)
+        idx = np.clip(idx, 0, np.array(shape) - 1)
+        blocked[np.ravel_multi_index(idx.T, shape)] = True
+    return blocked
 
 
 @dataclass
