@@ -219,3 +219,14 @@ def test_draw_map_script_rejects_a_bad_spacing() -> None:
         timeout=120,
     )
     assert proc.returncode == 2 and proc.stderr.strip() == "error: --spacing: must be > 0, got 0"
+
+
+def test_each_graph_component_gets_its_own_colour() -> None:
+    from ellipsoid_map.drawing import COMPONENT_COLORS, component_colors
+    from ellipsoid_map.graph import build_graph
+
+    chain = [Ellipsoid.from_axes([1.5 * k, 0.0], [1.0, 1.0]) for k in range(3)]
+    islands = [Ellipsoid.from_axes([20.0, 0.0], [1.0, 1.0]), Ellipsoid.from_axes([40.0, 0.0], [1.0, 1.0])]
+    colors = component_colors(build_graph(chain + islands, warn=False))
+    assert colors[:3] == [ELLIPSOID_COLOR] * 3  # the largest component stays blue
+    assert colors[3] != colors[4] and {colors[3], colors[4]} <= set(COMPONENT_COLORS)
