@@ -222,3 +222,11 @@ def test_auto_spacing_adapts_and_is_clipped() -> None:
 def test_explicit_spacing_wins() -> None:
     m = load_map("spiral")
     assert len(decompose(m, 3.0)) < len(decompose(m))
+
+
+def test_a_nearly_flat_polyhedron_is_a_one_line_error(tmp_path: Path) -> None:
+    path = tmp_path / "flat.yaml"
+    path.write_text("bounds: [[0, 1], [0, 1], [0, 1]]\nobstacles:\n"
+                    "  - [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, 1.0e-7]]\n")
+    with pytest.raises(MapFileError, match=r"flat.yaml: obstacles\[0\]: polyhedron is flat \(volume"):
+        load_map(path)

@@ -93,7 +93,7 @@ MAPS_DIR = Path(__file__).resolve().parent / "maps"
 BOUNDS_TOL = 1e-9  # an obstacle vertex further than this outside the bounds is an error
 GRID_BLOCK_M = 0.2  # map_server obstacle cells are coarsened (conservatively) to blocks of about this size
 INFLATION_QUAD_SEGS = 4  # arc segments per quarter circle when inflating 2D obstacles
-MIN_PIECE_AREA = 1e-6  # m^2: no convex piece leaves the loader with less area (slivers are fattened)
+MIN_PIECE_AREA = 1e-6  # m^2 (3D: m^3): no convex piece leaves the loader with less (2D slivers are fattened)
 SLIVER_WIDTH_M = 1e-3  # half-width given to degenerate obstacles and slivers (a conservative fattening)
 CROP_MARGIN_M = 1.0  # map_server maps: bounds = free cells' bounding box + this (0 = the whole image)
 _CONVEX_TOL = 1e-9  # cross products above -_CONVEX_TOL * |e1| |e2| count as convex turns
@@ -529,9 +529,11 @@ def _parse_polyhedron(fields: _Fields, field: str, value: Any, bounds: FloatArra
     if len(vertices) < 4:
         raise fields.error(field, f"a polyhedron needs at least 4 vertices, got {len(vertices)}")
     try:
-        ConvexHull(vertices)
+        volume = ConvexHull(vertices).volume
     except QhullError:
         raise fields.error(field, "polyhedron is flat (its vertices span no volume)") from None
+    if volume <= MIN_PIECE_AREA:
+        raise fields.error(field, f"polyhedron is flat (volume {volume:.3g} m^3 <= {MIN_PIECE_AREA:g})")
     return vertices
 
 
