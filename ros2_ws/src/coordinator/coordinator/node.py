@@ -3,9 +3,10 @@
 Waits for the map (MapListener), builds the core, logs "ready", then
 subscribes to /tracker_<i>/odom, /targets/poses and /targets/viewpoints.
 Tick k is processed once poses k and viewpoints k are in and the odometry k
-of every tracker live at k - 1 (at the first tick: of every tracker) is in,
-or odom_grace_s wall seconds after poses and viewpoints k were in, or at
-once when a newer tick's poses arrive.  It publishes /tracker_<i>/assignment
+of every tracker the world holds live at k (/world/live_trackers; a world
+without that topic: every tracker live at k - 1, at the first tick every
+tracker) is in, or odom_grace_s wall seconds after poses and viewpoints k
+were in, or at once when a newer tick has all its odometry.  It publishes /tracker_<i>/assignment
 [k, ids in visit order...] for every tracker (empty for trackers not live)
 and one /coordinator/visits event per (tracker, target) in the viewing cone.
 """
@@ -26,7 +27,13 @@ from std_msgs.msg import Int32MultiArray
 
 from ellipsoid_map.codec import qos, sim_time
 from ellipsoid_map.codec.coordinator_msgs import encode_assignment, encode_partition, encode_visit
-from ellipsoid_map.codec.world_msgs import decode_odom, decode_target_poses, decode_viewpoints
+from ellipsoid_map.codec.world_msgs import (
+    LIVE_TRACKERS_TOPIC,
+    decode_live_trackers,
+    decode_odom,
+    decode_target_poses,
+    decode_viewpoints,
+)
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.map_listener import MapListener
@@ -35,7 +42,7 @@ from ellipsoid_map.ros_params import declare_checked
 
 from .assignment import Method
 from .core import CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
-from .liveness import NEVER, live_mask
+from .liveness import NEVER, awaited_odometry
 
 NODE_NAME = "coordinator"
 
@@ -102,6 +109,8 @@ class CoordinatorNode(Node):
         self._odom = [_OdomBuffer() for _ in range(self._config.num_trackers)]
         self._last_tick = -1
         self._was_live = np.zeros(self._config.num_trackers, dtype=bool)
+        self._world_live: dict[int, list[int]] = {}  # tick -> trackers the world holds live
+        self._world_reports_live = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{NODE_NAME} waiting for the map (method {self._config.method.value})")
@@ -139,6 +148,7 @@ class CoordinatorNode(Node):
             )
         self.create_subscription(PoseArray, "/targets/poses", self._on_poses, qos.LOCKSTEP)
         self.create_subscription(PoseArray, "/targets/viewpoints", self._on_viewpoints, qos.LOCKSTEP)
+        self.create_subscription(Int32MultiArray, LIVE_TRACKERS_TOPIC, self._on_live, qos.LOCKSTEP)
 
     # -- inputs ----------------------------------------------------------------------------------
 
@@ -159,6 +169,13 @@ class CoordinatorNode(Node):
             self._tick_inputs(tick).eta = np.asarray(eta, dtype=np.float64)
         self._try_process()
 
+    def _on_live(self, msg: Int32MultiArray) -> None:
+        tick, live = decode_live_trackers(msg)
+        self._world_reports_live = True
+        if tick > self._last_tick:
+            self._world_live[tick] = live
+        self._try_process()
+
     def _tick_inputs(self, tick: int) -> _TickInputs:
         return self._inputs.setdefault(tick, _TickInputs())
 
@@ -169,11 +186,10 @@ class CoordinatorNode(Node):
         return np.array([n[0] if n is not None else NEVER for n in newest], dtype=np.int64)
 
     def _odom_complete(self, tick: int) -> bool:
-        if self._last_tick < 0:
-            expected = np.ones(self._config.num_trackers, dtype=bool)  # first tick: wait for everyone
-        else:
-            expected = live_mask(self._newest_odom_ticks(tick - 1), tick - 1, self._config.odom_timeout_ticks)
-        return all(tick in self._odom[i].by_tick for i in np.flatnonzero(expected))
+        cfg = self._config
+        expected = awaited_odometry(cfg.num_trackers, tick, self._world_live, self._world_reports_live,
+                                    self._newest_odom_ticks(tick - 1), cfg.odom_timeout_ticks, self._last_tick < 0)
+        return expected is not None and all(tick in self._odom[i].by_tick for i in np.flatnonzero(expected))
 
     def _try_process(self) -> None:
         if self._core is None:
@@ -213,6 +229,7 @@ class CoordinatorNode(Node):
         self._log_liveness(result, fixes)
         self._last_tick = tick
         self._inputs = {t: inp for t, inp in self._inputs.items() if t > tick}
+        self._world_live = {t: ids for t, ids in self._world_live.items() if t > tick}
         for buf in self._odom:
             buf.prune_before(tick)
 

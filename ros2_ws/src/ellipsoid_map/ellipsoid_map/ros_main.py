@@ -1,7 +1,9 @@
 """The one `main()` pattern of every node executable (as in ros2/examples).
 
-Each node runs in its own rclpy Context; Ctrl-C and external shutdown end it
-cleanly; user errors (EllipsoidGraphsError) print one line and exit 2.
+Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as
+Ctrl-C) and external shutdown end it cleanly; user errors (EllipsoidGraphsError)
+print one line and exit 2.  A node started by the launcher also watches it and
+stops when it is gone (ellipsoid_map.supervision).
 """
 
 from __future__ import annotations
@@ -17,10 +19,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from .errors import EllipsoidGraphsError
 from .lean_executor import LeanExecutor
+from .supervision import forward_hangup_as_interrupt, watch_supervisor
 
 
 def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
     """Create the node with its own Context, spin until shutdown, always clean up."""
+    forward_hangup_as_interrupt()
+    watch_supervisor()
     context = Context()
     # A non-default Context gets no signal handler unless asked: without this a
     # node that spins without timers ignores SIGINT.

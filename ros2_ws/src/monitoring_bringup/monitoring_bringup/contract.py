@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from ellipsoid_map.codec.world_msgs import LIVE_TRACKERS_TOPIC
+
 QosKind = Literal["clock", "latched", "lockstep", "reliable"]
 
 
@@ -30,6 +32,7 @@ TARGET_POSES = "/targets/poses"
 TARGET_VIEWPOINTS = "/targets/viewpoints"
 VISITS = "/coordinator/visits"
 PARTITION = "/coordinator/partition"
+LIVE_TRACKERS = LIVE_TRACKERS_TOPIC
 
 
 def tracker_topic(tracker_index: int, leaf: str) -> str:
@@ -47,6 +50,7 @@ _SHARED: tuple[TopicSpec, ...] = (
     TopicSpec(TARGET_VIEWPOINTS, "geometry_msgs/msg/PoseArray", "lockstep"),
     TopicSpec(VISITS, "std_msgs/msg/Int32MultiArray", "reliable"),
     TopicSpec(PARTITION, "std_msgs/msg/Int32MultiArray", "latched"),
+    TopicSpec(LIVE_TRACKERS, "std_msgs/msg/Int32MultiArray", "lockstep"),
 )
 
 _PER_TRACKER: tuple[tuple[str, str, QosKind], ...] = (

@@ -5,9 +5,13 @@ and trackers together (ready = map received and solver built), then the world, w
 starts the lockstep.  One ROS domain per run (claimed machine-wide with a lock file),
 LOCALHOST discovery, one log file per node in OUT/logs.  A tracker that crashes is
 reported and the run goes on; if the map, coordinator, world or recorder dies the run
-stops.  At the end (world finished), on Ctrl-C/SIGTERM, or after a crash every child
+stops.  At the end (world finished), on Ctrl-C/SIGTERM/SIGHUP, or after a crash every child
 gets SIGINT, then SIGTERM, then SIGKILL (whole process groups), the recorder last, so
-the bag is closed; a recorder that died is recovered from its flushed chunks.
+the bag is closed; a recorder that died is recovered from its flushed chunks.  Should the
+launcher itself be killed, its children get SIGTERM from the kernel (processes.py) and the
+domain lock, which they inherit, is free once the last of them is gone.  The summary names
+every tracker the world lost (from the bag) and whether its process crashed or hung; a lost
+tracker makes the exit code 1 unless `tolerate_lost`.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from ellipsoid_map.codec.sim_time import DT_S
 from ellipsoid_map.errors import BagError, ConfigError, EllipsoidGraphsError
 
 from .map_gate import MAP_TOPICS, gated_name
@@ -32,6 +37,8 @@ from .run_params import RunSettings, base_params, merge_params, read_user_params
 DOMAIN_LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")  # shared with tests/conftest.py
 QUIET_S = 1.0  # after the world finished: the bag is complete once nothing new arrived for this long
 QUIET_MAX_S = 15.0
+READY_EVERY_S = 2.0  # start-up progress ("ready 37/100"): at most one line per this many seconds
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # handled like Ctrl-C (SIGINT)
 MAP_GATE_PREFIX = "/recorder_gate"
 RUN_DIRS = ("bag", "logs", "score")  # what a run writes into its directory (--overwrite removes these only)
 RUN_FILES = ("params.yaml", "recorder_status.json", "recorder_status.json.tmp")
@@ -50,6 +57,7 @@ class MissionConfig:
     animation: bool = True
     overwrite: bool = False  # replace a previous run in out_dir (only the files a run writes)
     stop_timeouts: StopTimeouts = field(default_factory=StopTimeouts)
+    tolerate_lost: bool = False  # a tracker lost (crashed or hung) does not make the exit code non-zero
     # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
     spec_factory: Callable[..., list[ChildSpec]] | None = None
 
@@ -65,12 +73,18 @@ class MissionResult:
     score_outputs: Any = None
     score_error: str = ""
     recovered: bool = False
+    lost: list[str] = field(default_factory=list)  # one line per tracker the world lost (see _report_lost)
+    lost_trackers: list[str] = field(default_factory=list)  # their names, and those of crashed trackers
+    tolerate_lost: bool = False
 
     @property
     def exit_code(self) -> int:
         if self.interrupted:
             return 130
-        return 0 if self.completed and not self.crashed else 1
+        tolerated = set(self.lost_trackers) if self.tolerate_lost else set()
+        if not self.completed or set(self.crashed) - tolerated:
+            return 1
+        return 0 if self.tolerate_lost or not self.lost_trackers else 1
 
 
 class DomainLock:
@@ -92,8 +106,12 @@ class DomainLock:
             f"ROS domain {wanted} is in use by another run" if wanted is not None else "no free ROS_DOMAIN_ID in 1..100"
         )
 
+    def fileno(self) -> int:
+        """The locked file; children keep it open (pass_fds), so the lock outlives a killed launcher."""
+        return self._fh.fileno()
+
     def release(self) -> None:
-        fcntl.flock(self._fh, fcntl.LOCK_UN)
+        # Close only: an explicit LOCK_UN would release the lock for every child still holding it.
         self._fh.close()
 
 
@@ -149,18 +167,15 @@ class Progress:
                 f"visits {visits}  wall {wall_s:6.1f} s")
         now = time.monotonic()
         if self.tty:
-            self.stream.write("\r" + text.ljust(self._width))
+            _write(self.stream, "\r" + text.ljust(self._width))
             self._width = len(text)
-            self.stream.flush()
         elif now - self._last_print >= 10.0:
-            self.stream.write(text + "\n")
-            self.stream.flush()
+            _write(self.stream, text + "\n")
             self._last_print = now
 
     def end_line(self) -> None:
         if self.tty and self._width:
-            self.stream.write("\n")
-            self.stream.flush()
+            _write(self.stream, "\n")
             self._width = 0
 
 
@@ -178,8 +193,7 @@ class Mission:
 
     # -- reporting ---------------------------------------------------------------------------
     def say(self, text: str) -> None:
-        self.stream.write(f"[run] {text}\n")
-        self.stream.flush()
+        _write(self.stream, f"[run] {text}\n")
 
     def _report_crash(self, child: Child) -> None:
         if child.name in self._reported:
@@ -233,11 +247,16 @@ class Mission:
     def _wait_ready(self, names: list[str], timeout_s: float) -> str:
         deadline = time.monotonic() + timeout_s
         pending = list(names)
+        shown, shown_at = -1, 0.0
         while pending:
             reason = self._check(list(self.children))
             if reason:
                 return reason
             pending = [n for n in pending if self.children[n].running and not self.children[n].is_ready()]
+            done = len(names) - len(pending)
+            if len(names) > 1 and done != shown and (not pending or time.monotonic() - shown_at >= READY_EVERY_S):
+                self.say(f"ready {done}/{len(names)}")
+                shown, shown_at = done, time.monotonic()
             if not pending:
                 return ""
             if time.monotonic() > deadline:
@@ -272,37 +291,42 @@ class Mission:
         progress = Progress(self.stream, s.duration_s)
         completed = interrupted = False
         reason = ""
-        previous_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+        self._interrupt_signal = "SIGINT"
+        previous = {signum: signal.signal(signum, self._on_stop_signal) for signum in STOP_SIGNALS}
+        running_at_stop: set[str] = set()
         try:
             try:
-                self.children["recorder"] = start_child(specs["recorder"], self.log_dir, env)
+                self.children["recorder"] = start_child(specs["recorder"], self.log_dir, env, [lock.fileno()])
                 reason = self._wait_ready(["recorder"], self.cfg.recorder_ready_timeout_s)
                 middle = [n for n in specs if n not in ("recorder", "world")]
                 if not reason:
                     for name in middle:
-                        self.children[name] = start_child(specs[name], self.log_dir, env)
+                        self.children[name] = start_child(specs[name], self.log_dir, env, [lock.fileno()])
                     self.say(f"waiting for {', '.join(middle)} to be ready")
                     reason = self._wait_ready(middle, self.cfg.ready_timeout_s)
                 if not reason:
-                    self.children["world"] = start_child(specs["world"], self.log_dir, env)
+                    self.children["world"] = start_child(specs["world"], self.log_dir, env, [lock.fileno()])
                     self.say("all nodes ready; world started")
                     reason, completed = self._supervise(progress)
             except KeyboardInterrupt:
                 interrupted = True
-                reason = "interrupted"
+                reason = f"interrupted by {self._interrupt_signal}"
             progress.end_line()
-            # A second Ctrl-C (or a SIGTERM) must not cut the shutdown short and leave the bag open.
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            # A second Ctrl-C (or a SIGTERM, SIGHUP) must not cut the shutdown short and leave the bag open.
+            for signum in (signal.SIGINT, *STOP_SIGNALS):
+                signal.signal(signum, signal.SIG_IGN)
+            running_at_stop = {n for n, c in self.children.items() if c.running}
             self.say(f"stopping ({reason or 'run finished'})")
             self._stop_all(completed)
         finally:
             signal.signal(signal.SIGINT, signal.default_int_handler)
-            signal.signal(signal.SIGTERM, previous_term)
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
             lock.release()
         result = MissionResult(self.out, self.bag_dir, completed, interrupted, list(self.crashed),
-                               reason or "finished")
+                               reason or "finished", tolerate_lost=self.cfg.tolerate_lost)
         self._finish_bag(result)
+        self._report_lost(result, running_at_stop)
         if self.cfg.score and not interrupted:
             self._score(result)
         return result
@@ -352,6 +376,44 @@ class Mission:
         except BagError as exc:
             self.say(f"bag problem: {exc}")
 
+    def _on_stop_signal(self, signum: int, frame: object) -> None:
+        self._interrupt_signal = signal.Signals(signum).name
+        raise KeyboardInterrupt
+
+    def _report_lost(self, result: MissionResult, running_at_stop: set[str]) -> None:
+        """Name every tracker the world lost (from the bag) and what its process did; crashed trackers too."""
+        from .bag_reading import open_bag
+        from .run_data import cmd_ticks_of, live_trackers_of
+        from .scoring import tracker_outages
+
+        outages = []
+        try:
+            bag = open_bag(self.bag_dir)
+            live = live_trackers_of(bag)
+            if live is not None:
+                n = self.cfg.settings.num_trackers
+                outages = tracker_outages(live, n, cmd_ticks_of(bag, n), DT_S)
+        except EllipsoidGraphsError as exc:
+            self.say(f"lost trackers unknown: {exc}")
+        for o in outages:
+            name = f"tracker_{o.tracker}"
+            child = self.children.get(name)
+            if child is None:
+                state = "not started"
+            elif name in self.crashed:
+                state = f"its process crashed (exit code {child.poll()})"
+            elif name in running_at_stop and o.rejoined_tick is None:
+                state = "its process was still running: hung"
+            else:
+                state = "its process was running"
+            result.lost.append(f"{o.describe()}; {state}")
+        result.lost_trackers = sorted({f"tracker_{o.tracker}" for o in outages}
+                                      | {n for n in self.crashed if n.startswith("tracker_")})
+        for line in result.lost:
+            self.say(line)
+        if result.lost_trackers and self.cfg.tolerate_lost:
+            self.say(f"lost trackers tolerated (--tolerate-lost): {', '.join(result.lost_trackers)}")
+
     def _score(self, result: MissionResult) -> None:
         from .score_outputs import score_paths
 
@@ -362,8 +424,13 @@ class Mission:
             self.say(f"score skipped: {exc}")
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+def _write(stream: IO[str], text: str) -> None:
+    """Write and flush; a closed terminal (SIGHUP: EIO) must not stop the shutdown."""
+    try:
+        stream.write(text)
+        stream.flush()
+    except (OSError, ValueError):
+        pass
 
 
 def run_mission(cfg: MissionConfig, stream: IO[str] = sys.stderr) -> MissionResult:

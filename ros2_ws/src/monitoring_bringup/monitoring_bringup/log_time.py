@@ -2,7 +2,7 @@
 
 1. A message that starts with a stamp (std_msgs/Header first, or a Clock): that stamp.
 2. A contract message that carries its tick in the data (assignment, visit,
-   MPC statistics): `stamp_of_tick(tick)`, so it is filed under the tick it answers.
+   MPC statistics, live trackers): `stamp_of_tick(tick)`, so it is filed under the tick it answers.
 3. Anything else (latched map/config topics, unknown topics): the newest /clock
    received so far (0 before the first one).
 """
@@ -18,7 +18,7 @@ from ellipsoid_map.codec.sim_time import DT_NS
 from ellipsoid_map.errors import EllipsoidGraphsError
 
 from .cdr_stamp import leading_stamp_ns
-from .contract import CLOCK, VISITS
+from .contract import CLOCK, LIVE_TRACKERS, VISITS
 from .msg_schema import first_field_is_stamp, message_class
 
 TickOf = Callable[[bytes], int]
@@ -40,6 +40,14 @@ def _visit_tick(data: bytes) -> int:
     return decode_visit(deserialize_message(data, Int32MultiArray)).tick
 
 
+def _live_trackers_tick(data: bytes) -> int:
+    from std_msgs.msg import Int32MultiArray
+
+    from ellipsoid_map.codec.world_msgs import decode_live_trackers
+
+    return decode_live_trackers(deserialize_message(data, Int32MultiArray))[0]
+
+
 def _mpc_stats_tick(data: bytes) -> int:
     from std_msgs.msg import Float64MultiArray
 
@@ -52,6 +60,7 @@ _TICK_IN_DATA: tuple[tuple[re.Pattern[str], TickOf], ...] = (
     (re.compile(r"^/tracker_\d+/assignment$"), _assignment_tick),
     (re.compile(rf"^{re.escape(VISITS)}$"), _visit_tick),
     (re.compile(r"^/tracker_\d+/mpc_stats$"), _mpc_stats_tick),
+    (re.compile(rf"^{re.escape(LIVE_TRACKERS)}$"), _live_trackers_tick),
 )
 
 

@@ -1,11 +1,18 @@
 """Child processes of a run: start in their own process group with a log file, watch for
 "ready", report crashes with the tail of the log, stop with SIGINT -> SIGTERM -> SIGKILL.
 
+No child outlives its launcher: each is started with the Linux parent-death signal
+(`prctl(PR_SET_PDEATHSIG, SIGTERM)`, set in the child before exec), so a launcher killed with
+SIGKILL still stops its nodes the way SIGTERM does (the recorder closes its bag).  The signal is
+tied to the *thread* that started the child: start children from the thread that supervises them.
+`SUPERVISOR_PID_ENV` tells a node its launcher's pid, for its own watchdog (ellipsoid_map.supervision).
+
 No ROS here: a child is any command line.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import re
 import signal
@@ -15,7 +22,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ellipsoid_map.supervision import SUPERVISOR_PID_ENV
+
 READY = re.compile(r"\bready\b")
+PARENT_DEATH_SIGNAL = signal.SIGTERM  # what a child gets when its launcher dies (handled like SIGINT)
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+_LIBC = ctypes.CDLL(None, use_errno=True)  # loaded before any fork: the child only calls prctl
 
 
 @dataclass(frozen=True)
@@ -85,15 +97,30 @@ class Child:
         return "\n".join(text.rstrip("\n").splitlines()[-lines:])
 
 
-def start_child(spec: ChildSpec, log_dir: Path, base_env: Mapping[str, str]) -> Child:
-    """Start `spec` in a new session (own process group), stdout+stderr into log_dir/<name>.log."""
+def _die_with_parent(parent_pid: int) -> None:
+    """In the child, between fork and exec: get PARENT_DEATH_SIGNAL when the parent dies."""
+    _LIBC.prctl(_PR_SET_PDEATHSIG, int(PARENT_DEATH_SIGNAL), 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os.kill(os.getpid(), PARENT_DEATH_SIGNAL)
+
+
+def start_child(
+    spec: ChildSpec, log_dir: Path, base_env: Mapping[str, str], keep_fds: Sequence[int] = ()
+) -> Child:
+    """Start `spec` in a new session (own process group), stdout+stderr into log_dir/<name>.log.
+
+    `keep_fds` stay open in the child (the launcher passes its domain lock, so the lock is held
+    until the last child is gone)."""
     log_dir.mkdir(parents=True, exist_ok=True)
     log_path = log_dir / f"{spec.name}.log"
-    env = {**base_env, **(spec.env or {})}
+    parent = os.getpid()
+    env = {**base_env, SUPERVISOR_PID_ENV: str(parent), **(spec.env or {})}
     with open(log_path, "wb") as log:
         proc = subprocess.Popen(
             spec.argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
             start_new_session=True,  # Ctrl-C in the terminal reaches only the launcher, which stops children in order
+            pass_fds=tuple(keep_fds),
+            preexec_fn=lambda: _die_with_parent(parent),  # noqa: PLW1509 (only prctl; libc loaded before the fork)
         )
     return Child(spec, proc, log_path, time.monotonic())
 

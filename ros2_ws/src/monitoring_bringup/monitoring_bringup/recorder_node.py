@@ -4,7 +4,8 @@ Contract topics (known from num_trackers) are subscribed at start-up with the
 contract QoS, so nothing from tick 0 is missed; other topics are found by
 polling the graph and subscribed with a QoS every publisher is compatible with
 (transient-local when all publishers are, so latched data is recorded).
-Logs "recorder ready" once subscribed.  SIGINT/SIGTERM close the bag; after a
+Logs "recorder ready" once subscribed.  SIGINT/SIGTERM/SIGHUP close the bag (the
+launcher's death arrives as SIGTERM, see monitoring_bringup.processes); after a
 SIGKILL `scripts/recover_bag.py BAG` rebuilds it (the bag is flushed often).
 
 With `map_gate_prefix` set (the launcher does) it also holds the world's map
@@ -238,10 +239,10 @@ def _never_called(_: bytes) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
-    # SIGINT/SIGTERM only set a flag; the flush timer stops the node between callbacks, so a
+    # SIGINT/SIGTERM/SIGHUP only set a flag; the flush timer stops the node between callbacks, so a
     # signal never lands in the middle of writing a record.
     stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, lambda *_: stop.set())
     return run_node(lambda context: RecorderNode(context, stop), args)
 

@@ -45,6 +45,9 @@ class RunData:
     partition: np.ndarray | None  # owner tracker per ellipsoid, -1 none; None if not recorded
     plans: list[dict[int, np.ndarray]] = field(default_factory=list)  # per tracker: tick -> (H+1, 3)
     mpc_stats: list[list[Any]] = field(default_factory=list)  # per tracker: MpcStats in tick order
+    # tick -> trackers the world held live (/world/live_trackers); None: not recorded (older bags)
+    live_trackers: dict[int, list[int]] | None = None
+    cmd_ticks: list[list[int]] = field(default_factory=list)  # per tracker: ticks of its recorded cmd_accel
 
     @property
     def num_trackers(self) -> int:
@@ -90,6 +93,22 @@ def tracker_indices(bag: Bag) -> list[int]:
     if not found:
         raise BagError(f"{bag.mcap_path}: required topic /tracker_<i>/odom is not in the bag")
     return found
+
+
+def live_trackers_of(bag: Bag) -> dict[int, list[int]] | None:
+    """tick -> live tracker ids from /world/live_trackers; None if the bag does not have that topic."""
+    if c.LIVE_TRACKERS not in bag.topics:
+        return None
+    return {tick: ids for _, (tick, ids) in _decode(bag, c.LIVE_TRACKERS, world_msgs.decode_live_trackers)}
+
+
+def cmd_ticks_of(bag: Bag, num_trackers: int) -> list[list[int]]:
+    """Per tracker: the ticks its recorded /tracker_<i>/cmd_accel answered, ascending."""
+    return [
+        sorted(tick for _, (tick, _a) in _decode(bag, c.tracker_topic(i, "cmd_accel"), world_msgs.decode_cmd,
+                                                 required=False))
+        for i in range(num_trackers)
+    ]
 
 
 def load_run(path: Path | str | Bag, *, with_plans: bool = True) -> RunData:
@@ -146,6 +165,8 @@ def load_run(path: Path | str | Bag, *, with_plans: bool = True) -> RunData:
         assignment=assignment, visits_topic=visits, obstacle_map=obstacles, ellipsoids=ellipsoids,
         partition=partition,
     )
+    run.live_trackers = live_trackers_of(bag)
+    run.cmd_ticks = cmd_ticks_of(bag, n)
     run.mpc_stats = [
         [s for _, s in _decode(bag, c.tracker_topic(i, "mpc_stats"), _decode_stats, required=False)]
         for i in range(n)

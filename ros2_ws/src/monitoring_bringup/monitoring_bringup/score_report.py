@@ -49,6 +49,7 @@ def run_table(score: RunScore) -> str:
         f"  method {score.method}, seed {score.seed}, map {score.map}, {score.num_trackers} trackers, "
         f"{score.num_targets} targets, {score.sim_duration_s:.2f} s simulated (ticks {score.first_tick}.."
         f"{score.last_tick}{', MISSING ' + str(len(score.missing_ticks)) if score.missing_ticks else ''})",
+        *lost_lines(score),
         "",
         "monitoring (s of sim time; visits from /coordinator/visits)",
         f"  {'':12}{'age mean':>10}{'age max':>10}{'gap mean':>10}{'gap max':>10}{'visits':>8}{'never':>7}",
@@ -91,6 +92,15 @@ def run_table(score: RunScore) -> str:
             f"{q.fallbacks_total:>11}  {status}"
         )
     return "\n".join(lines) + "\n"
+
+
+def lost_lines(score: RunScore) -> list[str]:
+    """The trackers the world lost (held not live), one line each."""
+    if score.trackers_lost is None:
+        return ["  trackers lost: not recorded (the bag has no /world/live_trackers)"]
+    if not score.trackers_lost:
+        return ["  trackers lost: none"]
+    return [f"  trackers lost: {len(score.trackers_lost)}"] + [f"    {o.describe()}" for o in score.trackers_lost]
 
 
 def summary_table(summary: dict[str, dict[str, Any]]) -> str:

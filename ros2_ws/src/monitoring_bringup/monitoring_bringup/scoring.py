@@ -16,13 +16,15 @@ Visits come from /coordinator/visits (what the system acted on) and are recomput
 from the recorded poses with coordinator.visits.in_viewing_cone (compared).
 Safety: tracker odometry samples outside the ellipsoid union, inside obstacles,
 minimum clearance.  MPC: solve-time statistics and fallbacks from /tracker_<i>/mpc_stats.
+Trackers lost: every interval in which the world no longer held a tracker live
+(/world/live_trackers), with its last recorded command before it and the rejoin, if any.
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -278,6 +280,48 @@ def combine_mpc(per_tracker: Sequence[MpcScore], stats: Sequence[Sequence[Any]])
     return combined
 
 
+# ---------------------------------------------------------------- lost trackers
+
+
+@dataclass
+class TrackerOutage:
+    """Tracker `tracker` was not live (the world stopped waiting for it) from `lost_tick` on."""
+
+    tracker: int
+    lost_tick: int  # the first tick the world no longer held it live
+    lost_s: float  # sim time of that tick
+    last_command_tick: int | None  # its newest recorded cmd_accel before lost_tick (None: never answered)
+    rejoined_tick: int | None  # the first tick it was live again (None: not before the end)
+    rejoined_s: float | None
+
+    def describe(self) -> str:
+        last = "never answered" if self.last_command_tick is None else f"last command for tick {self.last_command_tick}"
+        back = ("did not rejoin" if self.rejoined_tick is None
+                else f"rejoined at tick {self.rejoined_tick} ({self.rejoined_s:.3f} s)")
+        return f"tracker_{self.tracker} lost at tick {self.lost_tick} ({self.lost_s:.3f} s sim time), {last}, {back}"
+
+
+def tracker_outages(
+    live_by_tick: Mapping[int, Sequence[int]], num_trackers: int, cmd_ticks: Sequence[Sequence[int]], dt_s: float
+) -> list[TrackerOutage]:
+    """Every interval a tracker was not live, in order of loss (every tracker is live before the first tick)."""
+    out: list[TrackerOutage] = []
+    open_: dict[int, TrackerOutage] = {}
+    previous = set(range(num_trackers))
+    for tick in sorted(live_by_tick):
+        live = {int(i) for i in live_by_tick[tick]}
+        for i in sorted(previous - live):
+            before = [t for t in (cmd_ticks[i] if i < len(cmd_ticks) else ()) if t < tick]
+            open_[i] = TrackerOutage(i, int(tick), tick * float(dt_s), max(before) if before else None, None, None)
+            out.append(open_[i])
+        for i in sorted(live - previous):
+            if i in open_:
+                outage = open_.pop(i)
+                outage.rejoined_tick, outage.rejoined_s = int(tick), tick * float(dt_s)
+        previous = live
+    return out
+
+
 # ---------------------------------------------------------------- the whole score
 
 
@@ -299,6 +343,7 @@ class RunScore:
     visits: VisitComparison
     safety: SafetyScore
     mpc: list[MpcScore] = field(default_factory=list)  # per tracker, then all together
+    trackers_lost: list[TrackerOutage] | None = None  # None: the bag has no /world/live_trackers
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -330,6 +375,8 @@ def score_run(run: RunData) -> RunScore:
         visits=compare_visits(topic, recomputed),
         safety=safety_score(run),
         mpc=[*per_tracker, combine_mpc(per_tracker, run.mpc_stats)],
+        trackers_lost=(None if run.live_trackers is None
+                       else tracker_outages(run.live_trackers, run.num_trackers, run.cmd_ticks, run.dt_s)),
     )
 
 

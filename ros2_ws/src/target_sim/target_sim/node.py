@@ -22,7 +22,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import String
+from std_msgs.msg import Int32MultiArray, String
 
 from ellipsoid_map.codec import qos, sim_time, world_msgs
 from ellipsoid_map.errors import ConfigError
@@ -112,6 +112,8 @@ class WorldNode(Node):
         self._config_pub = self.create_publisher(String, "/run/config", qos.LATCHED)
         self._poses_pub = self.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
         self._view_pub = self.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
+        # Who is live at each tick: the coordinator waits for exactly these trackers' odometry.
+        self._live_pub = self.create_publisher(Int32MultiArray, world_msgs.LIVE_TRACKERS_TOPIC, qos.LOCKSTEP)
         self._odom_pubs = [
             self.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(n)
         ]
@@ -323,7 +325,8 @@ class WorldNode(Node):
 
     # -- output --------------------------------------------------------------------------------
     def _publish_tick(self, live: list[int]) -> None:
-        """Tick k: what was not published early (targets, odometry of trackers that answered k-1), then /clock."""
+        """Tick k: what was not published early (targets, odometry of trackers that answered k-1), the live
+        trackers, then /clock."""
         world = self._world
         assert world is not None
         k = world.tick
@@ -338,6 +341,7 @@ class WorldNode(Node):
             self._view_pub.publish(
                 world_msgs.encode_viewpoints(k, positions, world.eta_angles, self._cfg.view_distance_m)
             )
+        self._live_pub.publish(world_msgs.encode_live_trackers(k, live))
         self._clock_pub.publish(sim_time.clock_of_tick(k))
         if k > 0 and k % self._progress_every == 0:
             self.get_logger().info(

@@ -1,4 +1,5 @@
-"""World topics: /tracker_<i>/odom, /tracker_<i>/cmd_accel, /targets/poses, /targets/viewpoints, /run/config.
+"""World topics: /tracker_<i>/odom, /tracker_<i>/cmd_accel, /targets/poses, /targets/viewpoints, /run/config,
+/world/live_trackers (std_msgs/Int32MultiArray [tick, live tracker ids...], labels "tick", "live_trackers").
 
 Every stamp is `sim_time.stamp_of_tick(tick)` and every frame is "map"
 (docs/architecture.md §4).  2D states are float64 numpy arrays:
@@ -9,17 +10,20 @@ Headings travel as yaw quaternions, so decoded angles are wrapped to (-pi, pi].
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import yaml
 from geometry_msgs.msg import AccelStamped, Pose, PoseArray, Quaternion
 from nav_msgs.msg import Odometry
 from numpy.typing import ArrayLike, NDArray
-from std_msgs.msg import String
+from std_msgs.msg import Int32MultiArray, MultiArrayLayout, String
 
 from ..errors import ConfigError
+from .coordinator_msgs import _check_labels, _dim
 from .sim_time import stamp_of_tick, tick_of_stamp
+
+LIVE_TRACKERS_TOPIC = "/world/live_trackers"
 
 FRAME_ID = "map"
 FloatArray = NDArray[np.float64]
@@ -165,3 +169,19 @@ def decode_run_config(msg: String) -> dict:
     if not isinstance(config, dict):
         raise ConfigError(f"/run/config: expected a YAML mapping, got {type(config).__name__}")
     return config
+
+
+def encode_live_trackers(tick: int, live: Sequence[int]) -> Int32MultiArray:
+    """The trackers the world publishes odometry for (and waits for) at ``tick``."""
+    ids = sorted(int(i) for i in live)
+    layout = MultiArrayLayout(dim=[_dim("tick", 1, 1), _dim("live_trackers", len(ids), len(ids))], data_offset=0)
+    return Int32MultiArray(layout=layout, data=[int(tick), *ids])
+
+
+def decode_live_trackers(msg: Int32MultiArray) -> tuple[int, list[int]]:
+    """(tick, live tracker ids ascending)."""
+    _check_labels(msg, ("tick", "live_trackers"), "live trackers")
+    data = list(msg.data)
+    if not data:
+        raise ConfigError("live trackers message: empty data (expected [tick, ids...])")
+    return int(data[0]), [int(i) for i in data[1:]]
