@@ -11,11 +11,12 @@ animation.gif).  Ctrl-C stops every node and leaves a closed bag.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from ellipsoid_map.cli import cli_main
-from monitoring_bringup.launcher import MissionConfig, run_mission
+from monitoring_bringup.launcher import MissionConfig, MissionResult, run_mission
 from monitoring_bringup.run_params import METHODS, RunSettings
 
 
@@ -48,6 +49,14 @@ def main(argv: list[str] | None = None) -> int:
                         score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite,
                         tolerate_lost=a.tolerate_lost)
     result = run_mission(cfg)
+    try:
+        _print_summary(result)
+    except OSError:  # the terminal is gone (SIGHUP): nobody to tell, and exit at once with the run's code
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+    return result.exit_code
+
+
+def _print_summary(result: MissionResult) -> None:
     print(f"bag:      {result.bag_dir}")
     out = result.score_outputs
     if out is not None:
@@ -62,7 +71,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"crashed:  {', '.join(result.crashed)}")
     for line in result.lost:
         print(f"lost:     {line}")
-    return result.exit_code
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+import time
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -28,7 +29,13 @@ from coordinator.assignment import Method, build_static_regions
 from helpers.node_process import NodeProcess, spin_until
 from ellipsoid_map.codec import map_msgs, qos
 from ellipsoid_map.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
-from ellipsoid_map.codec.world_msgs import encode_odom, encode_target_poses, encode_viewpoints
+from ellipsoid_map.codec.world_msgs import (
+    LIVE_TRACKERS_TOPIC,
+    encode_live_trackers,
+    encode_odom,
+    encode_target_poses,
+    encode_viewpoints,
+)
 from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.map_loading import load_map
 
@@ -63,6 +70,7 @@ class Feeder:
         self.odom_pubs = [n.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(num_trackers)]
         self.poses_pub = n.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
         self.views_pub = n.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
+        self.live_pub = n.create_publisher(Int32MultiArray, LIVE_TRACKERS_TOPIC, qos.LOCKSTEP)
         for i in range(num_trackers):
             n.create_subscription(
                 Int32MultiArray, f"/tracker_{i}/assignment", lambda m, i=i: self._on_assignment(i, m), qos.LOCKSTEP
@@ -94,10 +102,14 @@ class Feeder:
     def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
         spin_until(self.executor, done, timeout_s, what)
 
-    def tick(self, tick: int, tracker_xy: dict[int, tuple[float, float]], targets: np.ndarray, eta: np.ndarray) -> None:
-        """Publish tick k like the world (odometry of the given trackers, then poses, viewpoints)."""
+    def tick(self, tick: int, tracker_xy: dict[int, tuple[float, float]], targets: np.ndarray, eta: np.ndarray,
+             live: bool = False) -> None:
+        """Publish tick k like the world (odometry of the given trackers, with `live` also them as the live
+        set, then poses, viewpoints)."""
         for i, (x, y) in tracker_xy.items():
             self.odom_pubs[i].publish(encode_odom(i, tick, np.array([x, y, 0.0, 0.0, 0.0])))
+        if live:
+            self.live_pub.publish(encode_live_trackers(tick, list(tracker_xy)))
         self.poses_pub.publish(encode_target_poses(tick, targets, eta))
         self.views_pub.publish(encode_viewpoints(tick, targets, eta, 1.0))
 
@@ -111,7 +123,8 @@ def _free_space() -> FreeSpace:
     return build_free_space(load_map(WALL_MAP), spacing=1.0)
 
 
-def _start(ros_env: dict[str, str], method: str, seed: int = 3) -> tuple[CoordinatorProcess, Feeder, FreeSpace]:
+def _start(ros_env: dict[str, str], method: str, seed: int = 3,
+           extra: tuple[str, ...] = ()) -> tuple[CoordinatorProcess, Feeder, FreeSpace]:
     fs = _free_space()
     proc = CoordinatorProcess(
         ros_env,
@@ -121,6 +134,7 @@ def _start(ros_env: dict[str, str], method: str, seed: int = 3) -> tuple[Coordin
             f"num_trackers:={N_TRACKERS}",
             f"num_targets:={N_TARGETS}",
             "w_staleness_mps:=8",  # an integer for a float parameter is accepted
+            *extra,
         ],
     )
     feeder = Feeder(fs, N_TRACKERS)
@@ -134,8 +148,9 @@ def _start(ros_env: dict[str, str], method: str, seed: int = 3) -> tuple[Coordin
     return proc, feeder, fs
 
 
-def _run_tick(feeder: Feeder, tick: int, trackers: dict[int, tuple[float, float]], targets, eta) -> list[list[int]]:
-    feeder.tick(tick, trackers, targets, eta)
+def _run_tick(feeder: Feeder, tick: int, trackers: dict[int, tuple[float, float]], targets, eta,
+              live: bool = False) -> list[list[int]]:
+    feeder.tick(tick, trackers, targets, eta, live)
     feeder.spin_until(
         lambda: all((i, tick) in feeder.assignments for i in range(N_TRACKERS)), 10, f"assignments of tick {tick}"
     )
@@ -173,6 +188,23 @@ def test_liveness_visits_and_path_based_assignment(ros_env: dict[str, str]) -> N
         assert [v for v in feeder.visits if v.tick == 11] == [VisitEvent(tick=11, tracker=1, target=0)]
         assert all(v.tick == 11 for v in feeder.visits), "no visit before tracker 1 came below target 0"
         feeder.spin_until(lambda: proc.has("tracker_1 live at tick 11"), 5, "the live-again message")
+    finally:
+        feeder.close()
+        code = proc.stop()
+    assert code == 0, proc.output()
+
+
+def test_a_tracker_the_world_lost_holds_up_no_tick(ros_env: dict[str, str]) -> None:
+    """With /world/live_trackers the coordinator waits only for the odometry of the trackers the world holds
+    live: tracker 1 lost at tick 3 costs no grace wait (30 s here, longer than the 10 s the test allows)."""
+    proc, feeder, _fs = _start(ros_env, "dynamic-ellipsoid", extra=("odom_grace_s:=30.0",))
+    try:
+        for k in range(3):
+            _run_tick(feeder, k, {0: ABOVE, 1: BELOW}, TARGETS, ETA_DOWN, live=True)
+        started = time.monotonic()
+        for k in range(3, 6):
+            _run_tick(feeder, k, {0: ABOVE}, TARGETS, ETA_DOWN, live=True)
+        assert time.monotonic() - started < 10.0
     finally:
         feeder.close()
         code = proc.stop()

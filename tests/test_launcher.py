@@ -209,8 +209,9 @@ def _mission(tmp_path: Path, behaviours: dict[str, str]) -> MissionConfig:
 
 
 def _stray(marker: Path) -> list[str]:
-    ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout.splitlines()
-    return [line for line in ps if str(marker) in line and "pytest" not in line]
+    # -ww: full command lines (the tmp path is long); the marker is in /tmp/pytest-of-*/, so exclude by pid
+    ps = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout.splitlines()
+    return [line for line in ps if str(marker) in line and int(line.split()[0]) != os.getpid()]
 
 
 @pytest.mark.ros

@@ -36,18 +36,27 @@ def _check_labels(msg: Int32MultiArray, expected: Sequence[str], what: str) -> N
         raise EllipsoidGraphsError(f"{what} message: layout labels {labels}, expected {list(expected)}")
 
 
-def encode_assignment(tick: int, target_ids: Sequence[int]) -> Int32MultiArray:
-    ids = [int(t) for t in target_ids]
-    layout = MultiArrayLayout(dim=[_dim("tick", 1, 1), _dim("targets", len(ids), len(ids))], data_offset=0)
+def encode_tick_ids(tick: int, ids: Sequence[int], label: str) -> Int32MultiArray:
+    """[tick, ids...] with layout labels "tick" and `label` (assignments, the world's live trackers)."""
+    ids = [int(t) for t in ids]
+    layout = MultiArrayLayout(dim=[_dim("tick", 1, 1), _dim(label, len(ids), len(ids))], data_offset=0)
     return Int32MultiArray(layout=layout, data=[int(tick), *ids])
 
 
-def decode_assignment(msg: Int32MultiArray) -> tuple[int, list[int]]:
-    _check_labels(msg, ("tick", "targets"), "assignment")
+def decode_tick_ids(msg: Int32MultiArray, label: str, what: str) -> tuple[int, list[int]]:
+    _check_labels(msg, ("tick", label), what)
     data = list(msg.data)
     if not data:
-        raise EllipsoidGraphsError("assignment message: empty data (expected [tick, ids...])")
+        raise EllipsoidGraphsError(f"{what} message: empty data (expected [tick, ids...])")
     return int(data[0]), [int(t) for t in data[1:]]
+
+
+def encode_assignment(tick: int, target_ids: Sequence[int]) -> Int32MultiArray:
+    return encode_tick_ids(tick, target_ids, "targets")
+
+
+def decode_assignment(msg: Int32MultiArray) -> tuple[int, list[int]]:
+    return decode_tick_ids(msg, "targets", "assignment")
 
 
 def encode_visit(tick: int, tracker: int, target: int) -> Int32MultiArray:

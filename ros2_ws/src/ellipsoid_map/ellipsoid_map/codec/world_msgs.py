@@ -17,10 +17,10 @@ import yaml
 from geometry_msgs.msg import AccelStamped, Pose, PoseArray, Quaternion
 from nav_msgs.msg import Odometry
 from numpy.typing import ArrayLike, NDArray
-from std_msgs.msg import Int32MultiArray, MultiArrayLayout, String
+from std_msgs.msg import Int32MultiArray, String
 
 from ..errors import ConfigError
-from .coordinator_msgs import _check_labels, _dim
+from .coordinator_msgs import decode_tick_ids, encode_tick_ids
 from .sim_time import stamp_of_tick, tick_of_stamp
 
 LIVE_TRACKERS_TOPIC = "/world/live_trackers"
@@ -173,15 +173,9 @@ def decode_run_config(msg: String) -> dict:
 
 def encode_live_trackers(tick: int, live: Sequence[int]) -> Int32MultiArray:
     """The trackers the world publishes odometry for (and waits for) at ``tick``."""
-    ids = sorted(int(i) for i in live)
-    layout = MultiArrayLayout(dim=[_dim("tick", 1, 1), _dim("live_trackers", len(ids), len(ids))], data_offset=0)
-    return Int32MultiArray(layout=layout, data=[int(tick), *ids])
+    return encode_tick_ids(tick, sorted(int(i) for i in live), "live_trackers")
 
 
 def decode_live_trackers(msg: Int32MultiArray) -> tuple[int, list[int]]:
     """(tick, live tracker ids ascending)."""
-    _check_labels(msg, ("tick", "live_trackers"), "live trackers")
-    data = list(msg.data)
-    if not data:
-        raise ConfigError("live trackers message: empty data (expected [tick, ids...])")
-    return int(data[0]), [int(i) for i in data[1:]]
+    return decode_tick_ids(msg, "live_trackers", "live trackers")

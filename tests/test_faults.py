@@ -1,0 +1,408 @@
+"""The standing fault suite (docs/reliability.md): each fault with real processes and a bounded time.
+
+Fast ones (default suite) use stand-in children or one node; the whole-system ones are `slow`
+(`bash scripts/test.sh -m slow tests/test_faults.py`, under `flock /tmp/heavy.lock`).
+Every test checks that no process of its run is left.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from ellipsoid_map.codec import world_msgs
+from ellipsoid_map.codec.sim_time import DT_NS
+from ellipsoid_map.errors import ConfigError
+from monitoring_bringup.bag_reading import open_bag
+from monitoring_bringup.contract import LIVE_TRACKERS
+from monitoring_bringup.launcher import DomainLock
+
+REPO = Path(__file__).resolve().parents[1]
+RUN = REPO / "scripts" / "run_mission.py"
+START_S = 300.0  # wall bound for a whole-system start-up (solver builds, discovery) on the shared 2-core box
+GONE_S = 30.0  # every process of a run is gone this long after its launcher died (ORPHAN_STOP_S + margin)
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def wait_for(cond: Callable[[], object], timeout_s: float, what: str, detail: Callable[[], str] = lambda: "") -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}\n{detail()}")
+        time.sleep(0.1)
+
+
+def processes_of(marker: Path) -> list[tuple[int, str]]:
+    """(pid, command line) of every process whose command line names `marker` (the test itself excluded)."""
+    ps = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout.splitlines()
+    out = []
+    for line in ps:
+        pid, _, args = line.strip().partition(" ")
+        if str(marker) in args and int(pid) != os.getpid():
+            out.append((int(pid), args))
+    return out
+
+
+def pid_of(marker: Path, needle: str) -> int:
+    found = [pid for pid, args in processes_of(marker) if needle in args]
+    assert len(found) == 1, (needle, processes_of(marker))
+    return found[0]
+
+
+def kill_all(marker: Path) -> None:
+    """Last resort so that a failing test never leaves processes behind."""
+    for pid, _ in processes_of(marker):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def domain_is_free(domain: int) -> bool:
+    try:
+        DomainLock(domain).release()
+        return True
+    except ConfigError:
+        return False
+
+
+class Launcher:
+    """scripts/run_mission.py in its own session, output to OUT.log."""
+
+    def __init__(self, out: Path, env: dict[str, str], *args: str, trackers: int = 1, targets: int = 2,
+                 duration: float = 30.0) -> None:
+        self.out = out
+        self.log = out.with_suffix(".log")
+        cmd = [sys.executable, str(RUN), "--map", "jagged", "--trackers", str(trackers), "--targets", str(targets),
+               "--duration", str(duration), "--seed", "2", "--out", str(out), "--no-animation", *args]
+        with open(self.log, "w") as f:
+            self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT,
+                                         start_new_session=True)
+
+    def text(self) -> str:
+        return self.log.read_text(errors="replace") if self.log.exists() else ""
+
+    def domain(self) -> int:
+        wait_for(lambda: re.search(r"ROS domain (\d+)", self.text()), 60, "the launcher's first line", self.text)
+        return int(re.search(r"ROS domain (\d+)", self.text()).group(1))  # type: ignore[union-attr]
+
+    def sim_time(self) -> float:
+        try:
+            return float(json.loads((self.out / "recorder_status.json").read_text())["sim_time_s"])
+        except (OSError, ValueError, KeyError):
+            return -1.0
+
+    def wait_sim(self, sim_s: float) -> None:
+        wait_for(lambda: self.sim_time() >= sim_s or self.proc.poll() is not None, START_S,
+                 f"sim time {sim_s} s", self.text)
+        assert self.proc.poll() is None, self.text()
+
+    def finish(self, timeout_s: float = START_S) -> int:
+        try:
+            return self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            raise AssertionError(f"launcher still running after {timeout_s:g} s\n{self.text()}") from None
+
+
+@pytest.fixture
+def cleanup(tmp_path: Path):  # noqa: ANN201
+    yield tmp_path
+    kill_all(tmp_path)
+
+
+def assert_no_process_left(marker: Path) -> None:
+    wait_for(lambda: not processes_of(marker), GONE_S, "every process of the run to end",
+             lambda: "\n".join(a for _, a in processes_of(marker)))
+
+
+def assert_closed_bag(out: Path) -> int:
+    """The recorder closed the bag itself (metadata.yaml, no recovery needed); returns its message count."""
+    assert (out / "bag" / "metadata.yaml").exists(), sorted(p.name for p in (out / "bag").iterdir())
+    assert not list((out / "bag").glob("*.damaged"))
+    bag = open_bag(out / "bag")
+    assert bag.message_count > 0
+    return bag.message_count
+
+
+# ------------------------------------------------------------------ kill the launcher: stand-in children (fast)
+
+STANDIN = textwrap.dedent(
+    """
+    import signal, sys, time
+    behaviour = sys.argv[1]
+    if "ignore-term" in behaviour:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if "watchdog" in behaviour:
+        from ellipsoid_map.supervision import watch_supervisor
+        assert watch_supervisor(stop_s=1.0, poll_s=0.1) is not None
+    print("ready", flush=True)
+    time.sleep(120)
+    """
+)
+
+DRIVER = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    from monitoring_bringup.launcher import DomainLock
+    from monitoring_bringup.processes import ChildSpec, start_child
+    tmp, behaviours = Path(sys.argv[1]), sys.argv[2:]
+    lock = DomainLock()
+    children = [start_child(ChildSpec(f"c{k}", [sys.executable, str(tmp / "standin.py"), b, str(tmp)]),
+                            tmp / "logs", dict(__import__("os").environ), [lock.fileno()])
+                for k, b in enumerate(behaviours)]
+    while not all(c.is_ready() for c in children):
+        time.sleep(0.05)
+    print(lock.domain_id, flush=True)
+    time.sleep(120)
+    """
+)
+
+
+def _driver(tmp_path: Path, *behaviours: str) -> tuple[subprocess.Popen, int]:
+    (tmp_path / "standin.py").write_text(STANDIN)
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(tmp_path), *behaviours], stdout=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    line = proc.stdout.readline()  # type: ignore[union-attr]
+    assert line.strip().isdigit(), line
+    return proc, int(line)
+
+
+def test_children_die_with_a_killed_launcher_and_then_free_the_domain(cleanup: Path) -> None:
+    driver, domain = _driver(cleanup, "plain", "plain")
+    assert len(processes_of(cleanup)) == 3 and not domain_is_free(domain)
+    os.kill(driver.pid, signal.SIGKILL)
+    driver.wait(timeout=10)
+    assert_no_process_left(cleanup)  # parent-death signal (SIGTERM)
+    wait_for(lambda: domain_is_free(domain), 5, "the domain lock")
+
+
+def test_the_domain_stays_locked_until_the_last_child_is_gone(cleanup: Path) -> None:
+    driver, domain = _driver(cleanup, "plain", "ignore-term")
+    os.kill(driver.pid, signal.SIGKILL)
+    driver.wait(timeout=10)
+    wait_for(lambda: len(processes_of(cleanup)) == 1, 10, "the obedient child to end")
+    assert not domain_is_free(domain)  # the child that ignores SIGTERM still holds it
+    kill_all(cleanup)
+    wait_for(lambda: domain_is_free(domain), 10, "the domain lock after the last child")
+
+
+def test_the_watchdog_kills_a_node_that_ignores_the_stop_signal(cleanup: Path) -> None:
+    driver, _ = _driver(cleanup, "ignore-term watchdog")
+    os.kill(driver.pid, signal.SIGKILL)
+    driver.wait(timeout=10)
+    assert_no_process_left(cleanup)  # SIGTERM ignored; the watchdog's SIGKILL 1 s later
+    assert "still running 1 s after the launcher died: killed" in (cleanup / "logs" / "c0.log").read_text()
+
+
+@pytest.mark.ros
+def test_sighup_closes_the_recorders_bag(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """A node's terminal hangs up: it stops like Ctrl-C (the recorder closes its bag)."""
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, "-m", "monitoring_bringup.recorder_node", "--ros-args", "-p",
+                             "num_trackers:=1", "-p", f"bag_path:={bag}"], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
+    reader.start()
+    try:
+        wait_for(lambda: any("recorder ready" in ln for ln in lines), 60, "recorder ready", lambda: "".join(lines))
+        proc.send_signal(signal.SIGHUP)
+        assert proc.wait(timeout=20) == 0, "".join(lines)
+    finally:
+        proc.kill()
+    reader.join(timeout=5)
+    assert any("closed bag" in ln for ln in lines), "".join(lines)
+    assert (bag / "metadata.yaml").exists() and LIVE_TRACKERS in open_bag(bag).topics
+
+
+# ------------------------------------------------------------------ kill the launcher: the whole system (slow)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_sigkill_to_the_launcher(ros_env: dict[str, str], cleanup: Path) -> None:
+    """No node outlives the launcher, the recorder closes the bag, and the domain is free for the next run."""
+    run = Launcher(cleanup / "run", ros_env)
+    domain = run.domain()
+    run.wait_sim(2.0)
+    os.kill(run.proc.pid, signal.SIGKILL)
+    run.finish(10)
+    assert_no_process_left(cleanup / "run")
+    assert_closed_bag(cleanup / "run")
+    again = Launcher(cleanup / "again", ros_env, "--domain-id", str(domain), "--no-score", duration=2.0)
+    assert again.finish() == 0, again.text()
+    assert f"ROS domain {domain}" in again.text()
+    assert_no_process_left(cleanup / "again")
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_sighup_to_the_launcher_with_its_terminal_gone(ros_env: dict[str, str], cleanup: Path) -> None:
+    """The terminal closes (writes fail with EIO, then SIGHUP): a clean stop like Ctrl-C."""
+    master, slave = os.openpty()
+    out = cleanup / "run"
+    cmd = [sys.executable, str(RUN), "--map", "jagged", "--trackers", "1", "--targets", "2", "--duration", "30",
+           "--seed", "2", "--out", str(out), "--no-animation"]
+    proc = subprocess.Popen(cmd, env=ros_env, stdin=slave, stdout=slave, stderr=slave, start_new_session=True)
+    os.close(slave)
+    seen: list[bytes] = []
+
+    def read() -> None:
+        while True:
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:
+                return
+            if not chunk:
+                return
+            seen.append(chunk)
+
+    threading.Thread(target=read, daemon=True).start()
+    text = lambda: b"".join(seen).decode(errors="replace")  # noqa: E731
+    try:
+        wait_for(lambda: (out / "recorder_status.json").exists() and "world started" in text(), START_S,
+                 "the world to start", text)
+        domain = int(re.search(r"ROS domain (\d+)", text()).group(1))  # type: ignore[union-attr]
+        time.sleep(2.0)
+        os.close(master)  # the terminal is gone: the launcher's next write fails
+        proc.send_signal(signal.SIGHUP)
+        assert proc.wait(timeout=120) == 130
+    finally:
+        proc.kill()
+    assert_no_process_left(out)
+    assert_closed_bag(out)
+    assert "closed bag" in (out / "logs" / "recorder.log").read_text()
+    assert domain_is_free(domain)
+
+
+# ------------------------------------------------------------------ one tracker fails (slow)
+
+
+def _live_sets(out: Path) -> dict[int, list[int]]:
+    bag = open_bag(out / "bag")
+    return {tick: ids for _, (tick, ids) in ((t, world_msgs.decode_live_trackers(m))
+                                             for t, m in bag.decoded(LIVE_TRACKERS))}
+
+
+def _cmd_ticks(out: Path, tracker: int) -> list[int]:
+    bag = open_bag(out / "bag")
+    return sorted(m.log_time_ns // DT_NS for m in bag.messages(f"/tracker_{tracker}/cmd_accel"))
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.parametrize("how", ["SIGKILL", "SIGSTOP"])
+def test_one_failed_tracker_never_disturbs_the_others(ros_env: dict[str, str], cleanup: Path, how: str) -> None:
+    """Tracker 1 of 3 is killed or hung: it alone is lost (within lost_after = 3 ticks of its last answer),
+    trackers 0 and 2 answer every tick and are never missed; summary and score name tracker 1; the exit
+    code is 1, or 0 with --tolerate-lost (used for the hung case)."""
+    out = cleanup / "run"
+    extra = ["--tolerate-lost"] if how == "SIGSTOP" else []
+    run = Launcher(out, ros_env, *extra, trackers=3, targets=4, duration=16.0)
+    run.wait_sim(3.0)
+    victim = pid_of(out, "tracker_index:=1")
+    os.kill(victim, getattr(signal, how))
+    code = run.finish()
+    text = run.text()
+    assert code == (0 if extra else 1), text
+    state = "crashed (exit code -9)" if how == "SIGKILL" else "still running: hung"
+    line = next(ln for ln in text.splitlines() if ln.startswith("lost:"))
+    assert "tracker_1 lost at tick" in line and state in line and "did not rejoin" in line, text
+    world_log = (out / "logs" / "world.log").read_text()
+    assert "tracker_1 lost after 3 missed ticks" in world_log
+    assert not re.search(r"tracker_[02] (missed|lost)", world_log), world_log
+
+    live = _live_sets(out)
+    ticks = sorted(live)
+    assert ticks == list(range(ticks[0], ticks[-1] + 1))  # contiguous
+    assert all(0 in live[k] and 2 in live[k] for k in ticks)  # the others never lost
+    lost_at = min(k for k in ticks if 1 not in live[k])
+    assert all(1 not in live[k] for k in ticks if k >= lost_at)
+    last_answer = max(t for t in _cmd_ticks(out, 1) if t < lost_at)
+    assert lost_at - last_answer <= 4  # missed last_answer+1 .. +3, out from the next tick
+    for i in (0, 2):
+        assert set(range(ticks[0], ticks[-1])) <= set(_cmd_ticks(out, i)), i  # answered every tick
+
+    score = json.loads((out / "score" / "score.json").read_text())
+    assert [(o["tracker"], o["lost_tick"], o["rejoined_tick"]) for o in score["trackers_lost"]] == [(1, lost_at, None)]
+    assert f"tracker_1 lost at tick {lost_at}" in (out / "score" / "score.txt").read_text()
+    assert_no_process_left(out)
+
+
+# ------------------------------------------------------------------ an essential node dies (slow)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.parametrize("node", ["coordinator", "world", "recorder"])
+def test_an_essential_node_killed_stops_the_run(ros_env: dict[str, str], cleanup: Path, node: str) -> None:
+    """Coordinator, world or recorder SIGKILLed: the run stops with exit 1 naming it, what was recorded is
+    kept (the recorder's bag recovered from its flushed chunks), no process is left, the domain is free."""
+    out = cleanup / "run"
+    run = Launcher(out, ros_env)
+    domain = run.domain()
+    run.wait_sim(2.0)
+    needle = {"coordinator": "coordinator.node", "world": "target_sim.node",
+              "recorder": "monitoring_bringup.recorder_node"}[node]
+    os.kill(pid_of(out, needle), signal.SIGKILL)
+    code = run.finish()
+    text = run.text()
+    assert code == 1, text
+    assert f"{node} crashed (exit code -9)" in text and f"stopping ({node} crashed)" in text, text
+    if node == "recorder":
+        assert "recorder did not close the bag: recovered" in text
+        assert open_bag(out / "bag").message_count > 0
+    else:
+        assert "recovered" not in text
+        assert_closed_bag(out)
+    assert_no_process_left(out)
+    assert domain_is_free(domain)
+
+
+# ------------------------------------------------------------------ two concurrent runs (slow)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_a_second_run_on_the_same_domain_is_refused(ros_env: dict[str, str], cleanup: Path) -> None:
+    first = Launcher(cleanup / "first", ros_env, "--no-score", duration=4.0)
+    domain = first.domain()
+    second = Launcher(cleanup / "second", ros_env, "--domain-id", str(domain), "--no-score", duration=4.0)
+    assert second.finish(60) == 2, second.text()
+    assert second.text().strip() == f"error: ROS domain {domain} is in use by another run"
+    assert not (cleanup / "second" / "bag").exists()
+    assert first.finish() == 0, first.text()
+    assert_closed_bag(cleanup / "first")
+    assert_no_process_left(cleanup)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_two_runs_on_different_domains_both_complete(ros_env: dict[str, str], cleanup: Path) -> None:
+    runs = [Launcher(cleanup / name, ros_env, "--no-score", duration=4.0) for name in ("a", "b")]
+    assert runs[0].domain() != runs[1].domain()
+    for run in runs:
+        assert run.finish() == 0, run.text()
+        assert_closed_bag(run.out)
+        assert "nodes of another run" not in run.text()
+    assert_no_process_left(cleanup)
+
+
+# ------------------------------------------------------------------ full disk
+# RESERVED: the full-disk fault test (recording into a small tmpfs / a faked ENOSPC in the writer,
+# issue 12 §3) is added here by the engineer working on "data is never destroyed".
