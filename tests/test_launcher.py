@@ -226,6 +226,7 @@ def test_tracker_crash_is_reported_and_the_run_goes_on(ros_env: dict[str, str], 
     assert result.exit_code == 1
     assert "tracker_1 crashed (exit code 3)" in log and "tracker_1: something broke" in log
     assert "world finished" in log and "world started" in log
+    assert "[run] ready 4/4" in log  # start-up progress: map, coordinator, tracker_0, tracker_1
     params = yaml.safe_load((tmp_path / "run" / "params.yaml").read_text())
     assert params["/**"]["ros__parameters"]["num_trackers"] == 2
     assert sorted(p.name for p in (tmp_path / "run" / "logs").iterdir()) == [
@@ -303,6 +304,6 @@ def test_sigint_to_the_launcher_leaves_a_closed_bag_and_no_process(ros_env: dict
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130, out
-    assert "stopping (interrupted)" in out
+    assert "stopping (interrupted by SIGINT)" in out
     open_bag(tmp_path / "run" / "bag")
     assert _stray(tmp_path) == []

@@ -253,7 +253,7 @@ class Mission:
             if reason:
                 return reason
             pending = [n for n in pending if self.children[n].running and not self.children[n].is_ready()]
-            done = len(names) - len(pending)
+            done = sum(self.children[n].is_ready() for n in names)
             if len(names) > 1 and done != shown and (not pending or time.monotonic() - shown_at >= READY_EVERY_S):
                 self.say(f"ready {done}/{len(names)}")
                 shown, shown_at = done, time.monotonic()
