@@ -11,11 +11,12 @@ animation.gif).  Ctrl-C stops every node and leaves a closed bag.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from ellipsoid_map.cli import cli_main
-from monitoring_bringup.launcher import MissionConfig, run_mission
+from monitoring_bringup.launcher import MissionConfig, MissionResult, run_mission
 from monitoring_bringup.run_params import METHODS, RunSettings
 
 
@@ -35,6 +36,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-animation", action="store_true", help="score without animation.gif")
     parser.add_argument("--overwrite", action="store_true", help="replace a previous run in --out")
     parser.add_argument("--strict", action="store_true", help="reject messy map polygons instead of repairing them")
+    parser.add_argument("--tolerate-lost", action="store_true",
+                        help="exit 0 even if a tracker was lost (crashed or hung); the summary still names it")
     return parser.parse_args(argv)
 
 
@@ -44,8 +47,17 @@ def main(argv: list[str] | None = None) -> int:
     settings = RunSettings(map_file=a.map, method=a.method, num_trackers=a.trackers, num_targets=a.targets,
                            duration_s=a.duration, seed=a.seed, realtime=a.realtime, strict=a.strict)
     cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
-                        score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite)
+                        score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite,
+                        tolerate_lost=a.tolerate_lost)
     result = run_mission(cfg)
+    try:
+        _print_summary(result)
+    except OSError:  # the terminal is gone (SIGHUP): nobody to tell, and exit at once with the run's code
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+    return result.exit_code
+
+
+def _print_summary(result: MissionResult) -> None:
     print(f"bag:      {result.bag_dir}")
     out = result.score_outputs
     if out is not None:
@@ -58,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"logs:     {result.out_dir / 'logs'}")
     if result.crashed:
         print(f"crashed:  {', '.join(result.crashed)}")
-    return result.exit_code
+    for line in result.lost:
+        print(f"lost:     {line}")
 
 
 if __name__ == "__main__":

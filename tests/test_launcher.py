@@ -211,8 +211,9 @@ def _mission(tmp_path: Path, behaviours: dict[str, str]) -> MissionConfig:
 
 
 def _stray(marker: Path) -> list[str]:
-    ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout.splitlines()
-    return [line for line in ps if str(marker) in line and "pytest" not in line]
+    # -ww: full command lines (the tmp path is long); the marker is in /tmp/pytest-of-*/, so exclude by pid
+    ps = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout.splitlines()
+    return [line for line in ps if str(marker) in line and int(line.split()[0]) != os.getpid()]
 
 
 @pytest.mark.ros
@@ -227,6 +228,7 @@ def test_tracker_crash_is_reported_and_the_run_goes_on(ros_env: dict[str, str], 
     assert result.exit_code == 1
     assert "tracker_1 crashed (exit code 3)" in log and "tracker_1: something broke" in log
     assert "world finished" in log and "world started" in log
+    assert "[run] ready 4/4" in log  # start-up progress: map, coordinator, tracker_0, tracker_1
     params = yaml.safe_load((tmp_path / "run" / "params.yaml").read_text())
     assert params["/**"]["ros__parameters"]["num_trackers"] == 2
     assert sorted(p.name for p in (tmp_path / "run" / "logs").iterdir()) == [
@@ -304,6 +306,6 @@ def test_sigint_to_the_launcher_leaves_a_closed_bag_and_no_process(ros_env: dict
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130, out
-    assert "stopping (interrupted)" in out
+    assert "stopping (interrupted by SIGINT)" in out
     open_bag(tmp_path / "run" / "bag")
     assert _stray(tmp_path) == []
