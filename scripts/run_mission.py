@@ -34,6 +34,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-score", action="store_true", help="do not score the run at the end")
     parser.add_argument("--no-animation", action="store_true", help="score without animation.gif")
     parser.add_argument("--overwrite", action="store_true", help="replace a previous run in --out")
+    parser.add_argument("--allow-unknown-params", action="store_true",
+                        help="warn about unknown --params keys instead of refusing the run")
     return parser.parse_args(argv)
 
 
@@ -43,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     settings = RunSettings(map_file=a.map, method=a.method, num_trackers=a.trackers, num_targets=a.targets,
                            duration_s=a.duration, seed=a.seed, realtime=a.realtime)
     cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
-                        score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite)
+                        score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite,
+                        allow_unknown_params=a.allow_unknown_params)
     result = run_mission(cfg)
     print(f"bag:      {result.bag_dir}")
     out = result.score_outputs

@@ -54,6 +54,25 @@ PARAMETERS: dict[str, tuple[object, str]] = {
 FLOAT_PARAMETERS = {"w_staleness_mps", "r_max_m", "view_half_angle_deg", "odom_timeout_s", "odom_grace_s"}
 
 
+def config_from_values(values: dict[str, object]) -> tuple[CoordinatorConfig, float]:
+    """(core config, odom grace in wall s) from the parameter values; ConfigError on a bad value."""
+    config = CoordinatorConfig(
+        method=Method.parse(str(values["method"])),
+        seed=int(values["seed"]),  # type: ignore[call-overload]
+        num_trackers=int(values["num_trackers"]),  # type: ignore[call-overload]
+        num_targets=int(values["num_targets"]),  # type: ignore[call-overload]
+        dt_s=sim_time.DT_S,
+        w_staleness_mps=float(values["w_staleness_mps"]),  # type: ignore[arg-type]
+        r_max_m=float(values["r_max_m"]),  # type: ignore[arg-type]
+        view_half_angle_rad=math.radians(float(values["view_half_angle_deg"])),  # type: ignore[arg-type]
+        odom_timeout_s=float(values["odom_timeout_s"]),  # type: ignore[arg-type]
+    )
+    grace_s = float(values["odom_grace_s"])  # type: ignore[arg-type]
+    if not grace_s >= 0:
+        raise ConfigError(f"parameter odom_grace_s: {grace_s} must not be negative")
+    return config, grace_s
+
+
 @dataclass
 class _TickInputs:
     target_xy: np.ndarray | None = None
@@ -83,20 +102,7 @@ class CoordinatorNode(Node):
     def __init__(self, context: Context):
         super().__init__(NODE_NAME, context=context)
         values = {name: self._declare(name, default, text) for name, (default, text) in PARAMETERS.items()}
-        self._config = CoordinatorConfig(
-            method=Method.parse(str(values["method"])),
-            seed=int(values["seed"]),
-            num_trackers=int(values["num_trackers"]),
-            num_targets=int(values["num_targets"]),
-            dt_s=sim_time.DT_S,
-            w_staleness_mps=float(values["w_staleness_mps"]),
-            r_max_m=float(values["r_max_m"]),
-            view_half_angle_rad=math.radians(float(values["view_half_angle_deg"])),
-            odom_timeout_s=float(values["odom_timeout_s"]),
-        )
-        self._grace_s = float(values["odom_grace_s"])
-        if not self._grace_s >= 0:
-            raise ConfigError(f"parameter odom_grace_s: {self._grace_s} must not be negative")
+        self._config, self._grace_s = config_from_values(values)
         self._core: CoordinatorCore | None = None
         self._inputs: dict[int, _TickInputs] = {}
         self._odom = [_OdomBuffer() for _ in range(self._config.num_trackers)]

@@ -19,15 +19,21 @@ from .map_loading import load_map
 from .ros_main import run_node
 
 
+NODE_NAME = "map_node"
+# name -> (default, description); the launcher's preflight checks a run's params against these
+PARAMETERS: dict[str, tuple[object, str]] = {
+    "map_file": ("", "polygon map YAML/JSON, map_server YAML, or a shipped name"),
+    "lattice_spacing": (1.0, "seed lattice spacing d [m]"),
+}
+
+
 class MapNode(Node):
     def __init__(self, context: Context) -> None:
-        super().__init__("map_node", context=context)
-        map_file = self.declare_parameter(
-            "map_file", "", ParameterDescriptor(description="polygon map YAML/JSON, map_server YAML, or a shipped name")
-        ).value
-        spacing = self.declare_parameter(
-            "lattice_spacing", 1.0, ParameterDescriptor(description="seed lattice spacing d [m]")
-        ).value
+        super().__init__(NODE_NAME, context=context)
+        map_file, spacing = (
+            self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+            for name, (default, text) in PARAMETERS.items()
+        )
         if not map_file:
             raise ConfigError("map_node: parameter 'map_file' is required")
         if not spacing or spacing <= 0:

@@ -12,8 +12,10 @@ the bag is closed; a recorder that died is recovered from its flushed chunks.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
+import re
 import signal
 import sys
 import time
@@ -35,6 +37,7 @@ QUIET_MAX_S = 15.0
 MAP_GATE_PREFIX = "/recorder_gate"
 RUN_DIRS = ("bag", "logs", "score")  # what a run writes into its directory (--overwrite removes these only)
 RUN_FILES = ("params.yaml", "recorder_status.json", "recorder_status.json.tmp")
+NODE_LOG = re.compile(r"(recorder|map|coordinator|world|tracker_\d+)\.log")  # logs/ files a run writes
 
 
 @dataclass
@@ -49,6 +52,7 @@ class MissionConfig:
     score: bool = True
     animation: bool = True
     overwrite: bool = False  # replace a previous run in out_dir (only the files a run writes)
+    allow_unknown_params: bool = False  # unknown --params keys are a warning instead of an error
     stop_timeouts: StopTimeouts = field(default_factory=StopTimeouts)
     # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
     spec_factory: Callable[..., list[ChildSpec]] | None = None
@@ -190,26 +194,46 @@ class Mission:
         self.say(f"{child.name} crashed (exit code {child.poll()}); last lines of {child.log_path}:\n{tail}")
 
     # -- set-up ------------------------------------------------------------------------------
-    def prepare(self) -> Path:
-        s = self.cfg.settings
-        s.validate()
-        from ellipsoid_map.map_loading import load_map
+    def check(self) -> dict[str, Any]:
+        """Every check of preflight (nothing written yet); returns the run's params YAML."""
+        from .preflight import check_run
 
-        load_map(s.map_file)  # a bad map is a one-line MapFileError here, not a crashed map node later
-        if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
-            if not self.cfg.overwrite:
-                raise ConfigError(f"{self.out}: already holds a run (bag/ exists); choose another --out or --overwrite")
-            self._remove_previous_run()
-        params = base_params(s)
+        params = base_params(self.cfg.settings)
+        source = "--params"
         if self.cfg.params_file is not None:
-            params = merge_params(params, read_user_params(self.cfg.params_file), str(self.cfg.params_file))
-        return write_params(self.out / "params.yaml", params)
+            source = str(self.cfg.params_file)
+            params = merge_params(params, read_user_params(self.cfg.params_file), source)
+        for note in check_run(self.cfg.settings, params, source, out_dir=self.out, overwrite=self.cfg.overwrite,
+                              run_entries=(*RUN_DIRS, *RUN_FILES), domain_id=self.cfg.domain_id,
+                              allow_unknown=self.cfg.allow_unknown_params):
+            self.say(note)
+        return params
+
+    def write_run_files(self, params: dict[str, Any]) -> Path:
+        """Replace a previous run (--overwrite, checked) and write params.yaml."""
+        try:
+            if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
+                self._remove_previous_run()
+            return write_params(self.out / "params.yaml", params)
+        except OSError as exc:
+            raise ConfigError(f"--out {self.out}: cannot write ({exc.strerror})") from None
+
+    def prepare(self) -> Path:
+        return self.write_run_files(self.check())
 
     def _remove_previous_run(self) -> None:
+        """Only what a run writes: user files anywhere in --out (logs/ included) stay."""
         import shutil
 
         for name in RUN_DIRS:
-            shutil.rmtree(self.out / name, ignore_errors=True)
+            if name == "logs":
+                for log in (self.out / name).glob("*.log"):
+                    if NODE_LOG.fullmatch(log.name):
+                        log.unlink()
+                with contextlib.suppress(OSError):
+                    (self.out / name).rmdir()  # only if empty
+            else:
+                shutil.rmtree(self.out / name, ignore_errors=True)
         for name in RUN_FILES:
             (self.out / name).unlink(missing_ok=True)
 
@@ -261,8 +285,13 @@ class Mission:
             time.sleep(0.1)
 
     def run(self) -> MissionResult:
-        params_path = self.prepare()
-        lock = DomainLock(self.cfg.domain_id)
+        params = self.check()
+        lock = DomainLock(self.cfg.domain_id)  # a refused run (domain in use) has written nothing
+        try:
+            params_path = self.write_run_files(params)
+        except BaseException:
+            lock.release()
+            raise
         env = child_env(lock.domain_id)
         factory = self.cfg.spec_factory or node_specs
         specs = {s.name: s for s in factory(self.cfg, params_path, self.bag_dir, self.status_path)}

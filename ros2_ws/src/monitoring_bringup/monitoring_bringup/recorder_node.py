@@ -41,6 +41,12 @@ from .recording import RecordingSession, write_status
 DEFAULT_EXCLUDED = ["/rosout", "/parameter_events"]  # wall-clock logs; not part of a run's data
 # rcl's /rosout publisher profile: reliable, transient-local (keep last 1000)
 ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# What RecorderNode declares (name -> default); the launcher's preflight checks params against it.
+PARAMETERS: dict[str, object] = {
+    "num_trackers": 0, "bag_path": "", "exclude_topics": DEFAULT_EXCLUDED, "subscription_depth": 1000,
+    "flush_period_s": 0.25, "drain_period_s": 0.02, "discovery_period_s": 0.5, "status_file": "",
+    "map_gate_prefix": "", "map_gate_timeout_s": 30.0, "expected_nodes": [""],
+}
 
 
 class RecorderNode(Node):
@@ -48,23 +54,23 @@ class RecorderNode(Node):
         super().__init__("recorder", context=context)
         self._stop_requested = stop_requested or threading.Event()
 
-        def declare(name: str, value: object, text: str) -> Parameter:
-            return self.declare_parameter(name, value, ParameterDescriptor(description=text))
+        def declare(name: str, text: str) -> Parameter:
+            return self.declare_parameter(name, PARAMETERS[name], ParameterDescriptor(description=text))
 
-        num_trackers = int(declare("num_trackers", 0, "trackers in the run (their topics are subscribed at start)").value)
-        bag_path = str(declare("bag_path", "", "bag directory to create (must not exist or be empty)").value)
+        num_trackers = int(declare("num_trackers", "trackers in the run (their topics are subscribed at start)").value)
+        bag_path = str(declare("bag_path", "bag directory to create (must not exist or be empty)").value)
         self._excluded = set(
-            declare("exclude_topics", DEFAULT_EXCLUDED, "topics never recorded").value  # type: ignore[arg-type]
+            declare("exclude_topics", "topics never recorded").value  # type: ignore[arg-type]
         )
-        self._depth = int(declare("subscription_depth", 1000, "reader history per topic").value)
-        flush_s = float(declare("flush_period_s", 0.25, "wall seconds between flushes to disk").value)
-        drain_s = float(declare("drain_period_s", 0.02, "wall seconds between takes of the received messages").value)
-        discovery_s = float(declare("discovery_period_s", 0.5, "wall seconds between topic polls").value)
-        status = str(declare("status_file", "", "JSON progress file (empty: none)").value)
-        gate_prefix = str(declare("map_gate_prefix", "", "republish /map/* under this prefix once every "
+        self._depth = int(declare("subscription_depth", "reader history per topic").value)
+        flush_s = float(declare("flush_period_s", "wall seconds between flushes to disk").value)
+        drain_s = float(declare("drain_period_s", "wall seconds between takes of the received messages").value)
+        discovery_s = float(declare("discovery_period_s", "wall seconds between topic polls").value)
+        status = str(declare("status_file", "JSON progress file (empty: none)").value)
+        gate_prefix = str(declare("map_gate_prefix", "republish /map/* under this prefix once every "
                                   "node has discovered the recorder (empty: off; see map_gate)").value)
-        gate_timeout_s = float(declare("map_gate_timeout_s", 30.0, "open the map gate after this anyway").value)
-        self._expected_nodes = set(declare("expected_nodes", [""], "full names of the run's nodes; any "
+        gate_timeout_s = float(declare("map_gate_timeout_s", "open the map gate after this anyway").value)
+        self._expected_nodes = set(declare("expected_nodes", "full names of the run's nodes; any "
                                            "other node in the domain is reported (['']: no check)").value) - {""}
         if not bag_path:
             raise ConfigError("recorder: parameter bag_path is empty (give -p bag_path:=DIR)")

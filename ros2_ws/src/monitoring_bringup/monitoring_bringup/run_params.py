@@ -3,6 +3,7 @@ and the user's `--params FILE` merged on top."""
 
 from __future__ import annotations
 
+import errno
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,8 @@ class RunSettings:
             raise ConfigError(f"--targets {self.num_targets}: need at least 1")
         if not self.duration_s > 0:
             raise ConfigError(f"--duration {self.duration_s}: must be > 0 s")
+        if not 0 <= self.seed < 2**63:
+            raise ConfigError(f"--seed {self.seed}: must be in 0..2^63-1")
         if not self.lattice_spacing > 0:
             raise ConfigError(f"lattice_spacing {self.lattice_spacing}: must be > 0 m")
 
@@ -74,14 +77,32 @@ def base_params(s: RunSettings) -> dict[str, Any]:
     }
 
 
+def read_text_file(path: Path) -> str:
+    """The text of a user's file; ConfigError naming the file (missing, symlink loop, binary...)."""
+    try:
+        return Path(path).read_text()
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise ConfigError(f"{path}: symlink loop") from None
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (binary content)") from None
+
+
+def yaml_file(path: Path) -> Any:
+    """A user's YAML file parsed; ConfigError with the line and column of a syntax error."""
+    try:
+        return yaml.safe_load(read_text_file(path))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        what = getattr(exc, "problem", None) or exc.__class__.__name__
+        raise ConfigError(f"{path}: {where}not valid YAML ({what})") from None
+
+
 def read_user_params(path: Path) -> dict[str, Any]:
     """A ROS 2 params file: {node or /**: {ros__parameters: {...}}}; ConfigError naming the problem."""
-    try:
-        doc = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc.__class__.__name__})") from None
+    doc = yaml_file(Path(path))
     if doc is None:
         return {}
     if not isinstance(doc, dict):

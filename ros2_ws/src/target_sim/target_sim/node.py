@@ -89,6 +89,44 @@ PARAMS: tuple[Param, ...] = (
 )
 
 
+def check_values(values: dict[str, Any]) -> None:
+    """Range checks of the world's own parameters (WorldConfig checks the model ones)."""
+    for name in ("cmd_timeout_s", "startup_timeout_s", "realtime_rate", "progress_period_s"):
+        if not values[name] > 0:
+            raise ConfigError(f"world parameter '{name}' = {values[name]!r}: must be > 0")
+    if values["lost_after"] < 1:
+        raise ConfigError(f"world parameter 'lost_after' = {values['lost_after']!r}: must be >= 1")
+    if not values["duration_s"] > 0:
+        raise ConfigError(f"world parameter 'duration_s' = {values['duration_s']!r}: must be > 0")
+
+
+def world_config(p: dict[str, Any]) -> WorldConfig:
+    """The WorldConfig of these parameter values (PARAMS names); ConfigError on a bad value."""
+    n, m = int(p["num_trackers"]), int(p["num_targets"])
+    return WorldConfig(
+        num_trackers=n,
+        num_targets=m,
+        seed=int(p["seed"]),
+        dt_s=sim_time.DT_S,
+        plant_substeps=int(p["plant_substeps"]),
+        initial_margin_m=float(p["initial_margin_m"]),
+        view_distance_m=float(p["view_distance_m"]),
+        eta_offsets_rad=tuple(p["eta_offsets_rad"] or ()),
+        tracker_initial_poses=poses_from_flat(
+            "tracker_initial_poses", p["tracker_initial_poses"] or (), n
+        ),
+        target_initial_poses=poses_from_flat("target_initial_poses", p["target_initial_poses"] or (), m),
+        targets=TargetMotionConfig(
+            speed_mps=float(p["target_speed_mps"]),
+            heading_kp=float(p["target_heading_kp"]),
+            heading_kd=float(p["target_heading_kd"]),
+            max_turn_rate_rps=float(p["target_max_turn_rate_rps"]),
+            waypoint_tolerance_m=float(p["waypoint_tolerance_m"]),
+            destination_margin_m=float(p["destination_margin_m"]),
+        ),
+    )
+
+
 def _steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -144,40 +182,11 @@ class WorldNode(Node):
             except ParameterException as exc:
                 raise ConfigError(f"world parameter '{p.name}': {exc}") from None
             values[p.name] = list(value) if value is not None and p.type_ == _ARR else value
-        for name in ("cmd_timeout_s", "startup_timeout_s", "realtime_rate", "progress_period_s"):
-            if not values[name] > 0:
-                raise ConfigError(f"world parameter '{name}' = {values[name]!r}: must be > 0")
-        if values["lost_after"] < 1:
-            raise ConfigError(f"world parameter 'lost_after' = {values['lost_after']!r}: must be >= 1")
-        if not values["duration_s"] > 0:
-            raise ConfigError(f"world parameter 'duration_s' = {values['duration_s']!r}: must be > 0")
+        check_values(values)
         return values
 
     def _world_config(self) -> WorldConfig:
-        p = self._p
-        n, m = int(p["num_trackers"]), int(p["num_targets"])
-        return WorldConfig(
-            num_trackers=n,
-            num_targets=m,
-            seed=int(p["seed"]),
-            dt_s=sim_time.DT_S,
-            plant_substeps=int(p["plant_substeps"]),
-            initial_margin_m=float(p["initial_margin_m"]),
-            view_distance_m=float(p["view_distance_m"]),
-            eta_offsets_rad=tuple(p["eta_offsets_rad"] or ()),
-            tracker_initial_poses=poses_from_flat(
-                "tracker_initial_poses", p["tracker_initial_poses"] or (), n
-            ),
-            target_initial_poses=poses_from_flat("target_initial_poses", p["target_initial_poses"] or (), m),
-            targets=TargetMotionConfig(
-                speed_mps=float(p["target_speed_mps"]),
-                heading_kp=float(p["target_heading_kp"]),
-                heading_kd=float(p["target_heading_kd"]),
-                max_turn_rate_rps=float(p["target_max_turn_rate_rps"]),
-                waypoint_tolerance_m=float(p["waypoint_tolerance_m"]),
-                destination_margin_m=float(p["destination_margin_m"]),
-            ),
-        )
+        return world_config(self._p)
 
     def _run_config(self, world: World) -> dict[str, Any]:
         config: dict[str, Any] = {"map": world.obstacle_map.name}
