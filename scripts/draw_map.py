@@ -42,6 +42,10 @@ def main(argv: list[str] | None = None) -> int:
     obstacle_map = load_map(args.map)
     summary = summarize_map(obstacle_map)
     out = args.out if args.out is not None else Path("out") / f"{obstacle_map.name}.png"
+    if not out.suffix:
+        out = out.with_name(out.name + ".png")  # what matplotlib would write
+    elif out.suffix.lower() != ".png":
+        raise ConfigError(f"--out {out}: expected a .png file")
     graph = None
     counts = f"{summary.convex_pieces} convex obstacle pieces, free fraction {summary.free_fraction:.3f}"
     if not args.obstacles_only:

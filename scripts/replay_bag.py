@@ -13,6 +13,7 @@ import sys
 
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.bag_reading import open_bag
+from monitoring_bringup.preflight import domain_id_from_env
 from monitoring_bringup.replay import parse_rate
 
 
@@ -26,6 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--topics", nargs="*", default=[], help="replay only these topics")
     args = parser.parse_args(argv)
     rate = parse_rate(args.rate)
+    domain_id_from_env()  # rclpy would fail on a bad ROS_DOMAIN_ID with a traceback
     bag = open_bag(args.bag)  # validate before starting ROS: a bad bag is one clear line
     ros_args = [
         "replay", "--ros-args",

@@ -57,6 +57,7 @@ Shipped maps (`SHIPPED_MAPS`) load by name: ``load_map("jagged")``.
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 from dataclasses import dataclass
@@ -113,7 +114,14 @@ def load_map(path_or_name: str | Path, *, grid_block_m: float = GRID_BLOCK_M) ->
 
     ``grid_block_m`` only affects map_server maps: see the module docstring (0 keeps single cells).
     """
+    if not str(path_or_name).strip():
+        raise MapFileError(f"map name is empty (shipped maps: {', '.join(SHIPPED_MAPS)}, or a map file)")
     path = resolve_map_path(path_or_name)
+    try:
+        path.stat()
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise MapFileError(f"{path}: symlink loop") from None
     if not path.exists():
         raise MapFileError(f"{path}: file not found (shipped maps: {', '.join(SHIPPED_MAPS)})")
     if not path.is_file():
