@@ -30,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     result = score_paths(args.runs, args.out, figures=not args.no_figures,
                          animation=False if args.no_figures else args.animation, max_frames=args.max_frames)
+    for note in result.notes:
+        print(note, file=sys.stderr)
     print(result.table, end="")
     print(f"\nscore: {result.json_path}\ntable: {result.table_path}")
     for f in result.figures:

@@ -19,7 +19,7 @@ from rclpy.serialization import serialize_message
 from ellipsoid_map.codec import coordinator_msgs, map_msgs, qos, world_msgs
 from ellipsoid_map.codec.sim_time import DT_NS, clock_of_tick
 from ellipsoid_map.ellipsoid import Ellipsoid
-from ellipsoid_map.errors import BagError
+from ellipsoid_map.errors import BagError, ConfigError
 from ellipsoid_map.obstacle_map import ObstacleMap
 from monitoring_bringup.bag_writer import BagWriter
 from monitoring_bringup.contract_qos import CLOCK_QOS
@@ -248,3 +248,56 @@ def test_missing_dir_and_missing_topic(tmp_path: Path, capsys: pytest.CaptureFix
         other = tmp_path / "no_ell" / "bag"
         write_run_bag(other, skip_topic="/map/ellipsoids")
         load_run(other)
+
+
+def test_same_bag_twice_counts_once(run_bag: Path, tmp_path: Path) -> None:
+    out = score_paths([run_bag, run_bag.parent, tmp_path / ".." / tmp_path.name / ".." / run_bag.parent.name],
+                      tmp_path / "s", figures=False, animation=False)
+    assert len(out.scores) == 1 and len(out.notes) == 2 and "counted once" in out.notes[0]
+
+
+def test_summary_keeps_decimals_and_max_frames_must_be_positive(run_bag: Path, tmp_path: Path) -> None:
+    other = tmp_path / "other" / "bag"
+    write_run_bag(other, seed=7)
+    out = score_paths([run_bag, other], tmp_path / "s", figures=False)
+    assert f"[{23 * DT:.2f}, {23 * DT:.2f}]" in out.table  # age max 2.875 s, not [3,3]
+    with pytest.raises(ConfigError, match="--max-frames 0: must be at least 1"):
+        score_paths([run_bag], tmp_path / "t", max_frames=0)
+    assert not (tmp_path / "t").exists()
+
+
+def test_a_failed_multi_run_score_leaves_nothing(run_bag: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "bad" / "bag"
+    write_run_bag(bad, skip_topic="/targets/poses")
+    with pytest.raises(BagError, match="required topic /targets/poses"):
+        score_paths([run_bag, bad], tmp_path / "summary", figures=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad"]  # no summary/, no partial directory
+    previous = tmp_path / "kept"
+    previous.mkdir()
+    (previous / "summary.txt").write_text("earlier result")
+    with pytest.raises(BagError):
+        score_paths([run_bag, bad], previous, figures=False)
+    assert [p.name for p in previous.iterdir()] == ["summary.txt"]
+    assert (previous / "summary.txt").read_text() == "earlier result"
+
+
+def test_unwritable_out_and_binary_metadata_are_one_line(run_bag: Path, tmp_path: Path) -> None:
+    mnt = tmp_path / "ro"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(mnt)]).returncode != 0:
+        pytest.skip("cannot mount a read-only tmpfs here")
+    try:
+        res = subprocess.run([sys.executable, str(SCORE), str(run_bag), "--no-figures", "--out", str(mnt / "s")],
+                             capture_output=True, text=True, timeout=60)
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
+    assert f"--out {mnt / 's'}: cannot write (Read-only file system)" in res.stderr
+    bag = tmp_path / "binary"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes((run_bag / "bag_0.mcap").read_bytes())
+    (bag / "metadata.yaml").write_bytes(bytes(range(128, 256)) * 8)
+    for script in (SCORE, SCORE.with_name("replay_bag.py")):
+        res = subprocess.run([sys.executable, str(script), str(bag)], capture_output=True, text=True, timeout=60)
+        assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
+        assert "metadata.yaml: not a text file" in res.stderr

@@ -118,6 +118,8 @@ def read_metadata(bag_dir: Path) -> dict[str, Any]:
         doc = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise BagError(f"{path}: unreadable YAML ({exc.__class__.__name__})") from None
+    except UnicodeDecodeError:
+        raise BagError(f"{path}: not a text file (binary content)") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise BagError(f"{path}: no rosbag2_bagfile_information mapping")

@@ -6,9 +6,15 @@ Several  -> OUT/summary.json, summary.txt, boxplots.png, and OUT/<k>_<method>_se
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from ellipsoid_map.errors import ConfigError
 
 from .bag_reading import resolve_bag_dir
 from .run_data import load_run
@@ -24,6 +30,7 @@ class ScoreOutputs:
     table_path: Path
     figures: list[Path] = field(default_factory=list)
     table: str = ""
+    notes: list[str] = field(default_factory=list)  # e.g. a bag given twice
 
 
 def default_out_dir(path: Path | str) -> Path:
@@ -54,6 +61,43 @@ def _score_one(path: Path, out: Path, figures: bool, animation: bool, max_frames
     return score, made, table
 
 
+def unique_bags(paths: Sequence[Path | str]) -> tuple[list[Path], list[str]]:
+    """The paths with each bag once (compared by resolved bag directory), and a note per duplicate."""
+    seen: dict[Path, Path] = {}
+    notes: list[str] = []
+    for p in map(Path, paths):
+        bag_dir, _ = resolve_bag_dir(p)  # fail fast, before any work, on a missing or empty path
+        key = bag_dir.resolve()
+        if key in seen:
+            notes.append(f"note: {p} is the same bag as {seen[key]}; counted once")
+        else:
+            seen[key] = p
+    return list(seen.values()), notes
+
+
+@contextlib.contextmanager
+def staged(out: Path) -> Iterator[Path]:
+    """A temporary directory next to `out` whose entries replace those of `out` only once all is written;
+    on any error it is removed and `out` is as before."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write ({exc.strerror})") from None
+    try:
+        yield stage
+        out.mkdir(exist_ok=True)
+        for entry in sorted(stage.iterdir()):
+            target = out / entry.name
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            os.replace(entry, target)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write {exc.filename or ''} ({exc.strerror})") from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
 def score_paths(
     paths: Sequence[Path | str],
     out_dir: Path | str | None = None,
@@ -62,36 +106,42 @@ def score_paths(
     animation: bool | None = None,
     max_frames: int = 120,
 ) -> ScoreOutputs:
-    """Score `paths` (bag or run directories). `animation` defaults to on for one run, off for several."""
-    paths = [Path(p) for p in paths]
-    for p in paths:
-        resolve_bag_dir(p)  # fail fast, before any work, on a missing or empty path
+    """Score `paths` (bag or run directories, each bag once). `animation` defaults to on for one run,
+    off for several.  Nothing appears in OUT unless every run was scored (see `staged`)."""
+    if max_frames < 1:
+        raise ConfigError(f"--max-frames {max_frames}: must be at least 1")
+    paths, notes = unique_bags(paths)
     if len(paths) == 1:
         out = Path(out_dir) if out_dir is not None else default_out_dir(paths[0])
-        score, made, table = _score_one(paths[0], out, figures, True if animation is None else animation, max_frames)
-        return ScoreOutputs(out, [score], out / "score.json", out / "score.txt", made, table)
+        with staged(out) as stage:
+            score, made, table = _score_one(paths[0], stage, figures, True if animation is None else animation,
+                                            max_frames)
+        return ScoreOutputs(out, [score], out / "score.json", out / "score.txt", _moved(made, stage, out), table,
+                            notes)
 
     from .figures import metric_boxplots
 
     out = Path(out_dir) if out_dir is not None else Path("score_summary")
     scores: list[RunScore] = []
     made: list[Path] = []
-    for k, p in enumerate(paths):
-        # Score into a temporary name first: the method and seed are known only after reading the bag.
-        tmp = out / f"{k:03d}"
-        score, figs, _ = _score_one(p, tmp, figures, bool(animation), max_frames)
-        final = out / f"{k:03d}_{score.method}_seed{score.seed}"
-        if final.exists():
-            import shutil
+    with staged(out) as stage:
+        for k, p in enumerate(paths):
+            # Score into a temporary name first: the method and seed are known only after reading the bag.
+            tmp = stage / f"{k:03d}"
+            score, figs, _ = _score_one(p, tmp, figures, bool(animation), max_frames)
+            final = stage / f"{k:03d}_{score.method}_seed{score.seed}"
+            tmp.rename(final)
+            made += [final / f.name for f in figs]
+            scores.append(score)
+        summary = method_summary(scores)
+        table = runs_table(scores) + "\n" + summary_table(summary)
+        write_json(stage / "summary.json", {"runs": [s.to_dict() for s in scores], "by_method": summary})
+        (stage / "summary.txt").write_text(table)
+        if figures:
+            made.append(metric_boxplots(scores, stage / "boxplots.png"))
+    return ScoreOutputs(out, scores, out / "summary.json", out / "summary.txt", _moved(made, stage, out), table,
+                        notes)
 
-            shutil.rmtree(final)
-        tmp.rename(final)
-        made += [final / f.name for f in figs]
-        scores.append(score)
-    summary = method_summary(scores)
-    table = runs_table(scores) + "\n" + summary_table(summary)
-    json_path = write_json(out / "summary.json", {"runs": [s.to_dict() for s in scores], "by_method": summary})
-    (out / "summary.txt").write_text(table)
-    if figures:
-        made.append(metric_boxplots(scores, out / "boxplots.png"))
-    return ScoreOutputs(out, scores, json_path, out / "summary.txt", made, table)
+
+def _moved(files: list[Path], stage: Path, out: Path) -> list[Path]:
+    return [out / f.relative_to(stage) for f in files]
