@@ -4,7 +4,8 @@
   python scripts/recover_bag.py BAG_DIR
 
 Keeps every chunk the recorder had flushed (it flushes a few times per second) and
-moves the damaged file aside as <name>.mcap.damaged.
+keeps the damaged file as <name>.mcap.damaged (.damaged.1, ... on later recoveries:
+never overwritten).  A valid bag is left alone.
 """
 
 from __future__ import annotations
@@ -22,6 +23,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("bag", help="bag directory (or run directory with bag/)")
     args = parser.parse_args(argv)
     report = recover_bag(args.bag)
+    if report.already_valid:
+        print(f"{report.mcap_path}: already a valid bag ({report.messages} messages on {report.topics} topics); "
+              "nothing to do")
+        return 0
     print(
         f"recovered {report.messages} messages on {report.topics} topics into {report.mcap_path} "
         f"({report.chunks_kept} chunks kept, {report.chunks_skipped} corrupt chunks dropped"

@@ -5,11 +5,15 @@ maybe a half-written last chunk) and no metadata.yaml.  Every chunk it flushed
 is complete and CRC-protected, so: read the file record by record, keep every
 chunk whose CRC checks, stop at the first unreadable record, write a fresh MCAP
 with those schemas, channels and messages, and write metadata.yaml.  The
-original file is kept next to it as `<name>.mcap.damaged`.
+original file is kept next to it as `<name>.mcap.damaged` (`.damaged.1`, `.2`...
+if that exists: an original is never overwritten).  The new file is written
+under a temporary name first, so a failure (disk full) leaves the bag as it was.
+A bag that is already valid is left alone.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,8 +24,8 @@ from mcap.writer import CompressionType, Writer
 from ellipsoid_map.errors import BagError
 
 from .bag_metadata import BagInfo, TopicRecord, dump_inner, write_metadata
-from .bag_reading import is_truncation, resolve_bag_dir
-from .bag_writer import LIBRARY, PROFILE
+from .bag_reading import is_truncation, open_bag, resolve_bag_dir
+from .bag_writer import LIBRARY, PROFILE, RESERVE_NAME, disk_of
 from .qos_yaml import parse_profiles
 
 DAMAGED_SUFFIX = ".damaged"
@@ -37,6 +41,7 @@ class RecoveryReport:
     chunks_skipped: int
     messages_without_channel: int
     stopped_early: str  # why reading stopped before a footer ("" if the file was complete)
+    already_valid: bool = False  # nothing was done: the bag opened fine
 
 
 def _salvage(path: Path) -> tuple[list[Schema], list[Channel], list[Message], int, int, str]:
@@ -90,19 +95,51 @@ def _salvage(path: Path) -> tuple[list[Schema], list[Channel], list[Message], in
 
 def recover_bag(path: Path | str) -> RecoveryReport:
     """Recover the bag at `path` (bag directory or its .mcap) in place; see module docstring."""
+    bag_dir, mcap_path = resolve_bag_dir(path)
+    try:
+        bag = open_bag(bag_dir)
+    except BagError:
+        pass
+    else:
+        return RecoveryReport(mcap_path, mcap_path, bag.message_count, len(bag.topics), 0, 0, 0, "",
+                              already_valid=True)
+    (bag_dir / RESERVE_NAME).unlink(missing_ok=True)  # a killed recorder's reserve: room for the copy
+    schemas, channels, messages, kept, skipped, stopped = _salvage(mcap_path)
+    damaged = _free_name(mcap_path.with_name(mcap_path.name + DAMAGED_SUFFIX))
+    partial = mcap_path.with_name(mcap_path.name + ".recovering")
+    try:
+        info, orphans = _write_recovered(partial, schemas, channels, messages, {"recovered_from": damaged.name})
+        os.link(mcap_path, damaged)  # fails rather than replace an existing file
+        os.replace(partial, mcap_path)
+        write_metadata(bag_dir, info, {"recovered_from": damaged.name})
+    except OSError as exc:
+        partial.unlink(missing_ok=True)
+        state = "unchanged" if not damaged.exists() else f"recovered, original kept as {damaged.name}"
+        raise BagError(f"{mcap_path}: cannot write the recovered bag ({exc.strerror}; {disk_of(bag_dir)}); "
+                       f"{mcap_path.name} is {state}") from None
+    return RecoveryReport(mcap_path, damaged, info.message_count, len(info.topics), kept, skipped, orphans, stopped)
+
+
+def _free_name(path: Path) -> Path:
+    """`path`, or `path.1`, `path.2`... whichever does not exist yet."""
+    k, candidate = 0, path
+    while candidate.exists() or candidate.is_symlink():
+        k += 1
+        candidate = path.with_name(f"{path.name}.{k}")
+    return candidate
+
+
+def _write_recovered(out_path: Path, schemas: list[Schema], channels: list[Channel], messages: list[Message],
+                     custom: dict[str, str]) -> tuple[BagInfo, int]:
+    """A fresh MCAP with these records; (its totals, messages dropped for want of a channel)."""
     from .msg_schema import type_hash  # installed .json files; a missing one only blanks the hash
 
-    bag_dir, mcap_path = resolve_bag_dir(path)
-    schemas, channels, messages, kept, skipped, stopped = _salvage(mcap_path)
     schema_by_id = {s.id: s for s in schemas}
     usable = {c.id: c for c in channels if c.schema_id in schema_by_id}
-    damaged = mcap_path.with_name(mcap_path.name + DAMAGED_SUFFIX)
-    mcap_path.replace(damaged)
-
-    info = BagInfo(mcap_name=mcap_path.name)
+    info = BagInfo(mcap_name=out_path.name.removesuffix(".recovering"))
     records: dict[int, TopicRecord] = {}
     orphans = 0
-    with open(mcap_path, "wb") as out:
+    with open(out_path, "wb") as out:
         writer = Writer(out, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
         writer.start(profile=PROFILE, library=f"{LIBRARY} (recovered)")
         new_schema: dict[int, int] = {}
@@ -130,8 +167,6 @@ def recover_bag(path: Path | str) -> RecoveryReport:
                 info.start_ns = info.end_ns = msg.log_time
             info.start_ns = min(info.start_ns, msg.log_time)
             info.end_ns = max(info.end_ns, msg.log_time)
-        custom = {"recovered_from": damaged.name}
         writer.add_metadata("rosbag2", {"serialized_metadata": dump_inner(info, custom)})
         writer.finish()
-    write_metadata(bag_dir, info, custom)
-    return RecoveryReport(mcap_path, damaged, info.message_count, len(info.topics), kept, skipped, orphans, stopped)
+    return info, orphans

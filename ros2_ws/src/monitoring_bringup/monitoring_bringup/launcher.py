@@ -242,6 +242,8 @@ class Mission:
         """Report new crashes among `names`; return a stop reason if an essential one died
         or the recorder saw nodes of another run in our ROS domain."""
         status = read_status(self.status_path)
+        if status is not None and status.write_error:
+            return status.write_error
         if status is not None and status.foreign_nodes:
             return f"ROS domain shared with nodes of another run ({', '.join(status.foreign_nodes)})"
         for name in names:
@@ -372,7 +374,11 @@ class Mission:
             self.say("no bag was written")
             return
         if not (self.bag_dir / "metadata.yaml").exists():
-            report = recover_bag(self.bag_dir)
+            try:
+                report = recover_bag(self.bag_dir)
+            except BagError as exc:  # e.g. no space for the recovered copy: the original is untouched
+                self.say(f"recorder did not close the bag and recovery failed: {exc}")
+                return
             result.recovered = True
             self.say(f"recorder did not close the bag: recovered {report.messages} messages")
         try:

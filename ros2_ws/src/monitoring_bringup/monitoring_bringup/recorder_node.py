@@ -14,6 +14,7 @@ it reports nodes of another run in the same ROS domain (status file).
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 import time
@@ -30,7 +31,7 @@ from rcl_interfaces.msg import Log, ParameterDescriptor
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 from ellipsoid_map.ros_main import run_node
 
-from .bag_writer import BagWriter
+from .bag_writer import BagWriter, BagWriteError
 from .contract import TopicSpec, contract_topics
 from .contract_qos import profile_of
 from .map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
@@ -149,7 +150,10 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, type_name: str, data: bytes) -> None:
         if self._closed:
             return
-        self._session.record(topic, type_name, data, lambda: self._offered_profiles(topic))
+        try:
+            self._session.record(topic, type_name, data, lambda: self._offered_profiles(topic))
+        except BagWriteError as exc:
+            self._write_failed(exc)
         if self._gate is not None:
             self._gate.hold(topic, data)
 
@@ -211,9 +215,21 @@ class RecorderNode(Node):
             raise KeyboardInterrupt  # leave spin between callbacks; run_node then closes the bag
         if self._closed:
             return
-        self._session.flush()
+        try:
+            self._session.flush()
+        except BagWriteError as exc:
+            self._write_failed(exc)
         if self._status_path is not None:
             write_status(self._status_path, self._session.status)
+
+    def _write_failed(self, exc: BagWriteError) -> None:
+        """Disk full or I/O error: the writer closed the bag at its last flush; tell the launcher, stop."""
+        self._closed = True
+        self._session.status.write_error = str(exc)
+        if self._status_path is not None:
+            with contextlib.suppress(OSError):
+                write_status(self._status_path, self._session.status)
+        raise exc  # run_node prints it as one line and exits 2
 
     def close_bag(self) -> None:
         if self._closed:

@@ -30,6 +30,7 @@ class RecordingStatus:
     visits: int = 0
     closed: bool = False
     foreign_nodes: list[str] = field(default_factory=list)  # nodes of another run in this ROS domain
+    write_error: str = ""  # the bag could not be written (disk full): recording stopped, bag closed
 
 
 class RecordingSession:
