@@ -14,7 +14,7 @@ import sys
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.bag_reading import open_bag
 from monitoring_bringup.preflight import domain_id_from_env
-from monitoring_bringup.replay import parse_rate
+from monitoring_bringup.replay import parse_rate, plan_replay
 
 
 @cli_main
@@ -24,11 +24,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", default="1", help="1 = real time, N = N times faster, max = no waiting")
     parser.add_argument("--delay", type=float, default=1.0, help="wall seconds before the first message")
     parser.add_argument("--linger", type=float, default=0.0, help="wall seconds to stay up at the end")
-    parser.add_argument("--topics", nargs="*", default=[], help="replay only these topics")
+    parser.add_argument("--topics", nargs="+", default=[], help="replay only these topics")
     args = parser.parse_args(argv)
     rate = parse_rate(args.rate)
     domain_id_from_env()  # rclpy would fail on a bad ROS_DOMAIN_ID with a traceback
     bag = open_bag(args.bag)  # validate before starting ROS: a bad bag is one clear line
+    plan_replay(bag, rate, args.topics or None)  # so is a topic the bag does not have
     ros_args = [
         "replay", "--ros-args",
         "-p", f"bag:={bag.mcap_path}",

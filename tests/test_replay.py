@@ -145,3 +145,55 @@ def test_replay_cli_errors_are_one_line(tmp_path: Path) -> None:
     res = subprocess.run([sys.executable, str(REPLAY), str(tmp_path / "bag"), "--rate", "-3"],
                          capture_output=True, text=True)
     assert res.returncode == 2 and res.stderr.strip() == "error: replay rate '-3': expected a positive number or 'max'"
+
+
+def _replay_and_listen(ros_env: dict[str, str], bag_dir: Path, topics: list[str]) -> tuple[dict[str, list], str]:
+    """Run replay_bag.py --topics ... at full speed; what a subscriber to every bag topic received."""
+    bag = open_bag(bag_dir)
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("topics_listener", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    got: dict[str, list] = {t: [] for t in bag.topics}
+    for name, topic in bag.topics.items():
+        cls = message_class(topic.type_name)
+        profile = qos.LATCHED if name == "/run/config" else QoSProfile(depth=1000)  # volatile: matches any writer
+        node.create_subscription(cls, name, lambda m, n=name: got[n].append(m), profile)
+    proc = subprocess.Popen([sys.executable, str(REPLAY), str(bag_dir), "--rate", "max", "--delay", "1.5",
+                             "--linger", "1", "--topics", *topics],
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.02)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert proc.returncode == 0, out
+    return got, out
+
+
+@pytest.mark.ros
+def test_replay_only_the_chosen_topics(ros_env: dict[str, str], tmp_path: Path) -> None:
+    bag_dir = tmp_path / "bag"
+    _write_bag(bag_dir)
+    bag = open_bag(bag_dir)
+    for chosen in (["/coordinator/visits"], ["/clock", "/run/config"]):
+        got, out = _replay_and_listen(ros_env, bag_dir, chosen)
+        assert f"on {len(chosen)} topics" in out, out
+        for topic in bag.topics:
+            expected = [m for _, m in bag.decoded(topic)] if topic in chosen else []
+            assert got[topic] == expected, (chosen, topic)
+
+
+def test_replay_of_a_topic_not_in_the_bag_is_one_line(tmp_path: Path) -> None:
+    _write_bag(tmp_path / "bag")
+    res = subprocess.run([sys.executable, str(REPLAY), str(tmp_path / "bag"), "--topics", "/nope"],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "no topic /nope in the bag" in res.stderr

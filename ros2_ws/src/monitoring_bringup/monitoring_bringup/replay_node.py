@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.ros_main import run_node
@@ -33,20 +34,21 @@ class ReplayNode(Node):
     def __init__(self, context: Context) -> None:
         super().__init__("replay", context=context)
 
-        def declare(name: str, value: object, text: str, kind: int = ParameterType.PARAMETER_NOT_SET) -> object:
-            descriptor = ParameterDescriptor(description=text, type=kind)
-            return self.declare_parameter(name, value, descriptor).value
+        def declare(name: str, value: object, text: str) -> object:
+            return self.declare_parameter(name, value, ParameterDescriptor(description=text)).value
 
         bag_path = str(declare("bag", "", "bag directory, run directory or .mcap"))
         rate = float(declare("rate", 1.0, "times real time; 0 = as fast as possible"))
         self._rate = None if rate == 0 else parse_rate(rate)
         delay_s = float(declare("delay_s", 1.0, "wall seconds to wait before the first message"))
         self._linger_s = float(declare("linger_s", 0.0, "wall seconds to stay up after the last message"))
-        topics = list(declare("topics", [], "topics to replay (empty: all)", ParameterType.PARAMETER_STRING_ARRAY))  # type: ignore[call-overload]
+        # Declared by type: a default [] would make it a BYTE_ARRAY parameter that rejects a string list.
+        topics = self.declare_parameter("topics", Parameter.Type.STRING_ARRAY,
+                                        ParameterDescriptor(description="topics to replay (unset: all)")).value
         if not bag_path:
             raise ConfigError("replay: parameter bag is empty (give -p bag:=PATH)")
         bag = open_bag(bag_path)
-        self._plan = plan_replay(bag, self._rate, topics or None)
+        self._plan = plan_replay(bag, self._rate, list(topics or []) or None)
         self._replay_pubs = {
             t.name: self.create_publisher(message_class(t.type_name), t.name, replay_profile(t.offered_qos_profiles))
             for t in self._plan.topics
