@@ -21,7 +21,7 @@ from monitoring_bringup.run_params import METHODS, RunSettings
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--map", required=True, help="jagged | spiral | depot | box3d | a map file")
+    parser.add_argument("--map", required=True, help="jagged | spiral | depot | a 2D map file")
     parser.add_argument("--method", default="dynamic-ellipsoid", choices=METHODS)
     parser.add_argument("--trackers", type=int, default=4)
     parser.add_argument("--targets", type=int, default=15)
