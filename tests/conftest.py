@@ -52,3 +52,28 @@ def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
     finally:
         fcntl.flock(fh, fcntl.LOCK_UN)  # type: ignore[arg-type]
         fh.close()  # type: ignore[attr-defined]
+
+
+@pytest.fixture
+def tmpfs(tmp_path: Path) -> Iterator[object]:
+    """`tmpfs(size="2m", readonly=False)` mounts a fresh tmpfs (a small or read-only disk) and returns
+    its directory; unmounted at the end.  Skips the test where mounting is not permitted (not root)."""
+    import subprocess
+
+    mounted: list[Path] = []
+
+    def mount(size: str = "2m", readonly: bool = False) -> Path:
+        mnt = tmp_path / f"tmpfs{len(mounted)}"
+        mnt.mkdir()
+        options = f"size={size}" + (",ro" if readonly else "")
+        res = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(mnt)], capture_output=True)
+        if res.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {res.stderr.decode().strip()}")
+        mounted.append(mnt)
+        return mnt
+
+    try:
+        yield mount
+    finally:
+        for mnt in mounted:
+            subprocess.run(["umount", "-l", str(mnt)], check=False)

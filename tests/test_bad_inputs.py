@@ -212,17 +212,9 @@ def test_overwrite_keeps_user_files_in_logs(tmp_path: Path) -> None:
 
 
 @pytest.fixture
-def readonly_dir(tmp_path: Path):  # noqa: ANN201
-    """A read-only tmpfs (skips where mounting is not permitted)."""
-    mnt = tmp_path / "ro"
-    mnt.mkdir()
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(mnt)], capture_output=True)
-    if res.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {res.stderr.decode().strip()}")
-    try:
-        yield mnt
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
+def readonly_dir(tmpfs):  # noqa: ANN001, ANN201
+    """A read-only file system (tests/conftest.py tmpfs)."""
+    return tmpfs("1m", readonly=True)
 
 
 def test_out_on_a_read_only_file_system(tmp_path: Path, readonly_dir: Path) -> None:

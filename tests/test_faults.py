@@ -5,7 +5,6 @@
 import errno as _errno
 import io as _io
 import os as _os
-import subprocess as _subprocess
 import sys as _sys
 import textwrap as _textwrap
 from pathlib import Path as _Path
@@ -23,17 +22,9 @@ from monitoring_bringup.qos_yaml import profile_to_dict as _profile_to_dict
 
 
 @_pytest.fixture
-def small_disk(tmp_path: _Path):  # noqa: ANN201
-    """A 2 MB tmpfs, unmounted afterwards."""
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    res = _subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True)
-    if res.returncode != 0:
-        _pytest.skip(f"cannot mount a tmpfs here: {res.stderr.decode().strip()}")
-    try:
-        yield mnt
-    finally:
-        _subprocess.run(["umount", "-l", str(mnt)], check=False)
+def small_disk(tmpfs):  # noqa: ANN001, ANN201
+    """A 2 MB disk (tests/conftest.py tmpfs)."""
+    return tmpfs("2m")
 
 
 def _noise(n: int, k: int) -> bytes:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
@@ -82,52 +85,68 @@ def test_plan_orders_by_log_time_and_filters(tmp_path: Path) -> None:
         plan_replay(bag, 1.0, ["/nope"])
 
 
+@contextlib.contextmanager
+def _listener(name: str) -> Iterator[tuple[Node, SingleThreadedExecutor]]:
+    """A node in its own context with an executor, shut down afterwards."""
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+@contextlib.contextmanager
+def _replay(args: list[str], env: dict[str, str]) -> Iterator[subprocess.Popen[str]]:
+    """scripts/replay_bag.py ARGS, killed if still running at the end."""
+    proc = subprocess.Popen([sys.executable, str(REPLAY), *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 @pytest.mark.ros
 def test_replay_bag_into_a_subscriber(ros_env: dict[str, str], tmp_path: Path) -> None:
     bag_dir = tmp_path / "bag"
     _write_bag(bag_dir)
     bag = open_bag(bag_dir)
     rate = 10.0
-    context = Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("replay_listener", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     got: dict[str, list[bytes]] = {t: [] for t in bag.topics}
     arrival: list[float] = []
-
-    def listen(topic: str, cls: type, profile: QoSProfile) -> None:
-        def on(data: bytes) -> None:
-            got[topic].append(data)
-            if topic == "/clock":
-                arrival.append(time.monotonic())
-        node.create_subscription(cls, topic, on, profile, raw=True)
-
-    deep = QoSProfile(depth=1000)
-    listen("/clock", Clock, deep)
-    listen("/targets/poses", PoseArray, QoSProfile(depth=1000, durability=qos.LOCKSTEP.durability))
-    listen("/coordinator/visits", Int32MultiArray, deep)
-    listen("/run/config", String, qos.LATCHED)
-    proc = subprocess.Popen([sys.executable, str(REPLAY), str(bag_dir), "--rate", str(rate), "--linger", "3"],
-                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     late: list[bytes] = []
-    try:
-        deadline = time.monotonic() + 60
-        while len(got["/clock"]) < TICKS and time.monotonic() < deadline and proc.poll() is None:
-            executor.spin_once(timeout_sec=0.05)
-        for _ in range(20):
-            executor.spin_once(timeout_sec=0.02)
-        # A subscriber that joins after the replay published: the latched topic still reaches it.
-        node.create_subscription(String, "/run/config", lambda d: late.append(d), qos.LATCHED, raw=True)
-        deadline = time.monotonic() + 10
-        while not late and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        out, _ = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+    with _listener("replay_listener") as (node, executor):
+
+        def listen(topic: str, cls: type, profile: QoSProfile) -> None:
+            def on(data: bytes) -> None:
+                got[topic].append(data)
+                if topic == "/clock":
+                    arrival.append(time.monotonic())
+            node.create_subscription(cls, topic, on, profile, raw=True)
+
+        deep = QoSProfile(depth=1000)
+        listen("/clock", Clock, deep)
+        listen("/targets/poses", PoseArray, QoSProfile(depth=1000, durability=qos.LOCKSTEP.durability))
+        listen("/coordinator/visits", Int32MultiArray, deep)
+        listen("/run/config", String, qos.LATCHED)
+        with _replay([str(bag_dir), "--rate", str(rate), "--linger", "3"], ros_env) as proc:
+            deadline = time.monotonic() + 60
+            while len(got["/clock"]) < TICKS and time.monotonic() < deadline and proc.poll() is None:
+                executor.spin_once(timeout_sec=0.05)
+            for _ in range(20):
+                executor.spin_once(timeout_sec=0.02)
+            # A subscriber that joins after the replay published: the latched topic still reaches it.
+            node.create_subscription(String, "/run/config", lambda d: late.append(d), qos.LATCHED, raw=True)
+            deadline = time.monotonic() + 10
+            while not late and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
     # Compare messages, not bytes: DDS pads serialized payloads to 4 bytes.
     for topic in bag.topics:
@@ -150,31 +169,20 @@ def test_replay_cli_errors_are_one_line(tmp_path: Path) -> None:
 def _replay_and_listen(ros_env: dict[str, str], bag_dir: Path, topics: list[str]) -> tuple[dict[str, list], str]:
     """Run replay_bag.py --topics ... at full speed; what a subscriber to every bag topic received."""
     bag = open_bag(bag_dir)
-    context = Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("topics_listener", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     got: dict[str, list] = {t: [] for t in bag.topics}
-    for name, topic in bag.topics.items():
-        cls = message_class(topic.type_name)
-        profile = qos.LATCHED if name == "/run/config" else QoSProfile(depth=1000)  # volatile: matches any writer
-        node.create_subscription(cls, name, lambda m, n=name: got[n].append(m), profile)
-    proc = subprocess.Popen([sys.executable, str(REPLAY), str(bag_dir), "--rate", "max", "--delay", "1.5",
-                             "--linger", "1", "--topics", *topics],
-                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        while proc.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        for _ in range(20):
-            executor.spin_once(timeout_sec=0.02)
-        out, _ = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+    with _listener("topics_listener") as (node, executor):
+        for name, topic in bag.topics.items():
+            profile = qos.LATCHED if name == "/run/config" else QoSProfile(depth=1000)  # volatile: any writer
+            node.create_subscription(message_class(topic.type_name), name, lambda m, n=name: got[n].append(m),
+                                     profile)
+        args = [str(bag_dir), "--rate", "max", "--delay", "1.5", "--linger", "1", "--topics", *topics]
+        with _replay(args, ros_env) as proc:
+            deadline = time.monotonic() + 60
+            while proc.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            for _ in range(20):
+                executor.spin_once(timeout_sec=0.02)
+            out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
     return got, out
 

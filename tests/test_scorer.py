@@ -281,16 +281,10 @@ def test_a_failed_multi_run_score_leaves_nothing(run_bag: Path, tmp_path: Path) 
     assert (previous / "summary.txt").read_text() == "earlier result"
 
 
-def test_unwritable_out_and_binary_metadata_are_one_line(run_bag: Path, tmp_path: Path) -> None:
-    mnt = tmp_path / "ro"
-    mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(mnt)]).returncode != 0:
-        pytest.skip("cannot mount a read-only tmpfs here")
-    try:
-        res = subprocess.run([sys.executable, str(SCORE), str(run_bag), "--no-figures", "--out", str(mnt / "s")],
-                             capture_output=True, text=True, timeout=60)
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
+def test_unwritable_out_and_binary_metadata_are_one_line(run_bag: Path, tmp_path: Path, tmpfs) -> None:  # noqa: ANN001
+    mnt = tmpfs("1m", readonly=True)
+    res = subprocess.run([sys.executable, str(SCORE), str(run_bag), "--no-figures", "--out", str(mnt / "s")],
+                         capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
     assert f"--out {mnt / 's'}: cannot write (Read-only file system)" in res.stderr
     bag = tmp_path / "binary"
