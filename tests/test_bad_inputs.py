@@ -185,7 +185,7 @@ def test_out_problems_are_refused(tmp_path: Path) -> None:
         mission(tmp_path, out_dir=existing).check()
     with pytest.raises(ConfigError, match="is not a directory"):
         mission(tmp_path, out_dir=existing / "sub").check()
-    with pytest.raises(ConfigError, match="read-only file system"):
+    with pytest.raises(ConfigError, match=r"--out /proc/run: /proc is a kernel file system"):
         mission(tmp_path, out_dir=Path("/proc/run")).check()
     user = tmp_path / "mine"
     user.mkdir()

@@ -57,7 +57,9 @@ def check_out_dir(out: Path, overwrite: bool, run_entries: Iterable[str]) -> Non
         raise ConfigError(f"--out {out}: {probe} is not a directory")
     if probe == out and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
-    if str(probe.resolve()).startswith(("/proc", "/sys")) or os.statvfs(probe).f_flag & os.ST_RDONLY:
+    if str(probe.resolve()).startswith(("/proc", "/sys")):
+        raise ConfigError(f"--out {out}: {probe} is a kernel file system (/proc, /sys), not for files")
+    if os.statvfs(probe).f_flag & os.ST_RDONLY:
         raise ConfigError(f"--out {out}: {probe} is on a read-only file system")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ConfigError(f"--out {out}: {probe} is not writable")
