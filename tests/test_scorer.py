@@ -235,6 +235,9 @@ def test_missing_dir_and_missing_topic(tmp_path: Path, capsys: pytest.CaptureFix
     main = _score_main()
     assert main([str(tmp_path / "absent")]) == 2
     assert "absent: no such file or directory" in capsys.readouterr().err
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    assert main([str(tmp_path / "loop")]) == 2
+    assert "loop: broken symlink or symlink loop" in capsys.readouterr().err
     bag = tmp_path / "no_poses" / "bag"
     write_run_bag(bag, skip_topic="/targets/poses")
     assert main([str(bag.parent), "--no-figures"]) == 2

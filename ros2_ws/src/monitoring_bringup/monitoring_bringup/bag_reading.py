@@ -95,6 +95,8 @@ def resolve_bag_dir(path: Path | str) -> tuple[Path, Path]:
     """(bag directory, its .mcap file) for a bag dir, a run dir with `bag/`, or an .mcap path."""
     p = Path(path)
     if not p.exists():
+        if p.is_symlink():
+            raise BagError(f"{p}: broken symlink or symlink loop")
         raise BagError(f"{p}: no such file or directory")
     if p.is_file():
         if p.suffix != ".mcap":
