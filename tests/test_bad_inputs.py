@@ -75,6 +75,8 @@ def run_script(name: str, *args: str, env: dict[str, str] | None = None) -> subp
          "section 'tracker_mpc' matches no node of this run .*did you mean '/.*/tracker_mpc'"),
         ("coordinater:\n  ros__parameters:\n    r_max_m: 1.0\n", "did you mean 'coordinator'"),
         ("world:\n  ros__parameters:\n    tracker_initial_poses: [0.0, 0.0]\n", "tracker_initial_poses"),
+        ("world:\n  ros__parameters:\n    eta_offsets_rad: [1, 2]\n", r"expected a floating-point number .* in the list"),
+        ("/*:\n  ros__parameters:\n    r_maxx_m: 2.0\n", r"/\*\.r_maxx_m: unknown parameter; did you mean 'r_max_m'"),
     ],
 )
 def test_bad_parameters_are_refused_before_start(tmp_path: Path, params: str, message: str) -> None:
@@ -96,7 +98,8 @@ def test_unknown_parameters_are_a_warning_when_allowed(tmp_path: Path) -> None:
 def test_good_parameters_pass(tmp_path: Path) -> None:
     params = ("/**:\n  ros__parameters:\n    lattice_spacing: 0.9\n    r_max_m: 2.5\n"
               "coordinator:\n  ros__parameters:\n    w_staleness_mps: 4\n"  # ints are fine where declared dynamic
-              "/**/tracker_mpc:\n  ros__parameters:\n    v_max_mps: 2\n    solver: ipopt\n")
+              "/**/tracker_mpc:\n  ros__parameters:\n    v_max_mps: 2\n    solver: ipopt\n"
+              "/*:\n  ros__parameters:\n    view_half_angle_deg: 25.0\n")  # read by some of the nodes
     mission(tmp_path, params).check()
 
 

@@ -23,7 +23,7 @@ from typing import Any
 
 from ellipsoid_map.errors import ConfigError
 
-from .run_params import SHARED, RunSettings
+from .run_params import SHARED, TRACKER_SECTION, RunSettings
 
 # Fast DDS maps domain d to UDP ports 7400 + 250 d + offsets (up to +11 per participant pair used
 # here), which must stay <= 65535: d <= 232.  ROS 2 documents 0..101 as safe next to the Linux
@@ -181,9 +181,8 @@ def _type_problem(value: Any, default: Any, float_takes_int: bool) -> str:
     if isinstance(default, list):
         if not isinstance(value, list) or not value:
             return "expected a non-empty list"
-        item = default[0]
-        return next((_type_problem(v, item, float_takes_int) for v in value if _type_problem(v, item,
-                     float_takes_int)), "")
+        problems = (_type_problem(v, default[0], float_takes_int) for v in value)
+        return next((f"{problem} in the list" for problem in problems if problem), "")
     return ""
 
 
@@ -206,7 +205,9 @@ def check_params(params: Mapping[str, Any], num_trackers: int, source: str,
             if name in ROS_GENERIC or str(name).startswith("qos_overrides."):
                 continue
             readers = [n for n in matched if name in n.defaults]
-            if section == SHARED and not readers or section != SHARED and len(readers) < len(matched):
+            # A wildcard section (/** ...) feeds several nodes, each taking what it declares; a named
+            # node must declare every name of its section.
+            if not readers or "*" not in str(section) and len(readers) < len(matched):
                 known = {k for n in matched for k in n.defaults}
                 text = f"{source}: {section}.{name}: unknown parameter{_nearest(str(name), known)}"
                 if not allow_unknown:
@@ -222,7 +223,7 @@ def check_params(params: Mapping[str, Any], num_trackers: int, source: str,
 
 
 def _sections(nodes: list[NodeParams]) -> list[str]:
-    return [SHARED, "/**/tracker_mpc", *(n.fqn.lstrip("/") for n in nodes)]
+    return [SHARED, TRACKER_SECTION, *(n.fqn.lstrip("/") for n in nodes)]
 
 
 def _check_ranges(nodes: list[NodeParams], values: dict[str, dict[str, Any]], source: str) -> None:
