@@ -54,7 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         graph = build_free_space(obstacle_map, spacing=args.spacing).graph
         counts += f", {len(graph.ellipsoids)} ellipsoids, {len(graph.edges)} edges"
     title = args.title if args.title is not None else f"{obstacle_map.name}: {counts}"
-    save_map_figure(out, obstacle_map, graph=graph, title=title)
+    try:
+        save_map_figure(out, obstacle_map, graph=graph, title=title)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write ({exc.strerror})") from None
     print(f"{obstacle_map.name}: {counts} -> {out}")
     return 0
 

@@ -232,7 +232,7 @@ def test_cli_bad_inputs_are_one_line(tmp_path: Path) -> None:
     res = run_script("run_mission.py", "--map", "jagged", "--params", str(binary), "--out", str(tmp_path / "r"))
     one_line_error(res, "binary.yaml: not a text file")
     res = run_script("draw_map.py", "spiral", "--obstacles-only", "--out", "/proc/x.png")
-    one_line_error(res, "/proc/x.png")
+    one_line_error(res, "--out /proc/x.png: cannot write")
     env = {**os.environ, "ROS_DOMAIN_ID": "abc"}
     res = run_script("replay_bag.py", str(tmp_path), env=env)
     one_line_error(res, "ROS_DOMAIN_ID='abc'")
