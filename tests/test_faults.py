@@ -66,6 +66,24 @@ def test_fake_enospc_keeps_every_flushed_message(tmp_path: _Path, monkeypatch: _
     assert _recover_bag(bag).already_valid
 
 
+def test_fake_enospc_while_closing_keeps_the_last_flush(tmp_path: _Path, monkeypatch: _pytest.MonkeyPatch) -> None:
+    bag = tmp_path / "bag"
+    w = _writer(bag)
+    for k in range(7):
+        w.write("/noise", k, _noise(100, k))
+    w.flush()
+    w.write("/noise", 7, _noise(100, 7))  # in memory only: lost with the failed close
+
+    def full(fd: int, data: bytes) -> int:
+        raise OSError(_errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(_bag_writer.os, "write", full)
+    with _pytest.raises(_bag_writer.BagWriteError, match="keeps the 7 messages"):
+        w.close()
+    monkeypatch.undo()
+    assert _open_bag(bag).message_count == 7
+
+
 def test_a_real_full_disk_leaves_a_valid_bag(small_disk: _Path) -> None:
     bag = small_disk / "bag"
     w = _writer(bag)

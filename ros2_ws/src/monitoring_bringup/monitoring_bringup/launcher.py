@@ -381,6 +381,9 @@ class Mission:
                 return
             result.recovered = True
             self.say(f"recorder did not close the bag: recovered {report.messages} messages")
+        status = read_status(self.status_path)
+        if status is not None and status.write_error and status.write_error != result.stop_reason:
+            self.say(status.write_error)  # the disk filled up while the recorder closed the bag
         try:
             bag = open_bag(self.bag_dir)
             self.say(f"bag {self.bag_dir}: {bag.message_count} messages on {len(bag.topics)} topics")

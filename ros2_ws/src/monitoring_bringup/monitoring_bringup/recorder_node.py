@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
@@ -220,7 +221,8 @@ class RecorderNode(Node):
         except BagWriteError as exc:
             self._write_failed(exc)
         if self._status_path is not None:
-            write_status(self._status_path, self._session.status)
+            with contextlib.suppress(OSError):  # progress only; a full disk is handled by the bag writer
+                write_status(self._status_path, self._session.status)
 
     def _write_failed(self, exc: BagWriteError) -> None:
         """Disk full or I/O error: the writer closed the bag at its last flush; tell the launcher, stop."""
@@ -234,13 +236,20 @@ class RecorderNode(Node):
     def close_bag(self) -> None:
         if self._closed:
             return
-        self._drain()  # what arrived since the last take
-        self._closed = True
-        for spec in self._contract.values():
-            if not self._session.writer.has_topic(spec.name):
-                # Listed with 0 messages (like rosbag2), so the bag shows every contract topic.
-                self._session.writer.add_topic(spec.name, spec.type_name, [profile_to_dict(profile_of(spec.qos_kind))])
-        info = self._session.close()
+        try:
+            self._drain()  # what arrived since the last take
+            self._closed = True
+            for spec in self._contract.values():
+                if not self._session.writer.has_topic(spec.name):
+                    # Listed with 0 messages (like rosbag2), so the bag shows every contract topic.
+                    self._session.writer.add_topic(spec.name, spec.type_name,
+                                                   [profile_to_dict(profile_of(spec.qos_kind))])
+            info = self._session.close()
+        except BagWriteError as exc:  # the disk filled up at the very end: the bag is closed at its last flush
+            with contextlib.suppress(BagWriteError):
+                self._write_failed(exc)
+            print(f"error: {exc}", file=sys.stderr, flush=True)
+            return
         if self._status_path is not None:
             write_status(self._status_path, self._session.status)
         print(
