@@ -130,6 +130,16 @@ def test_recovery_twice_keeps_both_originals(tmp_path: _Path) -> None:
     assert _open_bag(bag).message_count == 12
 
 
+def test_an_empty_bag_file_is_not_sent_to_recovery(tmp_path: _Path) -> None:
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(b"")
+    for action in (_open_bag, _recover_bag):
+        with _pytest.raises(_BagError, match="bag_0.mcap: empty file .*nothing to read or recover"):
+            action(bag)
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap"]
+
+
 def test_recovery_without_space_changes_nothing(small_disk: _Path) -> None:
     bag = small_disk / "bag"
     _unclosed_bag(bag, 70, 20_000)  # ~1.4 MB of the 2 MB: no room for a recovered copy

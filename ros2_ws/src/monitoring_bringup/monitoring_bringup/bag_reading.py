@@ -112,6 +112,16 @@ def resolve_bag_dir(path: Path | str) -> tuple[Path, Path]:
     return p, files[0]
 
 
+def check_not_empty(mcap_path: Path) -> None:
+    """An empty .mcap holds nothing to read or recover: say so (recovery advice would not help)."""
+    try:
+        empty = mcap_path.stat().st_size == 0
+    except OSError as exc:
+        raise BagError(f"{mcap_path}: cannot read ({exc.strerror})") from None
+    if empty:
+        raise BagError(f"{mcap_path}: empty file (the recorder wrote nothing); nothing to read or recover")
+
+
 def read_metadata(bag_dir: Path) -> dict[str, Any]:
     path = bag_dir / METADATA_FILE
     if not path.is_file():
@@ -177,6 +187,7 @@ def _read_mcap(mcap_path: Path) -> tuple[Header, dict[int, Schema], dict[int, Ch
 def open_bag(path: Path | str) -> Bag:
     """Read and validate a bag (see module docstring)."""
     bag_dir, mcap_path = resolve_bag_dir(path)
+    check_not_empty(mcap_path)
     info = read_metadata(bag_dir)
     header, schemas, channels, records = _read_mcap(mcap_path)
     if header.profile != "ros2":

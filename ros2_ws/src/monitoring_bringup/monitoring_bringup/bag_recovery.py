@@ -24,7 +24,7 @@ from mcap.writer import CompressionType, Writer
 from ellipsoid_map.errors import BagError
 
 from .bag_metadata import BagInfo, TopicRecord, dump_inner, write_metadata
-from .bag_reading import is_truncation, open_bag, resolve_bag_dir
+from .bag_reading import check_not_empty, is_truncation, open_bag, resolve_bag_dir
 from .bag_writer import LIBRARY, PROFILE, RESERVE_NAME, disk_of
 from .qos_yaml import parse_profiles
 
@@ -103,6 +103,7 @@ def recover_bag(path: Path | str) -> RecoveryReport:
     else:
         return RecoveryReport(mcap_path, mcap_path, bag.message_count, len(bag.topics), 0, 0, 0, "",
                               already_valid=True)
+    check_not_empty(mcap_path)
     (bag_dir / RESERVE_NAME).unlink(missing_ok=True)  # a killed recorder's reserve: room for the copy
     schemas, channels, messages, kept, skipped, stopped = _salvage(mcap_path)
     damaged = _free_name(mcap_path.with_name(mcap_path.name + DAMAGED_SUFFIX))
