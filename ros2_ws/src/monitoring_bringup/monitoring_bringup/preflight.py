@@ -29,8 +29,8 @@ from .run_params import SHARED, TRACKER_SECTION, RunSettings
 # here), which must stay <= 65535: d <= 232.  ROS 2 documents 0..101 as safe next to the Linux
 # ephemeral port range; 102..232 work unless another program holds those ports.
 DOMAIN_ID_MAX = 232
-# Resident memory of one node process (rclpy + numpy + the node's own state): ~190 MB for a tracker
-# (CasADi/FATROP; issue 12's estimate); the map, coordinator, world and recorder are counted the same.
+# Resident memory of one node process, rounded up from RSS measured mid-run (spiral, 2 trackers;
+# docs/run_tools.md): tracker 182 MB, map 222, world 163, coordinator 158, recorder 81 MB.
 NODE_MEMORY_MB = 190
 OTHER_NODES = 4  # recorder, map, coordinator, world
 ROS_GENERIC = {"use_sim_time", "start_type_description_service"}  # declared by every rclpy node
