@@ -36,6 +36,10 @@ def main(argv: list[str] | None = None) -> int:
     obstacle_map = load_map_arguments(args)
     summary = summarize_map(obstacle_map)
     out = args.out if args.out is not None else Path("out") / f"{obstacle_map.name}.png"
+    if not out.suffix:
+        out = out.with_name(out.name + ".png")  # what matplotlib would write
+    elif out.suffix.lower() != ".png":
+        raise ConfigError(f"--out {out}: expected a .png file")
     graph = None
     counts = f"{summary.convex_pieces} convex obstacle pieces, free fraction {summary.free_fraction:.3f}"
     if not args.obstacles_only:
@@ -44,7 +48,10 @@ def main(argv: list[str] | None = None) -> int:
         graph = build_free_space(obstacle_map, spacing=args.spacing).graph
         counts += f", {len(graph.ellipsoids)} ellipsoids, {len(graph.edges)} edges, {len(graph.components())} component(s)"
     title = args.title if args.title is not None else f"{obstacle_map.name}: {counts}"
-    save_map_figure(out, obstacle_map, graph=graph, title=title)
+    try:
+        save_map_figure(out, obstacle_map, graph=graph, title=title)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write ({exc.strerror})") from None
     print(f"{obstacle_map.name}: {counts} -> {out}")
     return 0
 

@@ -22,7 +22,7 @@ from monitoring_bringup.run_params import METHODS, RunSettings
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--map", required=True, help="jagged | spiral | depot | box3d | a map file")
+    parser.add_argument("--map", required=True, help="jagged | spiral | depot | a 2D map file")
     parser.add_argument("--method", default="dynamic-ellipsoid", choices=METHODS)
     parser.add_argument("--trackers", type=int, default=4)
     parser.add_argument("--targets", type=int, default=15)
@@ -38,6 +38,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--strict", action="store_true", help="reject messy map polygons instead of repairing them")
     parser.add_argument("--tolerate-lost", action="store_true",
                         help="exit 0 even if a tracker was lost (crashed or hung); the summary still names it")
+    parser.add_argument("--allow-unknown-params", action="store_true",
+                        help="warn about unknown --params keys instead of refusing the run")
     return parser.parse_args(argv)
 
 
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
                            duration_s=a.duration, seed=a.seed, realtime=a.realtime, strict=a.strict)
     cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
                         score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite,
-                        tolerate_lost=a.tolerate_lost)
+                        tolerate_lost=a.tolerate_lost, allow_unknown_params=a.allow_unknown_params)
     result = run_mission(cfg)
     try:
         _print_summary(result)

@@ -7,6 +7,8 @@ Every test checks that no process of its run is left.
 
 from __future__ import annotations
 
+import errno
+import io
 import json
 import os
 import re
@@ -20,13 +22,18 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
 
-from ellipsoid_map.codec import world_msgs
+from ellipsoid_map.codec import qos, world_msgs
 from ellipsoid_map.codec.sim_time import DT_NS
-from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.errors import BagError, ConfigError
+from monitoring_bringup import bag_writer
 from monitoring_bringup.bag_reading import open_bag
+from monitoring_bringup.bag_recovery import recover_bag
 from monitoring_bringup.contract import LIVE_TRACKERS
 from monitoring_bringup.launcher import DomainLock
+from monitoring_bringup.qos_yaml import profile_to_dict
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = REPO / "scripts" / "run_mission.py"
@@ -159,6 +166,21 @@ DRIVER = textwrap.dedent(
     import sys, time
     from pathlib import Path
     from monitoring_bringup.launcher import DomainLock
+import errno
+import io
+import os
+import sys
+import textwrap
+from pathlib import Path
+import pytest
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
+from monitoring_bringup import bag_writer
+from ellipsoid_map.codec import qos
+from ellipsoid_map.errors import BagError
+from monitoring_bringup.bag_reading import open_bag
+from monitoring_bringup.bag_recovery import recover_bag
+from monitoring_bringup.qos_yaml import profile_to_dict
     from monitoring_bringup.processes import ChildSpec, start_child
     tmp, behaviours = Path(sys.argv[1]), sys.argv[2:]
     lock = DomainLock()
@@ -404,5 +426,198 @@ def test_two_runs_on_different_domains_both_complete(ros_env: dict[str, str], cl
 
 
 # ------------------------------------------------------------------ full disk
-# RESERVED: the full-disk fault test (recording into a small tmpfs / a faked ENOSPC in the writer,
-# issue 12 §3) is added here by the engineer working on "data is never destroyed".
+# A full disk while recording (issue 12 §3): the recorder stops the run with one line naming the file
+# system, what was flushed stays a valid bag, recovery never destroys an original or leaves 0 bytes.
+# Real 2 MB tmpfs mounts where permitted (root), else skipped; plus a fake ENOSPC in the writer.
+
+
+@pytest.fixture
+def small_disk(tmpfs):  # noqa: ANN001, ANN201
+    """A 2 MB disk (tests/conftest.py tmpfs)."""
+    return tmpfs("2m")
+
+
+def _noise(n: int, k: int) -> bytes:
+    """An incompressible String message (zstd cannot shrink random text much)."""
+    import base64
+
+    return serialize_message(String(data=base64.b64encode(os.urandom(n)).decode() + str(k)))
+
+
+def _writer(bag_dir: Path) -> "bag_writer.BagWriter":
+    w = bag_writer.BagWriter(bag_dir, chunk_bytes=64 * 1024)
+    w.add_topic("/noise", "std_msgs/msg/String", [profile_to_dict(qos.RELIABLE)])
+    return w
+
+
+def test_fake_enospc_keeps_every_flushed_message(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    bag = tmp_path / "bag"
+    w = _writer(bag)
+    for k in range(20):
+        w.write("/noise", k, _noise(3000, k))
+    w.flush()
+
+    def full(fd: int, data: bytes) -> int:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(bag_writer.os, "write", full)
+    with pytest.raises(bag_writer.BagWriteError, match=r"cannot write .*bag_0.mcap \(No space left on device; "
+                                                         r"file system at /.*, \d+ bytes free\).*keeps the 20"):
+        for k in range(20, 200):
+            w.write("/noise", k, _noise(3000, k))
+        w.flush()
+    monkeypatch.undo()
+    with pytest.raises(bag_writer.BagWriteError):
+        w.write("/noise", 500, _noise(10, 0))  # stays stopped
+    w.close()  # what the recorder's shutdown does: harmless
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap", "metadata.yaml"]  # reserve freed
+    opened = open_bag(bag)
+    assert opened.message_count == 20 and [m.log_time_ns for m in opened.messages("/noise")] == list(range(20))
+    assert recover_bag(bag).already_valid
+
+
+def test_fake_enospc_while_closing_keeps_the_last_flush(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    bag = tmp_path / "bag"
+    w = _writer(bag)
+    for k in range(7):
+        w.write("/noise", k, _noise(100, k))
+    w.flush()
+    w.write("/noise", 7, _noise(100, 7))  # in memory only: lost with the failed close
+
+    def full(fd: int, data: bytes) -> int:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(bag_writer.os, "write", full)
+    with pytest.raises(bag_writer.BagWriteError, match="keeps the 7 messages"):
+        w.close()
+    monkeypatch.undo()
+    assert open_bag(bag).message_count == 7
+
+
+def test_a_real_full_disk_leaves_a_valid_bag(small_disk: Path) -> None:
+    bag = small_disk / "bag"
+    w = _writer(bag)
+    k = 0
+    with pytest.raises(bag_writer.BagWriteError, match="No space left on device"):
+        while k < 10_000:
+            w.write("/noise", k, _noise(20_000, k))
+            k += 1
+            if k % 5 == 0:
+                w.flush()
+    w.close()
+    opened = open_bag(bag)
+    assert 0 < opened.message_count <= k and (bag / "bag_0.mcap").stat().st_size > 1_000_000
+    assert [m.log_time_ns for m in opened.messages("/noise")] == list(range(opened.message_count))
+    assert recover_bag(bag).already_valid
+
+
+def _unclosed_bag(bag: Path, messages: int, size: int) -> None:
+    """What a recorder killed mid-run leaves: flushed chunks, no footer, no metadata.yaml."""
+    w = _writer(bag)
+    for k in range(messages):
+        w.write("/noise", k, _noise(size, k))
+        if k % 5 == 4:
+            w.flush()
+    w.flush()
+    os.close(w._stream.fd)  # noqa: SLF001 (a kill: nothing more reaches the file)
+
+
+def test_recovery_twice_keeps_both_originals(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    _unclosed_bag(bag, 12, 500)
+    first = recover_bag(bag)
+    assert first.messages == 12 and first.damaged_copy.name == "bag_0.mcap.damaged"
+    original = first.damaged_copy.read_bytes()
+    assert recover_bag(bag).already_valid  # a second recovery of a valid bag does nothing
+    assert first.damaged_copy.read_bytes() == original
+    # The recovered bag damaged again (truncated, metadata lost): the first original stays.
+    data = (bag / "bag_0.mcap").read_bytes()
+    (bag / "bag_0.mcap").write_bytes(data[: len(data) - 40])
+    (bag / "metadata.yaml").unlink()
+    second = recover_bag(bag)
+    assert second.damaged_copy.name == "bag_0.mcap.damaged.1"
+    assert first.damaged_copy.read_bytes() == original
+    assert open_bag(bag).message_count == 12
+
+
+def test_an_empty_bag_file_is_not_sent_to_recovery(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(b"")
+    for action in (open_bag, recover_bag):
+        with pytest.raises(BagError, match="bag_0.mcap: empty file .*nothing to read or recover"):
+            action(bag)
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap"]
+
+
+def test_recovery_without_space_changes_nothing(small_disk: Path) -> None:
+    bag = small_disk / "bag"
+    _unclosed_bag(bag, 70, 20_000)  # ~1.4 MB of the 2 MB: no room for a recovered copy
+    before = (bag / "bag_0.mcap").read_bytes()
+    with pytest.raises(BagError, match=r"cannot write the recovered bag \(No space left on device.*"
+                                         r"bag_0.mcap is unchanged"):
+        recover_bag(bag)
+    assert (bag / "bag_0.mcap").read_bytes() == before
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap"]
+
+
+_FILLER = textwrap.dedent(
+    """
+    import base64, os, sys, time
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import String
+    name = sys.argv[1]
+    if name != "world":
+        print(f"[INFO] {name} ready", flush=True)
+        try:
+            while True:
+                time.sleep(0.05)
+        except KeyboardInterrupt:
+            sys.exit(0)
+    rclpy.init()
+    node = Node("world")
+    pub = node.create_publisher(String, "/filler", 10)
+    print("[INFO] world ready", flush=True)
+    try:
+        while True:
+            pub.publish(String(data=base64.b64encode(os.urandom(60000)).decode()))
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+    """
+)
+
+
+@pytest.mark.ros
+def test_disk_full_during_a_run_stops_it_cleanly(ros_env: dict, small_disk: Path, tmp_path: Path) -> None:
+    """The real recorder records into a 2 MB tmpfs until it is full; stand-ins for the other nodes,
+    the world floods /filler."""
+    from monitoring_bringup.launcher import MissionConfig, Mission, node_specs
+    from monitoring_bringup.processes import ChildSpec, StopTimeouts
+    from monitoring_bringup.run_params import RunSettings
+
+    script = tmp_path / "filler.py"
+    script.write_text(_FILLER)
+
+    def specs(cfg, params_path, bag_dir, status_path):  # noqa: ANN001, ANN202
+        real = node_specs(cfg, params_path, bag_dir, status_path)
+        return [real[0]] + [ChildSpec(s.name, [sys.executable, str(script), s.name], s.essential) for s in real[1:]]
+
+    settings = RunSettings(map_file="spiral", method="dynamic-ellipsoid", num_trackers=1, num_targets=2,
+                           duration_s=600.0, seed=1)
+    stream = io.StringIO()
+    cfg = MissionConfig(settings=settings, out_dir=small_disk / "run", score=True, animation=False,
+                        stop_timeouts=StopTimeouts(sigint_s=3.0, sigterm_s=2.0), spec_factory=specs,
+                        ready_timeout_s=60.0)
+    result = Mission(cfg, stream).run()
+    log = stream.getvalue()
+    stop = [line for line in log.splitlines() if line.startswith("[run] stopping")]
+    assert len(stop) == 1 and "No space left on device" in stop[0] and "bag_0.mcap" in stop[0], log
+    assert f"file system at {small_disk}, " in stop[0] and result.exit_code == 1 and not result.recovered, log
+    assert "Traceback" not in log
+    bag = open_bag(result.bag_dir)  # closed by the recorder itself, no recovery needed
+    assert bag.message_count > 0 and "/filler" in bag.topics
+    assert sorted(p.name for p in result.bag_dir.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+    assert recover_bag(result.bag_dir).already_valid
+    assert "score skipped" in log, log  # the stand-ins publish no targets: one line, no traceback

@@ -19,22 +19,23 @@ from .map_loading import CROP_MARGIN_M, load_map
 from .ros_main import run_node
 
 
+NODE_NAME = "map_node"
+# name -> (default, description); the launcher's preflight checks a run's params against these
+PARAMETERS: dict[str, tuple[object, str]] = {
+    "map_file": ("", "polygon map YAML/JSON, map_server YAML, or a shipped name"),
+    "lattice_spacing": (0.0, "seed lattice spacing d [m]; 0 = adapt to the map"),
+    "strict": (False, "reject messy polygons instead of repairing them"),
+    "crop_margin_m": (CROP_MARGIN_M, "map_server maps: crop to the free cells + this margin [m]; 0 = off"),
+}
+
+
 class MapNode(Node):
     def __init__(self, context: Context) -> None:
-        super().__init__("map_node", context=context)
-        map_file = self.declare_parameter(
-            "map_file", "", ParameterDescriptor(description="polygon map YAML/JSON, map_server YAML, or a shipped name")
-        ).value
-        spacing = self.declare_parameter(
-            "lattice_spacing", 0.0, ParameterDescriptor(description="seed lattice spacing d [m]; 0 = adapt to the map")
-        ).value
-        strict = self.declare_parameter(
-            "strict", False, ParameterDescriptor(description="reject messy polygons instead of repairing them")
-        ).value
-        crop = self.declare_parameter(
-            "crop_margin_m", CROP_MARGIN_M,
-            ParameterDescriptor(description="map_server maps: crop to the free cells + this margin [m]; 0 = off"),
-        ).value
+        super().__init__(NODE_NAME, context=context)
+        map_file, spacing, strict, crop = (
+            self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+            for name, (default, text) in PARAMETERS.items()
+        )
         if not map_file:
             raise ConfigError("map_node: parameter 'map_file' is required")
         if isinstance(spacing, bool) or not isinstance(spacing, (int, float)) or spacing < 0:

@@ -95,6 +95,8 @@ def resolve_bag_dir(path: Path | str) -> tuple[Path, Path]:
     """(bag directory, its .mcap file) for a bag dir, a run dir with `bag/`, or an .mcap path."""
     p = Path(path)
     if not p.exists():
+        if p.is_symlink():
+            raise BagError(f"{p}: broken symlink or symlink loop")
         raise BagError(f"{p}: no such file or directory")
     if p.is_file():
         if p.suffix != ".mcap":
@@ -110,6 +112,16 @@ def resolve_bag_dir(path: Path | str) -> tuple[Path, Path]:
     return p, files[0]
 
 
+def check_not_empty(mcap_path: Path) -> None:
+    """An empty .mcap holds nothing to read or recover: say so (recovery advice would not help)."""
+    try:
+        empty = mcap_path.stat().st_size == 0
+    except OSError as exc:
+        raise BagError(f"{mcap_path}: cannot read ({exc.strerror})") from None
+    if empty:
+        raise BagError(f"{mcap_path}: empty file (the recorder wrote nothing); nothing to read or recover")
+
+
 def read_metadata(bag_dir: Path) -> dict[str, Any]:
     path = bag_dir / METADATA_FILE
     if not path.is_file():
@@ -118,6 +130,8 @@ def read_metadata(bag_dir: Path) -> dict[str, Any]:
         doc = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise BagError(f"{path}: unreadable YAML ({exc.__class__.__name__})") from None
+    except UnicodeDecodeError:
+        raise BagError(f"{path}: not a text file (binary content)") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise BagError(f"{path}: no rosbag2_bagfile_information mapping")
@@ -173,6 +187,7 @@ def _read_mcap(mcap_path: Path) -> tuple[Header, dict[int, Schema], dict[int, Ch
 def open_bag(path: Path | str) -> Bag:
     """Read and validate a bag (see module docstring)."""
     bag_dir, mcap_path = resolve_bag_dir(path)
+    check_not_empty(mcap_path)
     info = read_metadata(bag_dir)
     header, schemas, channels, records = _read_mcap(mcap_path)
     if header.profile != "ros2":

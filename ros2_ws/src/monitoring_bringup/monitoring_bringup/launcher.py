@@ -16,8 +16,10 @@ tracker makes the exit code 1 unless `tolerate_lost`.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
+import re
 import signal
 import sys
 import time
@@ -42,6 +44,7 @@ STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # handled like Ctrl-C (SIGINT)
 MAP_GATE_PREFIX = "/recorder_gate"
 RUN_DIRS = ("bag", "logs", "score")  # what a run writes into its directory (--overwrite removes these only)
 RUN_FILES = ("params.yaml", "recorder_status.json", "recorder_status.json.tmp")
+NODE_LOG = re.compile(r"(recorder|map|coordinator|world|tracker_\d+)\.log")  # logs/ files a run writes
 
 
 @dataclass
@@ -56,6 +59,7 @@ class MissionConfig:
     score: bool = True
     animation: bool = True
     overwrite: bool = False  # replace a previous run in out_dir (only the files a run writes)
+    allow_unknown_params: bool = False  # unknown --params keys are a warning instead of an error
     stop_timeouts: StopTimeouts = field(default_factory=StopTimeouts)
     tolerate_lost: bool = False  # a tracker lost (crashed or hung) does not make the exit code non-zero
     # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
@@ -204,26 +208,46 @@ class Mission:
         self.say(f"{child.name} crashed (exit code {child.poll()}); last lines of {child.log_path}:\n{tail}")
 
     # -- set-up ------------------------------------------------------------------------------
-    def prepare(self) -> Path:
-        s = self.cfg.settings
-        s.validate()
-        from ellipsoid_map.map_loading import load_map
+    def check(self) -> dict[str, Any]:
+        """Every check of preflight (nothing written yet); returns the run's params YAML."""
+        from .preflight import check_run
 
-        load_map(s.map_file, strict=s.strict)  # a bad map is a one-line MapFileError here, not a crashed map node later
-        if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
-            if not self.cfg.overwrite:
-                raise ConfigError(f"{self.out}: already holds a run (bag/ exists); choose another --out or --overwrite")
-            self._remove_previous_run()
-        params = base_params(s)
+        params = base_params(self.cfg.settings)
+        source = "--params"
         if self.cfg.params_file is not None:
-            params = merge_params(params, read_user_params(self.cfg.params_file), str(self.cfg.params_file))
-        return write_params(self.out / "params.yaml", params)
+            source = str(self.cfg.params_file)
+            params = merge_params(params, read_user_params(self.cfg.params_file), source)
+        for note in check_run(self.cfg.settings, params, source, out_dir=self.out, overwrite=self.cfg.overwrite,
+                              run_entries=(*RUN_DIRS, *RUN_FILES), domain_id=self.cfg.domain_id,
+                              allow_unknown=self.cfg.allow_unknown_params):
+            self.say(note)
+        return params
+
+    def write_run_files(self, params: dict[str, Any]) -> Path:
+        """Replace a previous run (--overwrite, checked) and write params.yaml."""
+        try:
+            if self.bag_dir.exists() and any(self.bag_dir.iterdir()):
+                self._remove_previous_run()
+            return write_params(self.out / "params.yaml", params)
+        except OSError as exc:
+            raise ConfigError(f"--out {self.out}: cannot write ({exc.strerror})") from None
+
+    def prepare(self) -> Path:
+        return self.write_run_files(self.check())
 
     def _remove_previous_run(self) -> None:
+        """Only what a run writes: user files anywhere in --out (logs/ included) stay."""
         import shutil
 
         for name in RUN_DIRS:
-            shutil.rmtree(self.out / name, ignore_errors=True)
+            if name == "logs":
+                for log in (self.out / name).glob("*.log"):
+                    if NODE_LOG.fullmatch(log.name):
+                        log.unlink()
+                with contextlib.suppress(OSError):
+                    (self.out / name).rmdir()  # only if empty
+            else:
+                shutil.rmtree(self.out / name, ignore_errors=True)
         for name in RUN_FILES:
             (self.out / name).unlink(missing_ok=True)
 
@@ -232,6 +256,8 @@ class Mission:
         """Report new crashes among `names`; return a stop reason if an essential one died
         or the recorder saw nodes of another run in our ROS domain."""
         status = read_status(self.status_path)
+        if status is not None and status.write_error:
+            return status.write_error
         if status is not None and status.foreign_nodes:
             return f"ROS domain shared with nodes of another run ({', '.join(status.foreign_nodes)})"
         for name in names:
@@ -280,8 +306,13 @@ class Mission:
             time.sleep(0.1)
 
     def run(self) -> MissionResult:
-        params_path = self.prepare()
-        lock = DomainLock(self.cfg.domain_id)
+        params = self.check()
+        lock = DomainLock(self.cfg.domain_id)  # a refused run (domain in use) has written nothing
+        try:
+            params_path = self.write_run_files(params)
+        except BaseException:
+            lock.release()
+            raise
         env = child_env(lock.domain_id)
         factory = self.cfg.spec_factory or node_specs
         specs = {s.name: s for s in factory(self.cfg, params_path, self.bag_dir, self.status_path)}
@@ -367,9 +398,16 @@ class Mission:
             self.say("no bag was written")
             return
         if not (self.bag_dir / "metadata.yaml").exists():
-            report = recover_bag(self.bag_dir)
+            try:
+                report = recover_bag(self.bag_dir)
+            except BagError as exc:  # e.g. no space for the recovered copy: the original is untouched
+                self.say(f"recorder did not close the bag and recovery failed: {exc}")
+                return
             result.recovered = True
             self.say(f"recorder did not close the bag: recovered {report.messages} messages")
+        status = read_status(self.status_path)
+        if status is not None and status.write_error and status.write_error != result.stop_reason:
+            self.say(status.write_error)  # the disk filled up while the recorder closed the bag
         try:
             bag = open_bag(self.bag_dir)
             self.say(f"bag {self.bag_dir}: {bag.message_count} messages on {len(bag.topics)} topics")

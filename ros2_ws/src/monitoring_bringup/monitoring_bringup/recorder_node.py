@@ -15,7 +15,9 @@ it reports nodes of another run in the same ROS domain (status file).
 
 from __future__ import annotations
 
+import contextlib
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
@@ -31,7 +33,7 @@ from rcl_interfaces.msg import Log, ParameterDescriptor
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 from ellipsoid_map.ros_main import run_node
 
-from .bag_writer import BagWriter
+from .bag_writer import BagWriter, BagWriteError
 from .contract import TopicSpec, contract_topics
 from .contract_qos import profile_of
 from .map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
@@ -42,6 +44,12 @@ from .recording import RecordingSession, write_status
 DEFAULT_EXCLUDED = ["/rosout", "/parameter_events"]  # wall-clock logs; not part of a run's data
 # rcl's /rosout publisher profile: reliable, transient-local (keep last 1000)
 ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# What RecorderNode declares (name -> default); the launcher's preflight checks params against it.
+PARAMETERS: dict[str, object] = {
+    "num_trackers": 0, "bag_path": "", "exclude_topics": DEFAULT_EXCLUDED, "subscription_depth": 1000,
+    "flush_period_s": 0.25, "drain_period_s": 0.02, "discovery_period_s": 0.5, "status_file": "",
+    "map_gate_prefix": "", "map_gate_timeout_s": 30.0, "expected_nodes": [""],
+}
 
 
 class RecorderNode(Node):
@@ -49,23 +57,23 @@ class RecorderNode(Node):
         super().__init__("recorder", context=context)
         self._stop_requested = stop_requested or threading.Event()
 
-        def declare(name: str, value: object, text: str) -> Parameter:
-            return self.declare_parameter(name, value, ParameterDescriptor(description=text))
+        def declare(name: str, text: str) -> Parameter:
+            return self.declare_parameter(name, PARAMETERS[name], ParameterDescriptor(description=text))
 
-        num_trackers = int(declare("num_trackers", 0, "trackers in the run (their topics are subscribed at start)").value)
-        bag_path = str(declare("bag_path", "", "bag directory to create (must not exist or be empty)").value)
+        num_trackers = int(declare("num_trackers", "trackers in the run (their topics are subscribed at start)").value)
+        bag_path = str(declare("bag_path", "bag directory to create (must not exist or be empty)").value)
         self._excluded = set(
-            declare("exclude_topics", DEFAULT_EXCLUDED, "topics never recorded").value  # type: ignore[arg-type]
+            declare("exclude_topics", "topics never recorded").value  # type: ignore[arg-type]
         )
-        self._depth = int(declare("subscription_depth", 1000, "reader history per topic").value)
-        flush_s = float(declare("flush_period_s", 0.25, "wall seconds between flushes to disk").value)
-        drain_s = float(declare("drain_period_s", 0.02, "wall seconds between takes of the received messages").value)
-        discovery_s = float(declare("discovery_period_s", 0.5, "wall seconds between topic polls").value)
-        status = str(declare("status_file", "", "JSON progress file (empty: none)").value)
-        gate_prefix = str(declare("map_gate_prefix", "", "republish /map/* under this prefix once every "
+        self._depth = int(declare("subscription_depth", "reader history per topic").value)
+        flush_s = float(declare("flush_period_s", "wall seconds between flushes to disk").value)
+        drain_s = float(declare("drain_period_s", "wall seconds between takes of the received messages").value)
+        discovery_s = float(declare("discovery_period_s", "wall seconds between topic polls").value)
+        status = str(declare("status_file", "JSON progress file (empty: none)").value)
+        gate_prefix = str(declare("map_gate_prefix", "republish /map/* under this prefix once every "
                                   "node has discovered the recorder (empty: off; see map_gate)").value)
-        gate_timeout_s = float(declare("map_gate_timeout_s", 30.0, "open the map gate after this anyway").value)
-        self._expected_nodes = set(declare("expected_nodes", [""], "full names of the run's nodes; any "
+        gate_timeout_s = float(declare("map_gate_timeout_s", "open the map gate after this anyway").value)
+        self._expected_nodes = set(declare("expected_nodes", "full names of the run's nodes; any "
                                            "other node in the domain is reported (['']: no check)").value) - {""}
         if not bag_path:
             raise ConfigError("recorder: parameter bag_path is empty (give -p bag_path:=DIR)")
@@ -144,7 +152,10 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, type_name: str, data: bytes) -> None:
         if self._closed:
             return
-        self._session.record(topic, type_name, data, lambda: self._offered_profiles(topic))
+        try:
+            self._session.record(topic, type_name, data, lambda: self._offered_profiles(topic))
+        except BagWriteError as exc:
+            self._write_failed(exc)
         if self._gate is not None:
             self._gate.hold(topic, data)
 
@@ -206,20 +217,40 @@ class RecorderNode(Node):
             raise KeyboardInterrupt  # leave spin between callbacks; run_node then closes the bag
         if self._closed:
             return
-        self._session.flush()
+        try:
+            self._session.flush()
+        except BagWriteError as exc:
+            self._write_failed(exc)
         if self._status_path is not None:
-            write_status(self._status_path, self._session.status)
+            with contextlib.suppress(OSError):  # progress only; a full disk is handled by the bag writer
+                write_status(self._status_path, self._session.status)
+
+    def _write_failed(self, exc: BagWriteError) -> None:
+        """Disk full or I/O error: the writer closed the bag at its last flush; tell the launcher, stop."""
+        self._closed = True
+        self._session.status.write_error = str(exc)
+        if self._status_path is not None:
+            with contextlib.suppress(OSError):
+                write_status(self._status_path, self._session.status)
+        raise exc  # run_node prints it as one line and exits 2
 
     def close_bag(self) -> None:
         if self._closed:
             return
-        self._drain()  # what arrived since the last take
-        self._closed = True
-        for spec in self._contract.values():
-            if not self._session.writer.has_topic(spec.name):
-                # Listed with 0 messages (like rosbag2), so the bag shows every contract topic.
-                self._session.writer.add_topic(spec.name, spec.type_name, [profile_to_dict(profile_of(spec.qos_kind))])
-        info = self._session.close()
+        try:
+            self._drain()  # what arrived since the last take
+            self._closed = True
+            for spec in self._contract.values():
+                if not self._session.writer.has_topic(spec.name):
+                    # Listed with 0 messages (like rosbag2), so the bag shows every contract topic.
+                    self._session.writer.add_topic(spec.name, spec.type_name,
+                                                   [profile_to_dict(profile_of(spec.qos_kind))])
+            info = self._session.close()
+        except BagWriteError as exc:  # the disk filled up at the very end: the bag is closed at its last flush
+            with contextlib.suppress(BagWriteError):
+                self._write_failed(exc)
+            print(f"error: {exc}", file=sys.stderr, flush=True)
+            return
         if self._status_path is not None:
             write_status(self._status_path, self._session.status)
         print(
