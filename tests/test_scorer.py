@@ -108,7 +108,7 @@ def tracker_positions(k: int) -> list[tuple[float, float]]:
 
 
 def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int = 1,
-                  skip_topic: str | None = None, extra_targets_at: int | None = None) -> None:
+                  skip_topic: str | None = None, extra_targets_at: int | None = None, map_name: str = "box") -> None:
     omap = ObstacleMap("box", [[-5, 5], [-5, 5]], [OBSTACLE])
     w = BagWriter(bag_dir)
 
@@ -119,7 +119,7 @@ def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int 
             w.add_topic(topic, type_name, [profile_to_dict(profile)])  # type: ignore[arg-type]
         w.write(topic, tick * DT_NS, serialize_message(msg))
 
-    config = {"method": method, "seed": seed, "map": "box", "num_trackers": 2, "num_targets": 2, "dt_s": DT}
+    config = {"method": method, "seed": seed, "map": map_name, "num_trackers": 2, "num_targets": 2, "dt_s": DT}
     put("/run/config", "std_msgs/msg/String", qos.LATCHED, 0, world_msgs.encode_run_config(config))
     put("/map/obstacles", "visualization_msgs/msg/MarkerArray", qos.LATCHED, 0, map_msgs.encode_obstacles(omap))
     put("/map/ellipsoids", "visualization_msgs/msg/MarkerArray", qos.LATCHED, 0,
@@ -189,18 +189,22 @@ def test_outputs_json_table_and_pictures(run_bag: Path, tmp_path: Path) -> None:
         assert png.size[0] > 500
 
 
-def test_several_runs_give_a_per_method_summary(tmp_path: Path) -> None:
+def test_several_runs_give_a_per_map_and_method_summary(tmp_path: Path) -> None:
     bags = []
-    for k, method in enumerate(["static-ellipsoid", "static-ellipsoid", "dynamic-voronoi"]):
+    for k, method in enumerate(["static-ellipsoid", "static-ellipsoid", "dynamic-voronoi", "static-ellipsoid"]):
         bags.append(tmp_path / f"r{k}" / "bag")
-        write_run_bag(bags[-1], method=method, seed=k)
+        write_run_bag(bags[-1], method=method, seed=k, map_name="box" if k < 3 else "other")
     out = score_paths(bags, tmp_path / "summary", figures=False)
-    summary = json.loads(out.json_path.read_text())["by_method"]
-    assert summary["static-ellipsoid"]["runs"] == 2 and summary["dynamic-voronoi"]["runs"] == 1
-    assert summary["static-ellipsoid"]["age_max_s"]["std"] == 0.0  # same trajectories, other seeds
+    summary = json.loads(out.json_path.read_text())["by_map_method"]
+    map_name = out.scores[0].map
+    se, dv = summary[f"{map_name}/static-ellipsoid"], summary[f"{map_name}/dynamic-voronoi"]
+    assert se["runs"] == 2 and dv["runs"] == 1 and se["map"] == map_name
+    assert se["age_max_s"]["std"] == 0.0  # same trajectories, other seeds
+    assert summary["other/static-ellipsoid"]["runs"] == 1  # maps are not pooled
     assert method_summary(out.scores) == summary
     assert sorted(p.name for p in (tmp_path / "summary").iterdir() if p.is_dir()) == [
-        "000_static-ellipsoid_seed0", "001_static-ellipsoid_seed1", "002_dynamic-voronoi_seed2"]
+        "000_static-ellipsoid_seed0", "001_static-ellipsoid_seed1", "002_dynamic-voronoi_seed2",
+        "003_static-ellipsoid_seed3"]
 
 
 # ------------------------------------------------------------------ bad input

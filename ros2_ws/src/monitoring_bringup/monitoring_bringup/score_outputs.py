@@ -1,7 +1,7 @@
 """Score one or several runs and write JSON, tables and figures (what scripts/score_run.py does).
 
 One run  -> OUT/score.json, score.txt, trajectories.png, ages.png, boxplots.png, animation.gif
-Several  -> OUT/summary.json, summary.txt, boxplots.png, and OUT/<k>_<method>_seed<seed>/ per run.
+Several  -> OUT/summary.json, summary.txt (per map and method), boxplots.png, and OUT/<k>_<method>_seed<seed>/ per run.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def score_paths(
         scores.append(score)
     summary = method_summary(scores)
     table = runs_table(scores) + "\n" + summary_table(summary)
-    json_path = write_json(out / "summary.json", {"runs": [s.to_dict() for s in scores], "by_method": summary})
+    json_path = write_json(out / "summary.json", {"runs": [s.to_dict() for s in scores], "by_map_method": summary})
     (out / "summary.txt").write_text(table)
     if figures:
         made.append(metric_boxplots(scores, out / "boxplots.png"))

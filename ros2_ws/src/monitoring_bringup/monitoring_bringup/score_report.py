@@ -94,15 +94,15 @@ def run_table(score: RunScore) -> str:
 
 
 def summary_table(summary: dict[str, dict[str, Any]]) -> str:
-    head = f"{'method':<20}{'runs':>5}" + "".join(f"{name:>22}" for name in SUMMARY_METRICS)
-    lines = ["per-method summary over runs (mean ± std [min, max], s)", head]
-    for method, entry in summary.items():
+    head = f"{'map/method':<30}{'runs':>5}" + "".join(f"{name:>22}" for name in SUMMARY_METRICS)
+    lines = ["per map and method summary over runs (mean ± std [min, max], s)", head]
+    for key, entry in summary.items():
         cells = "".join(
             f"{entry[n]['mean']:>8.2f} ±{entry[n]['std']:>5.2f} [{entry[n]['min']:.0f},{entry[n]['max']:.0f}]"
             .rjust(22)
             for n in SUMMARY_METRICS
         )
-        lines.append(f"{method:<20}{entry['runs']:>5}{cells}")
+        lines.append(f"{key:<30}{entry['runs']:>5}{cells}")
     return "\n".join(lines) + "\n"
 
 

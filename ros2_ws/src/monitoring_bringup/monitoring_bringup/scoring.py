@@ -340,13 +340,14 @@ SUMMARY_METRICS = ("age_mean_s", "age_max_s", "gap_mean_s", "gap_max_s")
 
 
 def method_summary(scores: Sequence[RunScore]) -> dict[str, dict[str, Any]]:
-    """Per method: run count and mean / std / min / max over runs of each run-level metric."""
-    by_method: dict[str, list[RunScore]] = {}
+    """Per map and method ("map/method"): run count and mean / std / min / max over runs of each
+    run-level metric (maps are never pooled: their ages differ by map, not by method)."""
+    groups: dict[tuple[str, str], list[RunScore]] = {}
     for s in scores:
-        by_method.setdefault(s.method, []).append(s)
+        groups.setdefault((s.map, s.method), []).append(s)
     out: dict[str, dict[str, Any]] = {}
-    for method, runs in sorted(by_method.items()):
-        entry: dict[str, Any] = {"runs": len(runs), "seeds": [r.seed for r in runs]}
+    for (map_name, method), runs in sorted(groups.items()):
+        entry: dict[str, Any] = {"map": map_name, "method": method, "runs": len(runs), "seeds": [r.seed for r in runs]}
         for name in SUMMARY_METRICS:
             values = np.array([getattr(r.monitoring, name) for r in runs])
             entry[name] = {
@@ -357,5 +358,5 @@ def method_summary(scores: Sequence[RunScore]) -> dict[str, dict[str, Any]]:
             }
         entry["samples_inside_obstacles"] = sum(r.safety.samples_inside_obstacles for r in runs)
         entry["min_clearance_m"] = min(r.safety.min_clearance_m for r in runs)
-        out[method] = entry
+        out[f"{map_name}/{method}"] = entry
     return out
