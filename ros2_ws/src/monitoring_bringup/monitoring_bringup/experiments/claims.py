@@ -53,7 +53,8 @@ def judge(diff: PairedDifference | None) -> str:
     """Verdict on "a beats b" from the paired difference a - b."""
     if diff is None or diff.n < MIN_PAIRS or diff.p_value is None or diff.p_value >= ALPHA:
         return INCONCLUSIVE
-    return HOLDS if (diff.median or 0.0) < 0 or (diff.median == 0 and diff.a_lower > diff.b_lower) else FAILS
+    lower = diff.median < 0 or (diff.median == 0 and (diff.mean or 0.0) < 0)
+    return HOLDS if lower else FAILS
 
 
 def compare(values: Values, map_name: str, metric: str, better: str, worse: str) -> Comparison:
