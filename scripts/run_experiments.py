@@ -17,6 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from coordinator.visits import EXPERIMENT_VISIT_RULE, VISIT_RULES
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.experiments.executors import EXECUTORS, make_executor
 from monitoring_bringup.experiments.matrix import build_matrix, parse_seeds, resolve_maps, resolve_methods
@@ -33,6 +34,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=625.0, help="simulated seconds per run")
     p.add_argument("--trackers", type=int, default=4)
     p.add_argument("--targets", type=int, default=15)
+    p.add_argument("--visit-rule", default=EXPERIMENT_VISIT_RULE, choices=VISIT_RULES,
+                   help=f"which cone entries count as visits (default {EXPERIMENT_VISIT_RULE}: the paper's)")
+    p.add_argument("--fixed-tracker-starts", action="store_true",
+                   help="the same tracker starts for every seed (default: they vary with the seed)")
     p.add_argument("--params", type=Path, default=None, help="ROS params YAML for every run")
     p.add_argument("--out", type=Path, required=True, help="results directory (created; reused to resume)")
     p.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
@@ -52,9 +57,10 @@ def main(argv: list[str] | None = None) -> int:
         read_user_params(a.params)  # a bad file is reported now, not by every run
         params = str(a.params.resolve())
     specs = build_matrix(maps, methods, seeds, a.duration, num_trackers=a.trackers, num_targets=a.targets,
-                         params_file=params)
+                         params_file=params, visit_rule=a.visit_rule, fixed_tracker_starts=a.fixed_tracker_starts)
     parameters = {"maps": maps, "methods": methods, "seeds": seeds, "duration_s": a.duration,
-                  "trackers": a.trackers, "targets": a.targets, "params": params, "workers": a.workers,
+                  "trackers": a.trackers, "targets": a.targets, "params": params,
+                  "visit_rule": a.visit_rule, "fixed_tracker_starts": a.fixed_tracker_starts, "workers": a.workers,
                   "executor": a.executor, "scheduler": a.scheduler,
                   "work_dir": str(a.work_dir) if a.work_dir else None}
     executor = make_executor(a.executor, a.workers, a.scheduler)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launcher import MissionConfig, run_mission
+from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
 from monitoring_bringup.run_params import METHODS, RunSettings
 
 
@@ -29,6 +30,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", required=True, type=Path, help="run directory (created)")
     parser.add_argument("--realtime", action="store_true", help="advance at wall rate instead of lockstep")
+    parser.add_argument("--visit-rule", default=DEFAULT_VISIT_RULE, choices=VISIT_RULES,
+                        help="which viewing-cone entries count as visits (docs/coordinator.md)")
+    parser.add_argument("--fixed-tracker-starts", action="store_true",
+                        help="the same tracker starts for every seed (targets still vary with the seed)")
     parser.add_argument("--params", type=Path, default=None, help="ROS params YAML merged over the defaults")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
     parser.add_argument("--no-score", action="store_true", help="do not score the run at the end")
@@ -41,7 +46,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
     settings = RunSettings(map_file=a.map, method=a.method, num_trackers=a.trackers, num_targets=a.targets,
-                           duration_s=a.duration, seed=a.seed, realtime=a.realtime)
+                           duration_s=a.duration, seed=a.seed, realtime=a.realtime,
+                           visit_rule=a.visit_rule, fixed_tracker_starts=a.fixed_tracker_starts)
     cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
                         score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite)
     result = run_mission(cfg)

@@ -76,8 +76,14 @@ def test_params_yaml_shared_and_world_sections() -> None:
     shared = p["/**"]["ros__parameters"]
     assert shared == {"map_file": "jagged", "lattice_spacing": 1.0, "num_trackers": 2, "num_targets": 3,
                       "seed": 1, "method": "dynamic-ellipsoid", "duration_s": 5.0, "use_sim_time": True,
-                      "r_max_m": 2.0, "view_half_angle_deg": 30.0}
+                      "r_max_m": 2.0, "view_half_angle_deg": 30.0, "visit_rule": "any"}
     assert p["world"]["ros__parameters"]["realtime"] is True
+    assert "tracker_start_seed" not in p["world"]["ros__parameters"]
+    fixed = base_params(settings(visit_rule="current", fixed_tracker_starts=True))
+    assert fixed["/**"]["ros__parameters"]["visit_rule"] == "current"
+    assert fixed["world"]["ros__parameters"]["tracker_start_seed"] == 0
+    with pytest.raises(ConfigError, match="--visit-rule 'first': expected one of current, assigned, any"):
+        settings(visit_rule="first").validate()
     assert "coordinator" not in p  # realtime: the nodes' own (short) graces
     lockstep = base_params(settings())
     assert lockstep["coordinator"]["ros__parameters"]["odom_grace_s"] == LOCKSTEP_GRACE_S

@@ -108,7 +108,8 @@ def tracker_positions(k: int) -> list[tuple[float, float]]:
 
 
 def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int = 1,
-                  skip_topic: str | None = None, extra_targets_at: int | None = None, map_name: str = "box") -> None:
+                  skip_topic: str | None = None, extra_targets_at: int | None = None, map_name: str = "box",
+                  visit_rule: str | None = None, assignments: tuple[list[int], list[int]] = ([0], [1])) -> None:
     omap = ObstacleMap("box", [[-5, 5], [-5, 5]], [OBSTACLE])
     w = BagWriter(bag_dir)
 
@@ -120,6 +121,8 @@ def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int 
         w.write(topic, tick * DT_NS, serialize_message(msg))
 
     config = {"method": method, "seed": seed, "map": map_name, "num_trackers": 2, "num_targets": 2, "dt_s": DT}
+    if visit_rule is not None:
+        config["visit_rule"] = visit_rule
     put("/run/config", "std_msgs/msg/String", qos.LATCHED, 0, world_msgs.encode_run_config(config))
     put("/map/obstacles", "visualization_msgs/msg/MarkerArray", qos.LATCHED, 0, map_msgs.encode_obstacles(omap))
     put("/map/ellipsoids", "visualization_msgs/msg/MarkerArray", qos.LATCHED, 0,
@@ -134,7 +137,7 @@ def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int 
             put(f"/tracker_{i}/odom", "nav_msgs/msg/Odometry", qos.LOCKSTEP, k,
                 world_msgs.encode_odom(i, k, [x, y, 0.0, 0.0, 0.0]))
             put(f"/tracker_{i}/assignment", "std_msgs/msg/Int32MultiArray", qos.LOCKSTEP, k,
-                coordinator_msgs.encode_assignment(k, [i]))
+                coordinator_msgs.encode_assignment(k, assignments[i]))
         if k == extra_targets_at:  # a message of another run (3 targets) in the same domain
             put("/targets/poses", "geometry_msgs/msg/PoseArray", qos.LOCKSTEP, k,
                 world_msgs.encode_target_poses(k, np.zeros((3, 2)), np.zeros(3)))

@@ -22,7 +22,8 @@ from ellipsoid_map.errors import ConfigError
 from .assignment import Assigner, GraphLike, Method, PlannerLike, partition_for_drawing
 from .liveness import NEVER, live_mask, timeout_ticks
 from .visit_order import DEFAULT_W_STALENESS_MPS, SeenTimes, visit_order
-from .visits import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, detect_visits
+from .visits import (DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, DEFAULT_VISIT_RULE, check_visit_rule, counted_visits,
+                     detect_visits)
 
 DEFAULT_ODOM_TIMEOUT_S = 0.5
 
@@ -38,8 +39,10 @@ class CoordinatorConfig:
     r_max_m: float = DEFAULT_R_MAX_M
     view_half_angle_rad: float = DEFAULT_HALF_ANGLE_RAD
     odom_timeout_s: float = DEFAULT_ODOM_TIMEOUT_S
+    visit_rule: str = DEFAULT_VISIT_RULE
 
     def __post_init__(self) -> None:
+        check_visit_rule(self.visit_rule)
         checks = [
             ("num_trackers", self.num_trackers, self.num_trackers >= 1, "must be at least 1"),
             ("num_targets", self.num_targets, self.num_targets >= 0, "must not be negative"),
@@ -79,7 +82,7 @@ class TickResult:
     live: np.ndarray  # (N,) bool
     owner_of_target: np.ndarray  # (M,) tracker index, -1 only if no tracker is live
     assignments: list[list[int]]  # per tracker: its targets in visit order (empty if not live)
-    visits: list[tuple[int, int]]  # (tracker, target) pairs in the viewing cone at this tick
+    visits: list[tuple[int, int]]  # (tracker, target) pairs in the viewing cone at this tick that count (visit_rule)
 
 
 class CoordinatorCore:
@@ -89,6 +92,8 @@ class CoordinatorCore:
         self.assigner = Assigner(config.method, graph, planner, config.num_trackers, config.seed)
         self.seen = SeenTimes(config.num_targets)
         self.partition = partition_for_drawing(self.assigner.regions, len(graph.ellipsoids))
+        # the assignment each tracker follows while tick k is measured: the one computed at k-1
+        self._following: list[list[int]] = [[] for _ in range(config.num_trackers)]
 
     def step(
         self, tick: int, fixes: list[TrackerFix | None], target_xy: np.ndarray, eta_angles: np.ndarray
@@ -108,9 +113,10 @@ class CoordinatorCore:
         live = live_mask(last, tick, cfg.odom_timeout_ticks)
         fresh = last == tick
 
-        visits = detect_visits(
+        in_cone = detect_visits(
             tracker_xy, fresh, target_xy, eta_angles, cfg.r_max_m, cfg.view_half_angle_rad
         )
+        visits = counted_visits(in_cone, self._following, cfg.visit_rule)
         t_now = tick * cfg.dt_s
         self.seen.mark((j for _, j in visits), t_now)
 
@@ -123,4 +129,5 @@ class CoordinatorCore:
         for i in range(n):
             mine = np.flatnonzero(owners == i)
             assignments.append(visit_order(mine, dhat[i, mine], ages[mine], cfg.w_staleness_mps))
+        self._following = [list(a) for a in assignments]
         return TickResult(tick=tick, live=live, owner_of_target=owners, assignments=assignments, visits=visits)

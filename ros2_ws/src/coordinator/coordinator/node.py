@@ -36,6 +36,7 @@ from ellipsoid_map.ros_params import declare_checked
 from .assignment import Method
 from .core import CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
 from .liveness import NEVER, live_mask
+from .visits import DEFAULT_VISIT_RULE
 
 NODE_NAME = "coordinator"
 
@@ -48,6 +49,7 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "w_staleness_mps": (8.0, "staleness weight of the visit order h = D-hat - w (t_now - t_seen), m/s"),
     "r_max_m": (2.0, "viewing cone radius, m"),
     "view_half_angle_deg": (30.0, "viewing cone half opening angle, degrees"),
+    "visit_rule": (DEFAULT_VISIT_RULE, "which cone entries count: current | assigned | any (coordinator/visits.py)"),
     "odom_timeout_s": (0.5, "a tracker without odometry for longer than this (sim s) is not live"),
     "odom_grace_s": (0.2, "wall seconds to wait for the odometry of trackers live at the previous tick"),
 }
@@ -93,6 +95,7 @@ class CoordinatorNode(Node):
             r_max_m=float(values["r_max_m"]),
             view_half_angle_rad=math.radians(float(values["view_half_angle_deg"])),
             odom_timeout_s=float(values["odom_timeout_s"]),
+            visit_rule=str(values["visit_rule"]),
         )
         self._grace_s = float(values["odom_grace_s"])
         if not self._grace_s >= 0:

@@ -14,11 +14,45 @@ still counts.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from ellipsoid_map.errors import ConfigError
+
 DEFAULT_R_MAX_M = 2.0
 DEFAULT_HALF_ANGLE_RAD = math.pi / 6
+
+# Which cone entries count as a visit (paper Sec. V-C: a tracker's current target, the first of its
+# visit order). `current`: only that one; `assigned`: any target assigned to the tracker; `any`: any
+# tracker in any target's cone (the geometry alone). The coordinator marks t_seen and publishes
+# /coordinator/visits under the rule; the scorer rescores a bag under each (docs/coordinator.md).
+VISIT_RULES = ("current", "assigned", "any")
+DEFAULT_VISIT_RULE = "any"  # single runs; the experiment runner uses EXPERIMENT_VISIT_RULE
+EXPERIMENT_VISIT_RULE = "current"
+
+
+def check_visit_rule(rule: str) -> str:
+    if rule not in VISIT_RULES:
+        raise ConfigError(f"visit_rule {rule!r}: expected one of {', '.join(VISIT_RULES)}")
+    return rule
+
+
+def counts_as_visit(rule: str, target: int, following: Sequence[int]) -> bool:
+    """Whether a tracker in `target`'s cone visits it under `rule`; `following` = the targets of the
+    assignment the tracker is following, in visit order."""
+    if rule == "any":
+        return True
+    if rule == "current":
+        return len(following) > 0 and int(following[0]) == target
+    return target in following
+
+
+def counted_visits(pairs: Iterable[tuple[int, int]], following: Sequence[Sequence[int]],
+                   rule: str) -> list[tuple[int, int]]:
+    """The (tracker, target) pairs that count under `rule`; following[i] = tracker i's assignment."""
+    return [(i, j) for i, j in pairs if counts_as_visit(rule, j, following[i] if i < len(following) else ())]
+
 
 # Rounding slack for the closed boundary: ~1e3 ulps, far below anything physical.
 _REL_TOL = 1e-12

@@ -9,6 +9,7 @@ from typing import Any
 
 import yaml
 
+from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
 from ellipsoid_map.errors import ConfigError
 
 METHODS = ("dynamic-ellipsoid", "static-ellipsoid", "dynamic-voronoi", "static-voronoi")
@@ -25,8 +26,12 @@ class RunSettings:
     seed: int
     realtime: bool = False
     lattice_spacing: float = 1.0
+    visit_rule: str = DEFAULT_VISIT_RULE
+    fixed_tracker_starts: bool = False  # tracker starts from FIXED_TRACKER_START_SEED, not the run seed
 
     def validate(self) -> None:
+        if self.visit_rule not in VISIT_RULES:
+            raise ConfigError(f"--visit-rule {self.visit_rule!r}: expected one of {', '.join(VISIT_RULES)}")
         if self.method not in METHODS:
             raise ConfigError(f"--method {self.method!r}: expected one of {', '.join(METHODS)}")
         if self.num_trackers < 1:
@@ -46,7 +51,13 @@ LOCKSTEP_GRACE_S = 10.0
 TRACKER_SECTION = "/**/tracker_mpc"  # every tracker, whatever its /tracker_<i> namespace
 
 
+FIXED_TRACKER_START_SEED = 0
+
+
 def base_params(s: RunSettings) -> dict[str, Any]:
+    world: dict[str, Any] = {"realtime": bool(s.realtime)}
+    if s.fixed_tracker_starts:
+        world["tracker_start_seed"] = FIXED_TRACKER_START_SEED
     graces: dict[str, Any] = {}
     if not s.realtime:
         graces = {
@@ -67,9 +78,10 @@ def base_params(s: RunSettings) -> dict[str, Any]:
                 # viewing cone: read by the coordinator, recorded by the world in /run/config
                 "r_max_m": 2.0,
                 "view_half_angle_deg": 30.0,
+                "visit_rule": s.visit_rule,  # read by the coordinator, recorded by the world
             }
         },
-        "world": {"ros__parameters": {"realtime": bool(s.realtime)}},
+        "world": {"ros__parameters": world},
         **graces,
     }
 
@@ -95,7 +107,8 @@ def read_user_params(path: Path) -> dict[str, Any]:
 
 
 CLI_OWNED = {"map_file": "--map", "num_trackers": "--trackers", "num_targets": "--targets", "seed": "--seed",
-             "method": "--method", "duration_s": "--duration", "use_sim_time": "(always true)"}
+             "method": "--method", "duration_s": "--duration",
+             "visit_rule": "--visit-rule", "use_sim_time": "(always true)"}
 
 
 def merge_params(base: dict[str, Any], user: dict[str, Any], source: str = "--params") -> dict[str, Any]:

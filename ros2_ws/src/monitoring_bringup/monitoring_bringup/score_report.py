@@ -56,6 +56,8 @@ def run_table(score: RunScore) -> str:
         f"{m.visit_episodes:>8}{m.targets_never_visited:>7}",
         f"  {'recomputed':12}{_f(r.age_mean_s):>10}{_f(r.age_max_s):>10}{_f(r.gap_mean_s):>10}{_f(r.gap_max_s):>10}"
         f"{r.visit_episodes:>8}{r.targets_never_visited:>7}",
+        "  rescored by visit rule (recomputed; run's rule " + score.visit_rule + "): " + ", ".join(
+            f"{rule} age mean {_f(ms.age_mean_s)} max {_f(ms.age_max_s)}" for rule, ms in score.monitoring_by_rule.items()),
         f"  visit events: {v.topic_events} on the topic, {v.recomputed_events} recomputed from poses "
         f"(cone r {score.viewing_cone['r_max_m']:g} m, half angle {score.viewing_cone['half_angle_deg']:g} deg), "
         f"{v.matching} in both",

@@ -13,7 +13,8 @@ Monitoring metrics, per target and per run (all in simulated seconds):
             sampled age before it, so age_max_s <= gap_max_s <= age_max_s + dt.
   visits    visit episodes (maximal runs of visited ticks) and visited ticks.
 Visits come from /coordinator/visits (what the system acted on) and are recomputed
-from the recorded poses with coordinator.visits.in_viewing_cone (compared).
+from the recorded poses with coordinator.visits.in_viewing_cone under the run's visit rule
+(compared); `monitoring_by_rule` rescores the recomputed visits under each rule.
 Safety: tracker odometry samples outside the ellipsoid union, inside obstacles,
 minimum clearance.  MPC: solve-time statistics and fallbacks from /tracker_<i>/mpc_stats.
 """
@@ -28,10 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.visits import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
+from coordinator.visits import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, DEFAULT_VISIT_RULE, VISIT_RULES, in_viewing_cone
 from ellipsoid_map.ellipsoid import covered
 
 from .run_data import RunData
+from .visit_rules import events_under_rule, visit_rule_of
 
 STATUS_NAMES = {0: "ok", 1: "fallback_shifted", 2: "fallback_brake"}
 
@@ -295,10 +297,12 @@ class RunScore:
     missing_ticks: list[int]
     viewing_cone: dict[str, float]
     monitoring: MonitoringScore  # from /coordinator/visits
-    monitoring_recomputed: MonitoringScore  # from poses + in_viewing_cone
+    monitoring_recomputed: MonitoringScore  # from poses + in_viewing_cone, under the run's visit rule
     visits: VisitComparison
     safety: SafetyScore
     mpc: list[MpcScore] = field(default_factory=list)  # per tracker, then all together
+    visit_rule: str = DEFAULT_VISIT_RULE
+    monitoring_by_rule: dict[str, MonitoringScore] = field(default_factory=dict)  # recomputed, per rule
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -306,7 +310,10 @@ class RunScore:
 
 def score_run(run: RunData) -> RunScore:
     topic = {(v.tick, v.tracker, v.target) for v in run.visits_topic}
-    recomputed = recomputed_visits(run)
+    in_cone = recomputed_visits(run)
+    rule = visit_rule_of(run.config)
+    by_rule = {r: events_under_rule(in_cone, run.assignment, r) for r in VISIT_RULES}
+    recomputed = by_rule[rule]
     first, last = run.first_tick, run.last_tick
     per_tracker = [mpc_score(s, i) for i, s in enumerate(run.mpc_stats)]
     r_max, half = viewing_cone(run.config)
@@ -330,6 +337,9 @@ def score_run(run: RunData) -> RunScore:
         visits=compare_visits(topic, recomputed),
         safety=safety_score(run),
         mpc=[*per_tracker, combine_mpc(per_tracker, run.mpc_stats)],
+        visit_rule=rule,
+        monitoring_by_rule={r: monitoring_score(visited_ticks_by_target(ev, run.num_targets), first, last, run.dt_s)
+                            for r, ev in by_rule.items()},
     )
 
 

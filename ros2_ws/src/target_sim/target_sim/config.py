@@ -38,6 +38,8 @@ class WorldConfig:
 
     eta_offsets_rad: desired viewing direction eta_m = heading_m + offset_m; empty -> 0 for all,
         one value -> the same offset for every target, else one per target.
+    tracker_start_seed: -1 -> random tracker starts drawn from `seed` (the default: they vary per run);
+        >= 0 -> from a generator of their own with this seed (the same starts for every run seed).
     tracker_initial_poses / target_initial_poses: empty -> random free positions from the seed,
         else one row per agent: trackers [x, y, theta] (v = omega = 0), targets [x, y, heading].
     """
@@ -52,6 +54,7 @@ class WorldConfig:
     eta_offsets_rad: tuple[float, ...] = ()
     tracker_initial_poses: tuple[tuple[float, ...], ...] = ()
     target_initial_poses: tuple[tuple[float, ...], ...] = ()
+    tracker_start_seed: int = -1  # >= 0: random tracker starts from this seed (fixed across runs), own generator
     targets: TargetMotionConfig = field(default_factory=TargetMotionConfig)
 
     def __post_init__(self) -> None:

@@ -77,9 +77,11 @@ PARAMS: tuple[Param, ...] = (
     # (set both under /** so the coordinator and the world agree).
     Param("r_max_m", 2.0, _DBL, "viewing cone radius (recorded in /run/config)"),
     Param("view_half_angle_deg", 30.0, _DBL, "viewing cone half opening angle, degrees (recorded in /run/config)"),
+    Param("visit_rule", "", _STR, "the coordinator's visit rule (recorded in /run/config; '' = its default)"),
     Param("eta_offsets_rad", None, _ARR, "eta = heading + offset: unset -> 0, one value -> all, or M"),
     Param("tracker_initial_poses", None, _ARR, "flat [x, y, theta] per tracker; unset -> random (seed)"),
     Param("target_initial_poses", None, _ARR, "flat [x, y, heading] per target; unset -> random (seed)"),
+    Param("tracker_start_seed", -1, _INT, "-1: random tracker starts from seed; >= 0: from this seed (fixed starts)"),
     Param("target_speed_mps", 0.3, _DBL, "constant target speed"),
     Param("target_heading_kp", 2.0, _DBL, "PD heading controller: proportional gain (1/s)"),
     Param("target_heading_kd", 0.1, _DBL, "PD heading controller: derivative gain"),
@@ -169,6 +171,7 @@ class WorldNode(Node):
                 "tracker_initial_poses", p["tracker_initial_poses"] or (), n
             ),
             target_initial_poses=poses_from_flat("target_initial_poses", p["target_initial_poses"] or (), m),
+            tracker_start_seed=int(p["tracker_start_seed"]),
             targets=TargetMotionConfig(
                 speed_mps=float(p["target_speed_mps"]),
                 heading_kp=float(p["target_heading_kp"]),

@@ -75,8 +75,9 @@ class World:
         self._main_component = max(planner.graph.components(), key=len)
 
         n, m = config.num_trackers, config.num_targets
-        tracker_poses = self._initial_poses("tracker_initial_poses", config.tracker_initial_poses, n)
-        target_poses = self._initial_poses("target_initial_poses", config.target_initial_poses, m)
+        tracker_rng = self._rng if config.tracker_start_seed < 0 else np.random.default_rng(config.tracker_start_seed)
+        tracker_poses = self._initial_poses("tracker_initial_poses", config.tracker_initial_poses, n, tracker_rng)
+        target_poses = self._initial_poses("target_initial_poses", config.target_initial_poses, m, self._rng)
         self._initial_tracker_poses = _frozen(tracker_poses)
         self._initial_target_poses = _frozen(target_poses)
 
@@ -105,7 +106,8 @@ class World:
         return cls(config, free_space.obstacle_map, free_space.planner)  # type: ignore[attr-defined]
 
     # -- initial state -------------------------------------------------------------------------
-    def _initial_poses(self, name: str, given: tuple[tuple[float, ...], ...], count: int) -> FloatArray:
+    def _initial_poses(self, name: str, given: tuple[tuple[float, ...], ...], count: int,
+                       rng: np.random.Generator) -> FloatArray:
         """(count, 3) [x, y, heading]: the given rows (checked free), else random free ones."""
         if given:
             poses = np.asarray(given, dtype=np.float64).reshape(count, 3)
@@ -116,15 +118,15 @@ class World:
                         f"out of bounds or inside an obstacle of map '{self._map.name}'"
                     )
             return poses
-        positions = np.array([self._random_start() for _ in range(count)]).reshape(count, 2)
-        headings = self._rng.uniform(-math.pi, math.pi, size=count)
+        positions = np.array([self._random_start(rng) for _ in range(count)]).reshape(count, 2)
+        headings = rng.uniform(-math.pi, math.pi, size=count)
         return np.column_stack([positions, headings])
 
-    def _random_start(self) -> FloatArray:
+    def _random_start(self, rng: np.random.Generator) -> FloatArray:
         """A free point with the initial clearance margin (from obstacles and bounds), inside an
         ellipsoid of the main graph component."""
         for _ in range(_MAX_INITIAL_DRAWS):
-            p = self._map.sample_free(self._rng, 1, margin=self._cfg.initial_margin_m)[0]
+            p = self._map.sample_free(rng, 1, margin=self._cfg.initial_margin_m)[0]
             if bounds_clearance(self._map, p) <= self._cfg.initial_margin_m:
                 continue
             if np.intersect1d(self._planner.containing(p), self._main_component).size:

@@ -9,5 +9,6 @@ coordinator:
     w_staleness_mps: 8.0          # visit order h = D-hat - w (t_now - t_seen); authors: 1 m per 0.125 s tick
     r_max_m: 2.0                  # viewing cone radius
     view_half_angle_deg: 30.0     # viewing cone half opening angle
+    visit_rule: any               # which cone entries count: current (paper) | assigned | any
     odom_timeout_s: 0.5           # sim seconds without odometry before a tracker is not live
     odom_grace_s: 0.2             # wall seconds to wait for odometry of trackers live at the previous tick

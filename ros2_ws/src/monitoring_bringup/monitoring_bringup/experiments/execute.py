@@ -69,6 +69,9 @@ def monitoring_metrics(score: dict[str, Any]) -> dict[str, Any]:
     m = score["monitoring"]
     out = {k: m[k] for k in ("age_mean_s", "age_max_s", "gap_mean_s", "gap_max_s", "visit_episodes",
                              "targets_never_visited")}
+    out["visit_rule"] = score.get("visit_rule")
+    out["by_rule"] = {rule: {k: ms[k] for k in ("age_mean_s", "age_max_s", "gap_mean_s", "gap_max_s")}
+                      for rule, ms in score.get("monitoring_by_rule", {}).items()}
     out["sim_duration_s"] = score.get("sim_duration_s")
     out["samples_inside_obstacles"] = score.get("safety", {}).get("samples_inside_obstacles")
     return out

@@ -17,6 +17,8 @@ world:
     view_distance_m: 1.0
     r_max_m: 2.0
     view_half_angle_deg: 30.0
+    visit_rule: ""               # the coordinator's visit rule, recorded in /run/config ("" = its default)
+    tracker_start_seed: -1       # -1: tracker starts from seed; >= 0: the same starts for every seed
     target_speed_mps: 0.3
     target_heading_kp: 2.0
     target_heading_kd: 0.1
