@@ -119,6 +119,10 @@ def test_report_from_a_matrix(tmp_path: Path) -> None:
     assert "## jagged" in text and "## spiral" in text and "Wilcoxon" in text and "seeds 0-7 (8)" in text
     # fake values: dynamic-ellipsoid < dynamic-voronoi < static-ellipsoid < static-voronoi on every seed
     assert "### Claim 1" in text and text.count("**holds**") == 2 and text.count("**does not hold**") == 1
+    # rescored per rule: dynamic-ellipsoid on jagged, seeds 0..7 -> base 10 + 0.1 * (seed % 7)
+    med = float(np.median([10.0 + 0.1 * (s % 7) for s in range(8)]))
+    row = next(line for line in text.splitlines() if line.startswith("| jagged | dynamic-ellipsoid | "))
+    assert row == f"| jagged | dynamic-ellipsoid | {med - 1:.2f} / {4 * med - 2:.2f} | {med:.2f} / {4 * med:.2f} |"
     assert write_report(tmp_path).read_text() == text  # deterministic
 
 

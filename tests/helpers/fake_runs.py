@@ -17,7 +17,10 @@ METHOD_OFFSET = {"dynamic-ellipsoid": 0.0, "dynamic-voronoi": 1.0, "static-ellip
 
 def fake_metrics(spec: dict[str, Any]) -> dict[str, Any]:
     base = 10.0 + METHOD_OFFSET.get(spec["method"], 5.0) + 0.1 * (spec["seed"] % 7)
-    return {"age_mean_s": base, "age_max_s": 4 * base, "gap_mean_s": base, "gap_max_s": 4 * base}
+    by_rule = {"current": {"age_mean_s": base, "age_max_s": 4 * base},
+               "any": {"age_mean_s": base - 1.0, "age_max_s": 4 * base - 2.0}}
+    return {"age_mean_s": base, "age_max_s": 4 * base, "gap_mean_s": base, "gap_max_s": 4 * base,
+            "visit_rule": "current", "by_rule": by_rule}
 
 
 def fake_run(spec: dict[str, Any], work_root: str) -> dict[str, Any]:

@@ -77,6 +77,33 @@ def paired_table(values: dict, map_name: str) -> list[str]:
     return lines
 
 
+def rules_table(records: Sequence[dict[str, Any]]) -> list[str]:
+    """Median over runs of the per-run mean / max age, rescored under each visit rule (from the bags)."""
+    cells: dict[tuple[str, str], dict[str, dict[str, list[float]]]] = {}
+    for rec in records:
+        by_rule = rec.get("metrics", {}).get("by_rule") if rec.get("status") == "ok" else None
+        for rule, m in (by_rule or {}).items():
+            entry = cells.setdefault((rec["spec"]["map_label"], rec["spec"]["method"]), {}).setdefault(rule, {})
+            for metric in METRIC_LABELS:
+                if m.get(metric) is not None:
+                    entry.setdefault(metric, []).append(float(m[metric]))
+    if not cells:
+        return []
+    rules = sorted({r for v in cells.values() for r in v})
+    lines = ["## Rescored under each visit rule", "",
+             "Median over runs of the per-run mean age / max age [s] when the recorded viewing-cone entries "
+             "are counted under each rule (the runs themselves used the rule in the settings above).", "",
+             "| map | method | " + " | ".join(rules) + " |", "|---|---|" + "---|" * len(rules)]
+    order = {m: k for k, m in enumerate(METHODS)}
+    for map_name, method in sorted(cells, key=lambda k: (k[0], order.get(k[1], len(order)), k[1])):
+        row = []
+        for rule in rules:
+            m = cells[(map_name, method)].get(rule, {})
+            row.append(" / ".join(f"{np.median(m[k]):.2f}" if m.get(k) else "-" for k in METRIC_LABELS))
+        lines.append(f"| {map_name} | {method} | " + " | ".join(row) + " |")
+    return lines + [""]
+
+
 def claims_section(claims: list[Claim]) -> list[str]:
     lines = []
     for k, claim in enumerate(claims, 1):
@@ -131,7 +158,8 @@ def write_report(out_dir: Path) -> Path:
         f"Source: `{out_dir}` ({len(records)} runs: {len(records) - len(failed)} ok, {len(failed)} failed); "
         f"commit(s) {', '.join(commits) or 'unknown'}; machines {', '.join(hosts)}.",
         f"Settings: duration {params.get('duration_s', '?')} s, {params.get('trackers', '?')} trackers, "
-        f"{params.get('targets', '?')} targets, seeds {_seed_text(params.get('seeds'))}.", "",
+        f"{params.get('targets', '?')} targets, seeds {_seed_text(params.get('seeds'))}, visit rule "
+        f"{params.get('visit_rule', '?')}, fixed tracker starts {params.get('fixed_tracker_starts', '?')}.", "",
         "Values are per run: the run's mean age (time since last visit, over all targets and ticks) and its "
         "max age. Intervals: 95 % percentile bootstrap "
         f"({BOOT_RESAMPLES} resamples, seed {BOOT_SEED}) of the median or mean over runs. Paired differences "
@@ -146,6 +174,7 @@ def write_report(out_dir: Path) -> Path:
     for metric, name in FIGURES.items():
         boxplot_figure(values, metric, out_dir / name)
         lines += [f"![{METRIC_LABELS[metric]}]({name})", ""]
+    lines += rules_table(records)
     lines += ["## The paper's claims (Sec. V-D)", "", *claims_section(paper_claims(values))]
     if failed:
         lines += ["## Failed runs", ""] + [f"- {r['id']}: {r.get('reason')} (log `{r.get('log')}`)" for r in failed]
