@@ -81,6 +81,9 @@ def execute_run(spec_dict: dict[str, Any], work_root: str, python: str = sys.exe
                 timeout_s: float | None = None) -> dict[str, Any]:
     """Run one mission into <work_root>/runs/<id>; return its record (never raises for a failed run)."""
     spec = RunSpec.from_dict(spec_dict)
+    if not RUN_MISSION.is_file():  # the package must be the repository's (editable) install
+        return {"id": spec.run_id, "spec": spec.to_dict(), "host": socket.gethostname(), "status": "failed",
+                "reason": f"{RUN_MISSION} not found (install the repository with scripts/env.sh)", "wall_s": 0.0}
     work = Path(work_root)
     run_dir = run_dir_of(work, spec)
     previous = _move_aside(run_dir, work, spec)

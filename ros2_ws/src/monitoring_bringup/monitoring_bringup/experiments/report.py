@@ -132,9 +132,14 @@ def boxplot_figure(values: dict, metric: str, path: Path) -> Path:
         methods = _ordered_methods(list(values[map_name]))
         data = [list(values[map_name][m].get(metric, {}).values()) for m in methods]
         ax.boxplot(data, tick_labels=[f"{m}\n(n={len(v)})" for m, v in zip(methods, data)])
+        for k_box, v in enumerate(data, 1):  # the runs themselves, spread sideways (deterministic)
+            ax.plot(k_box + np.linspace(-0.12, 0.12, len(v)) if len(v) > 1 else [k_box] * len(v), v, ".",
+                    color="0.35", markersize=3)
         ax.set_title(map_name)
         ax.set_ylabel(METRIC_LABELS[metric])
         ax.tick_params(axis="x", labelsize=6, rotation=20)
+    fig.suptitle(f"{'Fig. 5' if metric == 'age_mean_s' else 'Fig. 6'}: {METRIC_LABELS[metric]}, one value per run",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     return path
