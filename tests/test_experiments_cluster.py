@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from coordinator.visits import EXPERIMENT_VISIT_RULE
 from monitoring_bringup.experiments import store
 from monitoring_bringup.experiments.executors import make_executor
 from monitoring_bringup.experiments.matrix import build_matrix
@@ -23,7 +24,9 @@ def _comparable(rec: dict) -> dict:
 @pytest.mark.slow
 @pytest.mark.ros
 def test_dask_cluster_matches_the_local_executor(tmp_path: Path, ros_env: dict[str, str]) -> None:
-    specs = build_matrix({"jagged": "jagged"}, ["dynamic-ellipsoid", "static-voronoi"], [0, 1], 10.0)
+    # the paper's visit rule: the coordinator's t_seen then depends on the previous assignment too
+    specs = build_matrix({"jagged": "jagged"}, ["dynamic-ellipsoid", "static-voronoi"], [0, 1], 10.0,
+                         visit_rule=EXPERIMENT_VISIT_RULE)
     results = {}
     for name in ("local", "dask"):
         out = tmp_path / name
@@ -37,3 +40,5 @@ def test_dask_cluster_matches_the_local_executor(tmp_path: Path, ros_env: dict[s
         assert _comparable(other) == _comparable(rec), run_id
         assert Path(other["run_dir"]).is_relative_to(tmp_path / "dask")  # results came back to --out
         assert other["pid"] != rec["pid"]  # ran in a Dask worker process, not the driver
+        assert rec["score"]["visit_rule"] == "current" and set(rec["metrics"]["by_rule"]) == {
+            "current", "assigned", "any"}
