@@ -167,7 +167,8 @@ def write_report(out_dir: Path) -> Path:
         f"{params.get('visit_rule', '?')}, fixed tracker starts {params.get('fixed_tracker_starts', '?')}.", "",
         "Values are per run: the run's mean age (time since last visit, over all targets and ticks) and its "
         "max age (the paper's Fig. 5/6 plot the mean and max time between visits; per run the max age is "
-        "within one tick of the max gap; the mean age is time-weighted: sum of g^2 / (2 * run length) over the gaps g). Intervals: 95 % percentile bootstrap "
+        "within one tick of the max gap; the mean age is time-weighted: sum of g^2 / (2 * run length) "
+        "over the gaps g). Intervals: 95 % percentile bootstrap "
         f"({BOOT_RESAMPLES} resamples, seed {BOOT_SEED}) of the median or mean over runs. Paired differences "
         "use the seeds both methods ran (A - B; negative = A lower = better), two-sided Wilcoxon "
         f"signed-rank test. A comparison holds at p < {ALPHA} with the claimed sign, does not hold at "
