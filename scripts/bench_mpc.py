@@ -11,6 +11,11 @@ union, bound violations, obstacle hits) and fallbacks; then the bars of issue 3.
 
     python scripts/bench_mpc.py                       # writes docs/benchmarks/tracker_mpc.md
     python scripts/bench_mpc.py --runs 2 --no-write   # quick look
+    python scripts/bench_mpc.py --second-target --out docs/benchmarks/tracker_mpc_second_target.md
+
+--second-target gives every run a second target (the next pair's goal; the paper's l^2 after h_t,
+on in every configuration that has it) and adds `default-first-only`, the default with the
+second-target term switched off, so the term's cost shows against the same runs.
 """
 
 from __future__ import annotations
@@ -72,11 +77,18 @@ class RunResult:
     ellipsoids_used: int = 0
 
 
-def run_one(ctl: TrackerController, fs: FreeSpace, pair, max_ticks: int) -> RunResult:
+FIRST_ONLY = "default-first-only"
+
+
+def run_one(ctl: TrackerController, fs: FreeSpace, pair, max_ticks: int, second=None) -> RunResult:
     start, goal, heading, eta = pair
     ctl.reset()
     before = dict(ctl.fallbacks_by_cause)
-    log = run_closed_loop(ctl, np.array([start[0], start[1], heading, 0.0, 0.0]), static_target(goal, eta),
+    targets = static_target(goal, eta)
+    if second is not None:
+        first, other = targets, static_target(second[1], second[3])
+        targets = lambda k: [*first(k), *other(k)]  # noqa: E731
+    log = run_closed_loop(ctl, np.array([start[0], start[1], heading, 0.0, 0.0]), targets,
                           max_ticks, stop_on_visit=True)
     states = np.array(log.states)
     return RunResult(
@@ -168,6 +180,10 @@ def report(results: dict, configs: dict, args: argparse.Namespace, command: str,
         "solve included); CPU = the solving thread's CPU time over the same span, which other processes on the "
         "machine do not inflate (the wall times do: their tails mostly measure the load).  Worst level: the largest (x-m)^T M (x-m) of any RK4 substep (10 per tick) in the "
         "better of the tick's two constraint ellipsoids (<= 1 is inside their union).",
+        *(["", "Second target (`--second-target`): every run also has a second static target, the next "
+            "pair's goal, as the second of the visit order; the configurations use the paper's l^2 term for it "
+            f"after h_t except `{FIRST_ONLY}`. A run still ends at the first target's viewing cone."]
+          if args.second_target else []),
         "",
         "Configurations:",
     ]
@@ -235,6 +251,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=2)
     parser.add_argument("--max-ticks", type=int, default=400)
     parser.add_argument("--extra", action="store_true", help="also the uncompiled and IPOPT-compiled variants")
+    parser.add_argument("--second-target", action="store_true",
+                        help="every run gets a second target; adds the default with that term off")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--no-write", action="store_true", help="print the report instead of writing it")
     args = parser.parse_args(argv)
@@ -244,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     configs = dict(CONFIGS)
     if args.extra:
         configs.update(EXTRA_CONFIGS)
+    if args.second_target:
+        configs[FIRST_ONLY] = ("the default with `second_target` off (l^2 = the first target again)", MpcConfig())
     started = time.monotonic()
     load_before = load()
     spaces = {}
@@ -255,11 +275,14 @@ def main(argv: list[str] | None = None) -> int:
     done = 0
     for map_name, fs in spaces.items():
         print(f"[bench] {map_name}: building the controllers (compiling on first use)", file=sys.stderr, flush=True)
-        controllers = {n: TrackerController(ControllerConfig(mpc=cfg), fs.planner) for n, (_, cfg) in configs.items()}
+        controllers = {n: TrackerController(ControllerConfig(mpc=cfg, second_target=n != FIRST_ONLY), fs.planner)
+                       for n, (_, cfg) in configs.items()}
         results[map_name] = {n: [] for n in configs}
-        for i, pair in enumerate(start_goal_pairs(fs, args.seed, args.runs)):
+        pairs = start_goal_pairs(fs, args.seed, args.runs)
+        for i, pair in enumerate(pairs):
+            second = pairs[(i + 1) % len(pairs)] if args.second_target and len(pairs) > 1 else None
             for name, ctl in controllers.items():
-                r = run_one(ctl, fs, pair, args.max_ticks)
+                r = run_one(ctl, fs, pair, args.max_ticks, second)
                 results[map_name][name].append(r)
                 done += 1
                 print(f"[bench] {done}/{total} {map_name} run {i} {name}: goal at tick {r.visit_tick}, "

@@ -238,3 +238,34 @@ def test_restore_undoes_a_discarded_step(spaces) -> None:
     np.testing.assert_array_equal(a.predicted_states, b.predicted_states)
     assert (a.stats.status, a.stats.iterations, a.stats.fallbacks_by_cause) == \
         (b.stats.status, b.stats.iterations, b.stats.fallbacks_by_cause)
+
+
+@pytest.mark.parametrize("near", [True, False])
+def test_second_target_shapes_the_plan_after_the_visit(spaces, nlp, near: bool) -> None:
+    """Paper Sec. V-C: l^1 (first target) before h_t, l^2 (second target) after; off -> the first only."""
+    import dataclasses
+
+    fs = spaces["jagged"]
+    ell = max(fs.graph.ellipsoids, key=lambda e: e.volume())  # the long corridor (30 m x 3 m)
+    lengths, rotation = ell.principal_axes()
+    u, half = rotation[:, int(np.argmax(lengths))], float(np.max(lengths))
+    goal = ell.center + 0.4 * half * u
+    eta = math.atan2(-u[1], -u[0])  # viewpoint towards the centre
+    start = ell.center - 0.2 * half * u
+    # near: the second target 3 m along the same corridor (its viewpoint cost); far: elsewhere on the map
+    # (the first waypoint of its route)
+    second = goal - 3.0 * u if near else start_goal_pairs(fs, seed=5, count=1)[0][1]
+    both = lambda k: [*static_target(goal, eta)(k), *static_target(second, eta + math.pi)(k)]  # noqa: E731
+    ends = {}
+    for on in (True, False):
+        cfg = dataclasses.replace(CONFIG, second_target=on)
+        ctl = TrackerController(cfg, fs.planner, nlp)
+        plans: list[np.ndarray] = []
+        log = run_closed_loop(ctl, np.array([*start, 0.0, 0.0, 0.0]), both, 400, stop_on_visit=True,
+                              on_tick=lambda _k, r: plans.append(r.predicted_states))
+        assert log.visit_tick is not None, f"first target not reached (second_target={on})"
+        assert_safe(log, fs)
+        ends[on] = np.linalg.norm(plans[-1][-1, :2] - second)
+    assert ends[True] < ends[False] - 0.2, ends  # the plan's tail heads for the second target
+    if near:
+        assert ends[True] < 1.5, ends  # ... to its viewpoint (1 m from it)

@@ -7,10 +7,13 @@ Every tick `TrackerController.step`:
    waypoint 1) and M_2 = E*[1] (waypoints 1 and 2) and the next two
    waypoints;
 2. picks the costs: the viewpoint cost when the target shares the tracker's
-   ellipsoid (a one-ellipsoid route), waypoint 1 then the viewpoint cost when
-   it is in the adjacent one (two ellipsoids), else waypoint 1 then
-   waypoint 2; no assignment -> hold (brake to rest inside the current
-   ellipsoid);
+   ellipsoid (a one-ellipsoid route) -- and from h_t on (the predicted visit)
+   the second target of the visit order, as the paper's l^2: its viewpoint
+   cost when its cone point is in the same ellipsoid and near, else the
+   first waypoint of its route (`second_target`, on by default) --
+   waypoint 1 then the viewpoint cost when it is in the adjacent one (two
+   ellipsoids), else waypoint 1 then waypoint 2; no assignment -> hold
+   (brake to rest inside the current ellipsoid);
 3. shifts the previous solution by one step (the warm start; a pursuit
    rollout instead when that is at rest, see `initial_guess`), computes h_t
    and h_e on it (`switching`), solves the parametric NLP;
@@ -82,6 +85,7 @@ class ControllerConfig:
     visit_half_angle_rad: float = math.pi / 6
     route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
     plan_match_tol_m: float = 0.3  # a shifted plan is reused only if it predicted the position this well
+    second_target: bool = True  # l^2 after h_t steers for the second target of the visit order (paper Sec. V-C)
     violation_tol: float = 1e-3  # largest bound/constraint violation accepted from a solve
     guess_substeps: int = 1  # RK4 substeps when extending or rolling out a guess (a guess need not be exact)
 
@@ -202,8 +206,9 @@ class TrackerController:
         unreachable = False
         setups: list[_Setup] = []
         if targets:
+            second = targets[1] if self.config.second_target and len(targets) > 1 else None
             try:
-                setups = self._target_setups(x, targets[0])
+                setups = self._target_setups(x, targets[0], second)
             except PlanningError as exc:
                 if not self._unreachable:
                     log.warning("tracker cannot reach its target, holding: %s", exc)
@@ -319,13 +324,14 @@ class TrackerController:
             return sol, "constraint_violation"
         return sol, None
 
-    def _target_setups(self, x: FloatArray, target: TargetObservation) -> list[_Setup]:
+    def _target_setups(self, x: FloatArray, target: TargetObservation,
+                       second: TargetObservation | None = None) -> list[_Setup]:
         """The setup of the chosen route, then (if any) of the alternative route to retry with."""
         previous = self._applied.ellipsoids if self._applied is not None and self._applied.mode != "hold" else None
         chosen, alternative = choose_route(self.planner, x[:2], self._route_goal(x[:2], target), previous,
                                            self.config.mpc.level_max, self.config.route_switch_margin_m)
         routes = [chosen] + ([alternative] if alternative is not None else [])
-        return [self._route_setup(r, target) for r in routes]
+        return [self._route_setup(r, target, second) for r in routes]
 
     def _route_goal(self, tracker_xy: FloatArray, target: TargetObservation) -> FloatArray:
         """Where the route leads: the point of the viewing cone nearest the desired viewpoint that lies in free
@@ -360,7 +366,7 @@ class TrackerController:
         pairs = sorted(((d, a) for d in radii for a in angles), key=lambda p: (abs(p[0] - r) + r * abs(p[1]), p))
         return np.asarray(pairs, dtype=np.float64)
 
-    def _route_setup(self, route: Route, tgt: TargetObservation) -> _Setup:
+    def _route_setup(self, route: Route, tgt: TargetObservation, second: TargetObservation | None = None) -> _Setup:
         seq, wps = route.ellipsoids, route.waypoints
         e1 = seq[0]
         e2 = seq[1] if len(seq) >= 2 else seq[0]
@@ -374,6 +380,10 @@ class TrackerController:
             return _Setup("waypoint", (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]),
                           angles, np.array([1.0, 1.0]), np.zeros(2), 0.0, np.stack([wp1, wp2]))
         if len(seq) == 1:
+            if second is not None:
+                setup = self._second_target_setup(e1, wp1, pos, etas, angles, viewpoint, second)
+                if setup is not None:
+                    return setup
             mode, w_wp, w_vp = "viewpoint", [0.0, 0.0], [1.0, 1.0]
             aims = viewpoint[None]
         elif len(seq) == 2:
@@ -384,6 +394,29 @@ class TrackerController:
             aims = np.stack([wp1, wp2])
         return _Setup(mode, (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]), angles,
                       np.array(w_wp), np.array(w_vp), 0.0, aims)
+
+    def _second_target_setup(self, e1: int, goal1: FloatArray, pos: FloatArray, etas: FloatArray,
+                             angles: FloatArray, viewpoint: FloatArray, second: TargetObservation) -> _Setup | None:
+        """Viewpoint mode with l^2 = the second target (None: it is unreachable, keep l^2 = l^1).
+
+        l^2 is the second target's viewpoint cost when its reachable cone point lies in the tracker's
+        ellipsoid within `viewpoint_range_m` of the first goal (the quartic cost stalls the solver from
+        further away), else the waypoint cost toward that cone point (same ellipsoid) or toward the
+        first waypoint of the route there.  The constraint stays the tracker's ellipsoid.
+        """
+        pos2, etas2, _ = predict_target(second.position, second.heading_rad, second.speed_mps, second.eta_rad,
+                                        self.n, self.dt)
+        goal2 = self._route_goal(goal1, second)
+        inside = self.planner.graph.ellipsoids[e1].level(goal2)[0] <= self.config.mpc.level_max
+        try:
+            near = inside and self.planner.distance(goal1, goal2) <= self.config.viewpoint_range_m
+            aim2 = goal2 if inside else self.planner.plan(goal1, goal2).waypoints[0]
+        except PlanningError:
+            return None
+        w_wp, w_vp = ([0.0, 0.0], [1.0, 1.0]) if near else ([0.0, 1.0], [1.0, 0.0])
+        aim_view = pos2[0] + self.config.mpc.view_distance_m * etas2[0] if near else aim2
+        return _Setup("viewpoint", (e1, e1), np.stack([goal1, aim2]), np.stack([pos, pos2]), np.stack([etas, etas2]),
+                      angles, np.array(w_wp), np.array(w_vp), 0.0, np.stack([viewpoint, aim_view]))
 
     def _hold_setup(self, x: FloatArray) -> _Setup:
         """Brake to rest: M_1 = the ellipsoid around the tracker that best holds its straight stopping point,

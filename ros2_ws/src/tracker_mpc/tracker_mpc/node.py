@@ -3,10 +3,11 @@
 Waits for the map (MapListener), builds the controller (the NLP, compiled on
 first use), logs "tracker_<i> ready", then subscribes to its odom and
 assignment and to /targets/poses and /targets/viewpoints.  Once odom k,
-poses k and viewpoints k are in, tick k is solved for the first target of the
-assignment before k (speculatively: the controller steers for the first
-target only); it is answered when assignment k is in (the speculative result
-if the first target is the same, else a new solve) or after
+poses k and viewpoints k are in, tick k is solved for the first targets of the
+assignment before k (speculatively: the controller steers for the first two
+targets, or the first only with second_target off); it is answered when
+assignment k is in (the speculative result if those targets are the same,
+else a new solve) or after
 `assignment_grace_s` wall seconds with the newest assignment it has; it
 publishes cmd_accel, plan and mpc_stats stamped k.  Older ticks are ignored;
 a gap in the ticks (the world braked or lost this tracker) resets the warm
@@ -55,10 +56,10 @@ class _Targets:
 
 @dataclass
 class _Speculation:
-    """Tick k solved before assignment k arrived, for the first target of the assignment before it."""
+    """Tick k solved before assignment k arrived, for the first targets of the assignment before it."""
 
     tick: int
-    first: int | None
+    steered: tuple[int, ...]
     checkpoint: ControllerCheckpoint
     result: ControlResult | None
 
@@ -180,11 +181,11 @@ class TrackerMpcNode(Node):
         self._prepare(tick)
         ids = self._assignment_for(tick - 1)
         checkpoint = self._controller.checkpoint()  # type: ignore[union-attr]
-        self._speculation = _Speculation(tick, self._first_known(tick, ids), checkpoint, self._step(tick, ids))
+        self._speculation = _Speculation(tick, self._steered(tick, ids), checkpoint, self._step(tick, ids))
 
     def _solve(self, tick: int, ids: list[int]) -> None:
-        """Answer tick k with assignment ``ids``: the speculative result if it was solved for the same first
-        target (the controller uses no other), else undo it and solve again.
+        """Answer tick k with assignment ``ids``: the speculative result if it was solved for the same
+        steered targets (the controller uses no other), else undo it and solve again.
 
         Determinism: every tick is solved speculatively first, even when assignment k is already in, so
         the sequence of solves (and the solver's internal memory, which a solve changes) depends only on
@@ -194,11 +195,13 @@ class TrackerMpcNode(Node):
         assert self._controller is not None
         spec, self._speculation = self._speculation, None
         assert spec is not None and spec.tick == tick, "_try_solve speculates before it solves"
-        if spec.first == self._first_known(tick, ids):
+        steered = self._steered(tick, ids)
+        if spec.steered == steered:
             result = spec.result
         else:
             self._controller.restore(spec.checkpoint)
-            self._controller.nlp.renew_solver()
+            if spec.steered[:1] != steered[:1]:
+                self._controller.nlp.renew_solver()
             result = self._step(tick, ids)
         if result is None:
             self._publish_brake(tick, self._odom[tick])
@@ -220,9 +223,12 @@ class TrackerMpcNode(Node):
     def _known(self, tick: int, target_id: int) -> bool:
         return 0 <= target_id < len(self._poses[tick].positions) and target_id < len(self._etas[tick])
 
-    def _first_known(self, tick: int, ids: list[int]) -> int | None:
-        """The target the controller steers for (it uses only the first of its observations)."""
-        return next((t for t in ids if self._known(tick, t)), None)
+    def _steered(self, tick: int, ids: list[int]) -> tuple[int, ...]:
+        """The targets the controller steers for: the first two known ones (the first only without
+        second_target)."""
+        assert self._controller is not None
+        keep = 2 if self._controller.config.second_target else 1
+        return tuple(t for t in ids if self._known(tick, t))[:keep]
 
     def _step(self, tick: int, ids: list[int]) -> ControlResult | None:
         """One controller step for tick k with the assigned ``ids`` (None: it raised; brake)."""

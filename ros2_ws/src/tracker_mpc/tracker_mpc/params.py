@@ -56,6 +56,8 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("route_switch_margin_m", 1.0,
               "A fresh ellipsoid route replaces the current ellipsoid pair only if shorter by this (m)."),
     ParamSpec("plan_match_tol_m", 0.3, "A shifted previous plan is reused as fallback only within this of the state (m)."),
+    ParamSpec("second_target", True,
+              "After h_t (the predicted visit) steer for the second target of the visit order (paper's l^2)."),
     ParamSpec("weight_control_a", 0.1, "q(u): weight of a^2."),
     ParamSpec("weight_control_alpha", 0.1, "q(u): weight of alpha^2."),
     ParamSpec("weight_waypoint", 1.0, "Weight of the distance to the waypoint."),
@@ -165,6 +167,7 @@ def controller_config(values: Mapping[str, Any], dt_s: float) -> ControllerConfi
         visit_half_angle_rad=math.radians(p["view_half_angle_deg"]),
         route_switch_margin_m=p["route_switch_margin_m"],
         plan_match_tol_m=p["plan_match_tol_m"],
+        second_target=bool(p["second_target"]),
     )
 
 

@@ -41,6 +41,8 @@
     route_switch_margin_m: 1.0
     # A shifted previous plan is reused as fallback only within this of the state (m).
     plan_match_tol_m: 0.3
+    # After h_t (the predicted visit) steer for the second target of the visit order (paper's l^2).
+    second_target: true
     # q(u): weight of a^2.
     weight_control_a: 0.1
     # q(u): weight of alpha^2.
