@@ -43,6 +43,7 @@ from ellipsoid_map.ros_params import declare_checked
 from .assignment import Method
 from .core import CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
 from .liveness import NEVER, awaited_odometry
+from .visits import DEFAULT_VISIT_RULE
 
 NODE_NAME = "coordinator"
 
@@ -55,6 +56,7 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "w_staleness_mps": (8.0, "staleness weight of the visit order h = D-hat - w (t_now - t_seen), m/s"),
     "r_max_m": (2.0, "viewing cone radius, m"),
     "view_half_angle_deg": (30.0, "viewing cone half opening angle, degrees"),
+    "visit_rule": (DEFAULT_VISIT_RULE, "which cone entries count: current | assigned | any (coordinator/visits.py)"),
     "odom_timeout_s": (0.5, "a tracker without odometry for longer than this (sim s) is not live"),
     "odom_grace_s": (0.2, "wall seconds to wait for the odometry of trackers live at the previous tick"),
 }
@@ -73,6 +75,7 @@ def config_from_values(values: dict[str, object]) -> tuple[CoordinatorConfig, fl
         r_max_m=float(values["r_max_m"]),  # type: ignore[arg-type]
         view_half_angle_rad=math.radians(float(values["view_half_angle_deg"])),  # type: ignore[arg-type]
         odom_timeout_s=float(values["odom_timeout_s"]),  # type: ignore[arg-type]
+        visit_rule=str(values["visit_rule"]),
     )
     grace_s = float(values["odom_grace_s"])  # type: ignore[arg-type]
     if not grace_s >= 0:

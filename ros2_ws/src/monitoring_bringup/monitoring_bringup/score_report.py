@@ -57,6 +57,8 @@ def run_table(score: RunScore) -> str:
         f"{m.visit_episodes:>8}{m.targets_never_visited:>7}",
         f"  {'recomputed':12}{_f(r.age_mean_s):>10}{_f(r.age_max_s):>10}{_f(r.gap_mean_s):>10}{_f(r.gap_max_s):>10}"
         f"{r.visit_episodes:>8}{r.targets_never_visited:>7}",
+        "  rescored by visit rule (recomputed; run's rule " + score.visit_rule + "): " + ", ".join(
+            f"{rule} age mean {_f(ms.age_mean_s)} max {_f(ms.age_max_s)}" for rule, ms in score.monitoring_by_rule.items()),
         f"  visit events: {v.topic_events} on the topic, {v.recomputed_events} recomputed from poses "
         f"(cone r {score.viewing_cone['r_max_m']:g} m, half angle {score.viewing_cone['half_angle_deg']:g} deg), "
         f"{v.matching} in both",
@@ -104,15 +106,15 @@ def lost_lines(score: RunScore) -> list[str]:
 
 
 def summary_table(summary: dict[str, dict[str, Any]]) -> str:
-    head = f"{'method':<20}{'runs':>5}" + "".join(f"{name:>30}" for name in SUMMARY_METRICS)
-    lines = ["per-method summary over runs (mean ± std [min, max], s)", head]
-    for method, entry in summary.items():
+    head = f"{'map/method':<30}{'runs':>5}" + "".join(f"{name:>30}" for name in SUMMARY_METRICS)
+    lines = ["per map and method summary over runs (mean ± std [min, max], s)", head]
+    for key, entry in summary.items():
         cells = "".join(
             f"{entry[n]['mean']:>8.2f} ±{entry[n]['std']:>5.2f} [{entry[n]['min']:.2f}, {entry[n]['max']:.2f}]"
             .rjust(30)
             for n in SUMMARY_METRICS
         )
-        lines.append(f"{method:<20}{entry['runs']:>5}{cells}")
+        lines.append(f"{key:<30}{entry['runs']:>5}{cells}")
     return "\n".join(lines) + "\n"
 
 

@@ -113,9 +113,11 @@ class World:
         self.warning: str | None = None
         for rank, region in enumerate(regions):
             self._main_component = region
+            # fixed tracker starts (tracker_start_seed >= 0) come from their own generator, fresh per region
+            tracker_rng = self._rng if cfg.tracker_start_seed < 0 else np.random.default_rng(cfg.tracker_start_seed)
             try:
-                trackers = self._initial_poses("tracker_initial_poses", cfg.tracker_initial_poses, n)
-                targets = self._initial_poses("target_initial_poses", cfg.target_initial_poses, m)
+                trackers = self._initial_poses("tracker_initial_poses", cfg.tracker_initial_poses, n, tracker_rng)
+                targets = self._initial_poses("target_initial_poses", cfg.target_initial_poses, m, self._rng)
             except (PlanningError, DecompositionError):  # no room in this region
                 continue
             if len(regions) > 1:
@@ -131,7 +133,8 @@ class World:
             f"with clearance {cfg.initial_margin_m} m ({len(regions)} region(s) tried)"
         )
 
-    def _initial_poses(self, name: str, given: tuple[tuple[float, ...], ...], count: int) -> FloatArray:
+    def _initial_poses(self, name: str, given: tuple[tuple[float, ...], ...], count: int,
+                       rng: np.random.Generator) -> FloatArray:
         """(count, 3) [x, y, heading]: the given rows (checked free), else random free ones."""
         if given:
             poses = np.asarray(given, dtype=np.float64).reshape(count, 3)
@@ -142,15 +145,15 @@ class World:
                         f"out of bounds or inside an obstacle of map '{self._map.name}'"
                     )
             return poses
-        positions = np.array([self._random_start() for _ in range(count)]).reshape(count, 2)
-        headings = self._rng.uniform(-math.pi, math.pi, size=count)
+        positions = np.array([self._random_start(rng) for _ in range(count)]).reshape(count, 2)
+        headings = rng.uniform(-math.pi, math.pi, size=count)
         return np.column_stack([positions, headings])
 
-    def _random_start(self) -> FloatArray:
+    def _random_start(self, rng: np.random.Generator) -> FloatArray:
         """A free point with the initial clearance margin (from obstacles and bounds), inside an
         ellipsoid of the region being filled (`_place_agents`)."""
         for _ in range(_MAX_INITIAL_DRAWS):
-            p = self._map.sample_free(self._rng, 1, margin=self._cfg.initial_margin_m)[0]
+            p = self._map.sample_free(rng, 1, margin=self._cfg.initial_margin_m)[0]
             if bounds_clearance(self._map, p) <= self._cfg.initial_margin_m:
                 continue
             if np.intersect1d(self._planner.containing(p), self._main_component).size:
