@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ellipsoid_map.cli import add_map_arguments, cli_main, load_map_arguments
 from ellipsoid_map.drawing import save_map_figure
+from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.map_loading import summarize_map
 
 

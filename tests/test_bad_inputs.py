@@ -61,7 +61,7 @@ def run_script(name: str, *args: str, env: dict[str, str] | None = None) -> subp
     ("params", "message"),
     [
         ('/**:\n  ros__parameters:\n    lattice_spacing: "x"\n', r"/\*\*\.lattice_spacing = 'x': expected a number"),
-        ("/**:\n  ros__parameters:\n    lattice_spacing: -1.0\n", "lattice_spacing -1.0: must be > 0"),
+        ("/**:\n  ros__parameters:\n    lattice_spacing: -1.0\n", "lattice_spacing -1.0: must be >= 0"),
         ("world:\n  ros__parameters:\n    target_speeed_mps: 0.3\n",
          "world.target_speeed_mps: unknown parameter; did you mean 'target_speed_mps'"),
         ("/**:\n  ros__parameters:\n    r_max: 2.0\n", r"/\*\*\.r_max: unknown parameter; did you mean 'r_max_m'"),
@@ -109,7 +109,7 @@ def test_good_parameters_pass(tmp_path: Path) -> None:
         ("box3d", "map 'box3d' is 3D; the world simulates 2D maps only"),
         ("", "--map is empty"),
         ("huge-radius", "no free space: the obstacles cover the whole bounds"),
-        ("tiny", "no free start point"),
+        ("tiny", "no free region has room for 2 tracker"),
         ("loop", "symlink loop"),
     ],
 )
@@ -128,11 +128,13 @@ def test_bad_maps_are_refused_before_start(tmp_path: Path, what: str, message: s
 
 
 def test_a_split_free_space_is_reported_by_the_launcher(tmp_path: Path) -> None:
-    m = mission(tmp_path)
+    two_rooms = tmp_path / "rooms.yaml"  # a wall across the whole map: two free regions
+    two_rooms.write_text("bounds: [[0, 12], [0, 6]]\nobstacles:\n  - [[5.8, 0], [6.2, 0], [6.2, 6], [5.8, 6]]\n")
+    m = mission(tmp_path, map_file=str(two_rooms))
     lines: list[str] = []
     m.say = lines.append  # type: ignore[method-assign]
     m.check()
-    assert any("free space is split into" in line for line in lines), lines
+    assert any("2 separate free regions" in line for line in lines), lines
 
 
 def test_run_settings_ranges(tmp_path: Path) -> None:

@@ -166,21 +166,6 @@ DRIVER = textwrap.dedent(
     import sys, time
     from pathlib import Path
     from monitoring_bringup.launcher import DomainLock
-import errno
-import io
-import os
-import sys
-import textwrap
-from pathlib import Path
-import pytest
-from rclpy.serialization import serialize_message
-from std_msgs.msg import String
-from monitoring_bringup import bag_writer
-from ellipsoid_map.codec import qos
-from ellipsoid_map.errors import BagError
-from monitoring_bringup.bag_reading import open_bag
-from monitoring_bringup.bag_recovery import recover_bag
-from monitoring_bringup.qos_yaml import profile_to_dict
     from monitoring_bringup.processes import ChildSpec, start_child
     tmp, behaviours = Path(sys.argv[1]), sys.argv[2:]
     lock = DomainLock()
