@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -203,12 +203,12 @@ class BagWriter:
         info = replace(self.info, topics=[replace(t) for t in self.info.topics])
         self._on_disk = (self._stream.tell(), info)
 
-    def _guarded(self, action: object) -> None:
+    def _guarded(self, action: Callable[[], object]) -> None:
         """Run a write; on an OSError close the bag at the last flush and raise BagWriteError."""
         if self.failed:
             raise BagWriteError(self.failed)
         try:
-            action()  # type: ignore[operator]
+            action()
         except OSError as exc:
             self._close_after_error(exc)
             raise BagWriteError(self.failed) from None
@@ -216,10 +216,14 @@ class BagWriter:
     def _close_after_error(self, exc: OSError) -> None:
         good, info = self._on_disk
         self._closed = True
+        disk = disk_of(self.bag_dir)  # before the reserve is freed
         self._reserve.unlink(missing_ok=True)  # room for the footer and metadata.yaml
         kept = f"the bag keeps the {info.message_count} messages flushed before"
         try:
             os.ftruncate(self._stream.fd, good)
+            if good == 0:  # not even the header is on disk
+                kept = "nothing was written"
+                return
             end = RecordBuilder()
             Metadata("rosbag2", {"serialized_metadata": dump_inner(info, None)}).write(end)
             DataEnd(0).write(end)  # 0: no data-section CRC (the chunks carry their own)
@@ -231,4 +235,4 @@ class BagWriter:
                     f"scripts/recover_bag.py {self.bag_dir} once there is space")
         finally:
             self._stream.close()
-        self.failed = f"cannot write {self.mcap_path} ({exc.strerror}; {disk_of(self.bag_dir)}): recording stopped, {kept}"
+            self.failed = f"cannot write {self.mcap_path} ({exc.strerror}; {disk}): recording stopped, {kept}"
