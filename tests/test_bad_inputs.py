@@ -3,6 +3,7 @@ writes nothing, and never shows a traceback.  docs/reliability.md "Data and inpu
 
 from __future__ import annotations
 
+import io
 import os
 import subprocess
 import sys
@@ -32,7 +33,7 @@ def mission(tmp_path: Path, params: str | None = None, **over: object) -> Missio
         params_file.write_text(params)
     cfg = MissionConfig(settings=settings(**over), out_dir=cfg_over.pop("out_dir", tmp_path / "run"),
                         params_file=params_file, **cfg_over)  # type: ignore[arg-type]
-    return Mission(cfg, stream=open(os.devnull, "w"))  # noqa: SIM115
+    return Mission(cfg, stream=io.StringIO())
 
 
 def polygon_map(tmp_path: Path, bounds: float, radius: float = 0.0) -> str:
