@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -17,6 +16,7 @@ from .free_space import build_free_space
 from .map_listener import TOPIC_ELLIPSOIDS, TOPIC_GRAPH, TOPIC_OBSTACLES
 from .map_loading import load_map
 from .ros_main import run_node
+from .ros_params import declare_checked
 
 
 NODE_NAME = "map_node"
@@ -31,7 +31,7 @@ class MapNode(Node):
     def __init__(self, context: Context) -> None:
         super().__init__(NODE_NAME, context=context)
         map_file, spacing = (
-            self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+            declare_checked(self, name, default, text, is_float=isinstance(default, float))
             for name, (default, text) in PARAMETERS.items()
         )
         if not map_file:

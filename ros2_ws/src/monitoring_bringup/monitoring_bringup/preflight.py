@@ -136,7 +136,7 @@ def run_nodes(num_trackers: int) -> list[NodeParams]:
     world = {p.name: _world_default(p) for p in WORLD_PARAMS}
     nodes = [
         NodeParams("/recorder", RECORDER_PARAMS, False),
-        NodeParams(f"/{MAP_NODE}", {n: d for n, (d, _) in MAP_PARAMS.items()}, False),
+        NodeParams(f"/{MAP_NODE}", {n: d for n, (d, _) in MAP_PARAMS.items()}, True),
         NodeParams(f"/{COORDINATOR}", coordinator, True),
         NodeParams(f"/{WORLD}", world, False),
     ]
