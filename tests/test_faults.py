@@ -34,6 +34,11 @@ def _noise(n: int, k: int) -> bytes:
     return _serialize(_String(data=base64.b64encode(_os.urandom(n)).decode() + str(k)))
 
 
+def _disk_full(fd: int, data: bytes) -> int:
+    """os.write on a full disk."""
+    raise OSError(_errno.ENOSPC, "No space left on device")
+
+
 def _writer(bag_dir: _Path) -> "_bag_writer.BagWriter":
     w = _bag_writer.BagWriter(bag_dir, chunk_bytes=64 * 1024)
     w.add_topic("/noise", "std_msgs/msg/String", [_profile_to_dict(_qos.RELIABLE)])
@@ -47,10 +52,7 @@ def test_fake_enospc_keeps_every_flushed_message(tmp_path: _Path, monkeypatch: _
         w.write("/noise", k, _noise(3000, k))
     w.flush()
 
-    def full(fd: int, data: bytes) -> int:
-        raise OSError(_errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(_bag_writer.os, "write", full)
+    monkeypatch.setattr(_bag_writer.os, "write", _disk_full)
     with _pytest.raises(_bag_writer.BagWriteError, match=r"cannot write .*bag_0.mcap \(No space left on device; "
                                                          r"file system at /.*, \d+ bytes free\).*keeps the 20"):
         for k in range(20, 200):
@@ -74,10 +76,7 @@ def test_fake_enospc_while_closing_keeps_the_last_flush(tmp_path: _Path, monkeyp
     w.flush()
     w.write("/noise", 7, _noise(100, 7))  # in memory only: lost with the failed close
 
-    def full(fd: int, data: bytes) -> int:
-        raise OSError(_errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(_bag_writer.os, "write", full)
+    monkeypatch.setattr(_bag_writer.os, "write", _disk_full)
     with _pytest.raises(_bag_writer.BagWriteError, match="keeps the 7 messages"):
         w.close()
     monkeypatch.undo()
