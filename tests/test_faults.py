@@ -45,13 +45,18 @@ def _writer(bag_dir: _Path) -> "_bag_writer.BagWriter":
     return w
 
 
+def _flushed(bag_dir: _Path, count: int, size: int) -> "_bag_writer.BagWriter":
+    """A writer with `count` messages of /noise (log times 0, 1, ...) flushed to disk."""
+    w = _writer(bag_dir)
+    for k in range(count):
+        w.write("/noise", k, _noise(size, k))
+    w.flush()
+    return w
+
+
 def test_fake_enospc_keeps_every_flushed_message(tmp_path: _Path, monkeypatch: _pytest.MonkeyPatch) -> None:
     bag = tmp_path / "bag"
-    w = _writer(bag)
-    for k in range(20):
-        w.write("/noise", k, _noise(3000, k))
-    w.flush()
-
+    w = _flushed(bag, 20, 3000)
     monkeypatch.setattr(_bag_writer.os, "write", _disk_full)
     with _pytest.raises(_bag_writer.BagWriteError, match=r"cannot write .*bag_0.mcap \(No space left on device; "
                                                          r"file system at /.*, \d+ bytes free\).*keeps the 20"):
@@ -70,12 +75,8 @@ def test_fake_enospc_keeps_every_flushed_message(tmp_path: _Path, monkeypatch: _
 
 def test_fake_enospc_while_closing_keeps_the_last_flush(tmp_path: _Path, monkeypatch: _pytest.MonkeyPatch) -> None:
     bag = tmp_path / "bag"
-    w = _writer(bag)
-    for k in range(7):
-        w.write("/noise", k, _noise(100, k))
-    w.flush()
+    w = _flushed(bag, 7, 100)
     w.write("/noise", 7, _noise(100, 7))  # in memory only: lost with the failed close
-
     monkeypatch.setattr(_bag_writer.os, "write", _disk_full)
     with _pytest.raises(_bag_writer.BagWriteError, match="keeps the 7 messages"):
         w.close()
