@@ -211,3 +211,22 @@ def test_disk_full_during_a_run_stops_it_cleanly(ros_env: dict, small_disk: _Pat
     assert sorted(p.name for p in result.bag_dir.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
     assert _recover_bag(result.bag_dir).already_valid
     assert "score skipped" in log, log  # the stand-ins publish no targets: one line, no traceback
+
+
+def test_the_recovery_advice_works(tmp_path: _Path) -> None:
+    """What score_run.py advises for an unclosed bag is a command that recovers it."""
+    import shlex
+    import subprocess
+
+    bag = tmp_path / "run" / "bag"
+    _unclosed_bag(bag, 10, 200)
+    scripts = _Path(__file__).resolve().parents[1] / "scripts"
+    res = subprocess.run([_sys.executable, str(scripts / "score_run.py"), str(bag.parent), "--no-figures"],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and "recover it with: python scripts/recover_bag.py" in res.stderr, res.stderr
+    advice = shlex.split(res.stderr.split("recover it with: ", 1)[1].strip())
+    assert advice[:2] == ["python", "scripts/recover_bag.py"]
+    res = subprocess.run([_sys.executable, str(scripts / "recover_bag.py"), *advice[2:]], capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 0 and "recovered 10 messages" in res.stdout, res.stderr
+    assert _open_bag(bag).message_count == 10
