@@ -429,23 +429,30 @@ def _noise(n: int, k: int) -> bytes:
     return serialize_message(String(data=base64.b64encode(os.urandom(n)).decode() + str(k)))
 
 
+def _disk_full(fd: int, data: bytes) -> int:
+    """os.write on a full disk."""
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
 def _writer(bag_dir: Path) -> "bag_writer.BagWriter":
     w = bag_writer.BagWriter(bag_dir, chunk_bytes=64 * 1024)
     w.add_topic("/noise", "std_msgs/msg/String", [profile_to_dict(qos.RELIABLE)])
     return w
 
 
+def _flushed(bag_dir: Path, count: int, size: int) -> "bag_writer.BagWriter":
+    """A writer with `count` messages of /noise (log times 0, 1, ...) flushed to disk."""
+    w = _writer(bag_dir)
+    for k in range(count):
+        w.write("/noise", k, _noise(size, k))
+    w.flush()
+    return w
+
+
 def test_fake_enospc_keeps_every_flushed_message(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     bag = tmp_path / "bag"
-    w = _writer(bag)
-    for k in range(20):
-        w.write("/noise", k, _noise(3000, k))
-    w.flush()
-
-    def full(fd: int, data: bytes) -> int:
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(bag_writer.os, "write", full)
+    w = _flushed(bag, 20, 3000)
+    monkeypatch.setattr(bag_writer.os, "write", _disk_full)
     with pytest.raises(bag_writer.BagWriteError, match=r"cannot write .*bag_0.mcap \(No space left on device; "
                                                          r"file system at /.*, \d+ bytes free\).*keeps the 20"):
         for k in range(20, 200):
@@ -463,16 +470,9 @@ def test_fake_enospc_keeps_every_flushed_message(tmp_path: Path, monkeypatch: py
 
 def test_fake_enospc_while_closing_keeps_the_last_flush(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     bag = tmp_path / "bag"
-    w = _writer(bag)
-    for k in range(7):
-        w.write("/noise", k, _noise(100, k))
-    w.flush()
+    w = _flushed(bag, 7, 100)
     w.write("/noise", 7, _noise(100, 7))  # in memory only: lost with the failed close
-
-    def full(fd: int, data: bytes) -> int:
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(bag_writer.os, "write", full)
+    monkeypatch.setattr(bag_writer.os, "write", _disk_full)
     with pytest.raises(bag_writer.BagWriteError, match="keeps the 7 messages"):
         w.close()
     monkeypatch.undo()
@@ -606,3 +606,22 @@ def test_disk_full_during_a_run_stops_it_cleanly(ros_env: dict, small_disk: Path
     assert sorted(p.name for p in result.bag_dir.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
     assert recover_bag(result.bag_dir).already_valid
     assert "score skipped" in log, log  # the stand-ins publish no targets: one line, no traceback
+
+
+def test_the_recovery_advice_works(tmp_path: Path) -> None:
+    """What score_run.py advises for an unclosed bag is a command that recovers it."""
+    import shlex
+    import subprocess
+
+    bag = tmp_path / "run" / "bag"
+    _unclosed_bag(bag, 10, 200)
+    scripts = Path(__file__).resolve().parents[1] / "scripts"
+    res = subprocess.run([sys.executable, str(scripts / "score_run.py"), str(bag.parent), "--no-figures"],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and "recover it with: python scripts/recover_bag.py" in res.stderr, res.stderr
+    advice = shlex.split(res.stderr.split("recover it with: ", 1)[1].strip())
+    assert advice[:2] == ["python", "scripts/recover_bag.py"]
+    res = subprocess.run([sys.executable, str(scripts / "recover_bag.py"), *advice[2:]], capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 0 and "recovered 10 messages" in res.stdout, res.stderr
+    assert open_bag(bag).message_count == 10
