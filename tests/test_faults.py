@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from ellipsoid_map.codec import world_msgs
+from helpers.shm import participant_segments, remove_stale
 from ellipsoid_map.codec.sim_time import DT_NS
 from ellipsoid_map.errors import ConfigError
 from monitoring_bringup.bag_reading import open_bag
@@ -120,8 +121,12 @@ class Launcher:
 
 @pytest.fixture
 def cleanup(tmp_path: Path):  # noqa: ANN201
+    """tmp_path; afterwards no process of the test and no shared-memory segment of a node it killed is left."""
+    before = participant_segments()
     yield tmp_path
     kill_all(tmp_path)
+    time.sleep(0.5)
+    remove_stale(before)
 
 
 def assert_no_process_left(marker: Path) -> None:
@@ -228,6 +233,26 @@ def test_sighup_closes_the_recorders_bag(ros_env: dict[str, str], tmp_path: Path
     reader.join(timeout=5)
     assert any("closed bag" in ln for ln in lines), "".join(lines)
     assert (bag / "metadata.yaml").exists() and LIVE_TRACKERS in open_bag(bag).topics
+
+
+@pytest.mark.ros
+def test_sighup_stops_a_node_like_ctrl_c(ros_env: dict[str, str]) -> None:
+    """Every node (run_node) treats SIGHUP as SIGINT: a clean stop, exit 0, not death by the signal."""
+    from coordinator import DEFAULT_PARAMS_FILE
+
+    proc = subprocess.Popen([sys.executable, "-m", "coordinator.node", "--ros-args", "--params-file",
+                             str(DEFAULT_PARAMS_FILE)], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
+    reader.start()
+    try:
+        wait_for(lambda: any("waiting for the map" in ln for ln in lines), 60, "the coordinator", lambda: "".join(lines))
+        proc.send_signal(signal.SIGHUP)
+        assert proc.wait(timeout=20) == 0, "".join(lines)
+    finally:
+        proc.kill()
+    reader.join(timeout=5)
 
 
 # ------------------------------------------------------------------ kill the launcher: the whole system (slow)

@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 from ellipsoid_map.errors import ConfigError
+from helpers.shm import participant_segments, remove_stale
 from monitoring_bringup.bag_reading import open_bag
 from monitoring_bringup.launcher import DomainLock, MissionConfig, node_specs, run_mission
 from monitoring_bringup.processes import ChildSpec, StopTimeouts, group_alive, start_child, stop_children
@@ -269,8 +270,10 @@ def test_recorder_crash_stops_the_run_and_the_bag_is_recovered(ros_env: dict[str
 
     killer = threading.Thread(target=kill_recorder_mid_run, daemon=True)
     killer.start()
+    before = participant_segments()
     result = mission.run()
     killer.join()
+    remove_stale(before)  # the killed recorder's shared-memory segment
     log = stream.getvalue()
     assert result.crashed == ["recorder"] and result.stop_reason == "recorder crashed" and result.recovered, log
     assert "recorder crashed (exit code -9)" in log and "recovered" in log
