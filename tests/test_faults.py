@@ -214,24 +214,30 @@ def test_the_watchdog_kills_a_node_that_ignores_the_stop_signal(cleanup: Path) -
     assert "still running 1 s after the launcher died: killed" in (cleanup / "logs" / "c0.log").read_text()
 
 
-@pytest.mark.ros
-def test_sighup_closes_the_recorders_bag(ros_env: dict[str, str], tmp_path: Path) -> None:
-    """A node's terminal hangs up: it stops like Ctrl-C (the recorder closes its bag)."""
-    bag = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, "-m", "monitoring_bringup.recorder_node", "--ros-args", "-p",
-                             "num_trackers:=1", "-p", f"bag_path:={bag}"], env=ros_env, stdout=subprocess.PIPE,
+def _hang_up(argv: list[str], env: dict[str, str], started: str) -> str:
+    """Start a node, SIGHUP it once its output has `started`; assert it exits 0; returns its output."""
+    proc = subprocess.Popen([sys.executable, "-m", *argv], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
     reader.start()
     try:
-        wait_for(lambda: any("recorder ready" in ln for ln in lines), 60, "recorder ready", lambda: "".join(lines))
+        wait_for(lambda: any(started in ln for ln in lines), 60, started, lambda: "".join(lines))
         proc.send_signal(signal.SIGHUP)
         assert proc.wait(timeout=20) == 0, "".join(lines)
     finally:
         proc.kill()
     reader.join(timeout=5)
-    assert any("closed bag" in ln for ln in lines), "".join(lines)
+    return "".join(lines)
+
+
+@pytest.mark.ros
+def test_sighup_closes_the_recorders_bag(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """A node's terminal hangs up: it stops like Ctrl-C (the recorder closes its bag)."""
+    bag = tmp_path / "bag"
+    out = _hang_up(["monitoring_bringup.recorder_node", "--ros-args", "-p", "num_trackers:=1", "-p",
+                    f"bag_path:={bag}"], ros_env, "recorder ready")
+    assert "closed bag" in out, out
     assert (bag / "metadata.yaml").exists() and LIVE_TRACKERS in open_bag(bag).topics
 
 
@@ -240,19 +246,8 @@ def test_sighup_stops_a_node_like_ctrl_c(ros_env: dict[str, str]) -> None:
     """Every node (run_node) treats SIGHUP as SIGINT: a clean stop, exit 0, not death by the signal."""
     from coordinator import DEFAULT_PARAMS_FILE
 
-    proc = subprocess.Popen([sys.executable, "-m", "coordinator.node", "--ros-args", "--params-file",
-                             str(DEFAULT_PARAMS_FILE)], env=ros_env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
-    reader.start()
-    try:
-        wait_for(lambda: any("waiting for the map" in ln for ln in lines), 60, "the coordinator", lambda: "".join(lines))
-        proc.send_signal(signal.SIGHUP)
-        assert proc.wait(timeout=20) == 0, "".join(lines)
-    finally:
-        proc.kill()
-    reader.join(timeout=5)
+    _hang_up(["coordinator.node", "--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE)], ros_env,
+             "waiting for the map")
 
 
 # ------------------------------------------------------------------ kill the launcher: the whole system (slow)
