@@ -6,8 +6,10 @@ of free space by the union (fixed seed), graph components before (the pipeline
 before issue 10: whole image, spacing 1 m / 2 m in 3D, every touching pair an
 edge, no bridging) and
 after (bridged, MPC-usable edges only) against the free space's own regions,
-edges removed as unusable by the MPC, bridging seeds, and decomposition,
-bridging and graph wall seconds (best of --repeat).  Optional baseline on the
+edges removed as unusable by the MPC, bridging seeds, and wall seconds (best
+of --repeat) of the decomposition, of bridging (`connect`, which builds the
+final graph too; total = decomposition + bridging) and of one graph build
+alone on the final ellipsoids.  Optional baseline on the
 2D maps: the same IRIS loop with the MVIE solved by cvxpy + Clarabel.
 Writes a Markdown table (--out) for docs/benchmarks.md.
 
@@ -79,7 +81,7 @@ def measure(name: str, path: str, repeat: int, samples: int, baseline: bool) -> 
         t2 = time.perf_counter()
         final = build_graph(graph.ellipsoids, warn=False)  # the graph step alone, on the final ellipsoids
         t3 = time.perf_counter()
-        for key, dt in (("dec", t1 - t0), ("bridge", t2 - t1 - (t3 - t2)), ("graph", t3 - t2)):
+        for key, dt in (("dec", t1 - t0), ("bridge", t2 - t1), ("graph", t3 - t2)):
             best[key] = min(best[key], dt)
     # before issue 10: the whole image, spacing 1 m (2 m in 3D), every touching pair an edge, no bridging
     old_map = load_map(path, crop_margin_m=0)
@@ -120,8 +122,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{r['name']}: d {r['spacing']:.3f} m, {r['n_before']} -> {r['n']} ellipsoids, components "
                   f"{r['comps_before']} -> {r['comps']} (free regions {r['free']}), coverage {r['cov_before']:.3f} -> "
                   f"{r['coverage']:.3f}, unusable edges removed {r['unusable']}, bridging seeds {r['bridges']}, "
-                  f"dropped {r['dropped']}, decomposition {r['dec']:.3f} s, bridging {r['bridge']:.3f} s, "
-                  f"graph {r['graph']:.3f} s" + (f", baseline {r['base']:.2f} s" if r["base"] else ""), flush=True)
+                  f"dropped {r['dropped']}, decomposition {r['dec']:.3f} s, bridging + graph {r['bridge']:.3f} s, "
+                  f"(graph alone {r['graph']:.3f} s)" + (f", baseline {r['base']:.2f} s" if r["base"] else ""), flush=True)
     if args.out:
         lines = [
             f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
@@ -131,11 +133,11 @@ def main(argv: list[str] | None = None) -> int:
             "",
             "| map | dim | spacing m | ellipsoids before -> after | components before -> after | free regions "
             "| coverage before -> after | unusable edges removed | bridging seeds | dropped | decomposition s "
-            "| bridging s | graph s | total s |" + (" cvxpy baseline s |" if args.baseline else ""),
+            "| bridging + graph s | graph alone s | total s |" + (" cvxpy baseline s |" if args.baseline else ""),
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if args.baseline else ""),
         ]
         for r in rows:
-            total = r["dec"] + r["bridge"] + r["graph"]
+            total = r["dec"] + r["bridge"]
             base = (f" {r['base']:.2f} |" if r["base"] else " - |") if args.baseline else ""
             lines.append(
                 f"| {r['name']} | {r['dim']} | {r['spacing']:.3f} | {r['n_before']} -> {r['n']} | "
