@@ -261,10 +261,8 @@ def connect(
                 comps_in.setdefault(int(reg), set()).add(int(comp_of[j]))
         split = {reg for reg, comps in comps_in.items() if len(comps) > 1}
         # raster labels no ellipsoid reaches: their own regions, seeded at their widest cell
-        reached = np.unique(raster.labels[np.concatenate(covers)]) if covers else np.empty(0, np.int64)
-        empty_labels = np.setdiff1d(np.arange(raster.regions), reached)
         seeds: list[int] = []
-        for lab in empty_labels:
+        for lab in _unreached(raster, covers):
             cells = np.flatnonzero(raster.labels == lab)
             seeds.append(int(cells[np.argmax(raster.clearance[cells])]))
         if split:
@@ -296,7 +294,8 @@ def connect(
         for e in ells:
             loose[raster.cells_in(e, 1.0)] = True
         coverage = float(loose[free_cells].mean()) if free_cells.size else 1.0
-    free_components = len(set(region_of.tolist()) | set(_unreached(raster, covers)))
+    reached = {int(r) for r in region_of if r >= 0}
+    free_components = len(reached) + len(_unreached(raster, covers))
     report = ConnectReport(free_components, len(graph.components()), coverage, added, dropped, graph.unusable_edges)
     if dropped:
         report.warnings.append(
@@ -314,10 +313,10 @@ def connect(
     return graph, report
 
 
-def _unreached(raster: FreeRaster, covers: list[NDArray[np.int64]]) -> list[str]:
-    """Raster labels no ellipsoid covers (named, so they count as separate regions)."""
+def _unreached(raster: FreeRaster, covers: list[NDArray[np.int64]]) -> NDArray[np.int64]:
+    """Raster labels (regions) no ellipsoid covers."""
     reached = np.unique(raster.labels[np.concatenate(covers)]) if covers else np.empty(0, np.int64)
-    return [f"label{k}" for k in np.setdiff1d(np.arange(raster.regions), reached)]
+    return np.setdiff1d(np.arange(raster.regions), reached)
 
 
 def _split_places(raster: FreeRaster, graph: EllipsoidGraph, region_of: NDArray[np.int64]) -> str:
