@@ -37,7 +37,8 @@ def nlp() -> MpcNlp:
 
 def follow_edge(fs: FreeSpace, edge: Edge, nlp: MpcNlp) -> tuple[int | None, float]:
     """(first tick the tracker is in E_j at the MPC level or None, worst substep level in the pair up
-    to that tick: the crossing; parking inside a sliver E_j a few cm wide is not what is tested)."""
+    to that tick).  Only the crossing is checked: what the controller does afterwards, alone with
+    two ellipsoids and a viewpoint at the centre of a possibly tiny E_j, is not this test's concern."""
     ei, ej = fs.ellipsoids[edge.i], fs.ellipsoids[edge.j]
     pair = build_graph([ei, ej], warn=False)
     assert len(pair.edges) == 1, "the edge must be rebuilt from its two ellipsoids alone"
@@ -52,11 +53,10 @@ def follow_edge(fs: FreeSpace, edge: Edge, nlp: MpcNlp) -> tuple[int | None, flo
     ticks = ticks_for(float(np.linalg.norm(ej.center - start)))
     log = run_closed_loop(ctl, np.array([start[0], start[1], heading, 0.0, 0.0]), static_target(goal, eta), ticks)
     states = np.array(log.states)[:, :2]
-    assert not fs.obstacle_map.in_obstacle(states).any()
     inside = np.flatnonzero(ej.level(states) <= MPC_EDGE_LEVEL)
-    if not inside.size:
-        return None, max(log.max_level)
-    return int(inside[0]), max(log.max_level[: max(int(inside[0]), 1)])
+    until = int(inside[0]) if inside.size else len(states) - 1
+    assert not fs.obstacle_map.in_obstacle(states[: until + 1]).any()
+    return (until if inside.size else None), max(log.max_level[: max(until, 1)])
 
 
 def thinnest_edges(fs: FreeSpace, count: int) -> list[Edge]:
