@@ -170,7 +170,7 @@ def test_execute_run_reports_a_failed_mission_with_its_log(tmp_path: Path) -> No
     assert rec["status"] == "failed" and rec["exit_code"] == 2 and rec["reason"] == "run_mission exit 2"
     assert "bad_params.yaml" in Path(rec["log"]).read_text()
     again = execute_run(spec.to_dict(), str(tmp_path))  # the first attempt is moved aside, not deleted
-    assert Path(again["previous_attempt"], "launcher.log").read_text() == Path(rec["log"]).read_text()
+    assert Path(again["previous_attempt"], "logs", "launcher.log").read_text() == Path(rec["log"]).read_text()
 
 
 def test_bad_input_is_one_line_exit_2(tmp_path: Path) -> None:

@@ -306,10 +306,12 @@ class Mission:
             time.sleep(0.1)
 
     def run(self) -> MissionResult:
-        params = self.check()
-        lock = DomainLock(self.cfg.domain_id)  # a refused run (domain in use) has written nothing
+        from .preflight import check_domain_id
+
+        check_domain_id(self.cfg.domain_id)
+        lock = DomainLock(self.cfg.domain_id)  # first: a domain in use is the one line, and nothing is written
         try:
-            params_path = self.write_run_files(params)
+            params_path = self.write_run_files(self.check())
         except BaseException:
             lock.release()
             raise

@@ -12,11 +12,13 @@ so a value passes here exactly when the node accepts it (docs/reliability.md, "D
 
 from __future__ import annotations
 
+import contextlib
 import difflib
+import logging
 import math
 import os
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -260,7 +262,6 @@ def world_values(values: dict[str, dict[str, Any]]) -> dict[str, Any]:
 def check_map(settings: RunSettings, world: dict[str, Any], map_node: dict[str, Any]) -> list[str]:
     """Load the map, decompose it as the map node will, and place the agents as the world will."""
     from ellipsoid_map.free_space import build_free_space
-    from ellipsoid_map.graph import log as graph_log
     from ellipsoid_map.map_loading import CROP_MARGIN_M, load_map
     from target_sim.node import world_config
     from target_sim.world import World
@@ -272,17 +273,34 @@ def check_map(settings: RunSettings, world: dict[str, Any], map_node: dict[str, 
     if obstacle_map.dim != 2:
         raise ConfigError(f"--map {settings.map_file}: map '{obstacle_map.name}' is {obstacle_map.dim}D; "
                           "the world simulates 2D maps only (jagged, spiral, depot or a 2D map file)")
-    was_disabled, graph_log.disabled = graph_log.disabled, True  # reported below, once
-    try:
+    with collected_warnings("ellipsoid_map", "target_sim") as notes:  # shown as notes, not as log lines
         free_space = build_free_space(obstacle_map, float(settings.lattice_spacing) or None)
+        World.from_free_space(world_config(world), free_space)  # agents fit: same draws as the world
+    return list(dict.fromkeys(notes))
+
+
+@contextlib.contextmanager
+def collected_warnings(*loggers: str) -> Iterator[list[str]]:
+    """The warnings these loggers emit inside the block, as a list, instead of on the console."""
+    notes: list[str] = []
+
+    class Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            notes.append(record.getMessage())
+
+    handler = Collect(logging.WARNING)
+    saved = []
+    for name in loggers:
+        lg = logging.getLogger(name)
+        saved.append((lg, lg.propagate))
+        lg.addHandler(handler)
+        lg.propagate = False
+    try:
+        yield notes
     finally:
-        graph_log.disabled = was_disabled
-    warning = free_space.graph.connectivity_report().warning()
-    notes = [f"map {obstacle_map.name}: {warning} (the coordinator uses the largest)"] if warning else []
-    placed = World.from_free_space(world_config(world), free_space)  # agents fit: same draws as the world
-    if placed.warning:
-        notes.append(placed.warning)
-    return notes
+        for lg, propagate in saved:
+            lg.removeHandler(handler)
+            lg.propagate = propagate
 
 
 def check_run(settings: RunSettings, params: Mapping[str, Any], source: str, *, out_dir: Path,

@@ -24,7 +24,8 @@ from typing import Any
 from .matrix import RunSpec
 
 RUN_MISSION = Path(__file__).resolve().parents[5] / "scripts" / "run_mission.py"
-LAUNCHER_LOG = "launcher.log"  # stdout + stderr of run_mission.py, in the run directory
+LAUNCHER_LOG = "logs/launcher.log"  # stdout + stderr of run_mission.py, beside the node logs of the run
+# (logs/ is a run directory's own entry, so the launcher accepts the directory, and --overwrite keeps it)
 ATTEMPTS_DIR = "attempts"  # <work>/attempts/<run id>/attemptN: earlier attempts, kept for their logs
 
 
@@ -87,8 +88,8 @@ def execute_run(spec_dict: dict[str, Any], work_root: str, python: str = sys.exe
     work = Path(work_root)
     run_dir = run_dir_of(work, spec)
     previous = _move_aside(run_dir, work, spec)
-    run_dir.mkdir(parents=True)
     log = run_dir / LAUNCHER_LOG
+    log.parent.mkdir(parents=True)
     cmd = [python, str(RUN_MISSION), *spec.mission_args(), "--out", str(run_dir), "--overwrite", "--no-animation"]
     t0 = time.monotonic()
     record: dict[str, Any] = {"id": spec.run_id, "spec": spec.to_dict(), "host": socket.gethostname(),
