@@ -26,6 +26,7 @@ from tracker_mpc.controller import (
     STATUS_OK,
     STATUS_SHIFTED,
     ControllerConfig,
+    TargetObservation,
     TrackerController,
 )
 from tracker_mpc.nlp import MpcConfig, MpcNlp, NlpSolution
@@ -269,3 +270,36 @@ def test_second_target_shapes_the_plan_after_the_visit(spaces, nlp, near: bool) 
     assert ends[True] < ends[False] - 0.2, ends  # the plan's tail heads for the second target
     if near:
         assert ends[True] < 1.5, ends  # ... to its viewpoint (1 m from it)
+
+
+def test_small_far_ellipsoid_is_entered(nlp) -> None:
+    # a pursuit guess sweeps through a 0.3 x 0.17 m M_2 too fast to stop in it; its h_e is infeasible, so the
+    # controller solves with the horizon kept in M_1 instead of braking every tick (spiral edges (46, 106), (48, 100))
+    big = Ellipsoid.from_axes(np.array([0.0, 0.0]), np.array([5.5, 1.25]))
+    small = Ellipsoid.from_axes(np.array([5.6, 0.0]), np.array([0.32, 0.17]))
+    planner = Planner(build_graph([big, small], warn=False))
+    ctl = TrackerController(CONFIG, planner, nlp)
+    target = small.center - np.array([CONFIG.mpc.view_distance_m, 0.0])  # viewpoint = the small centre
+    log = run_closed_loop(ctl, np.array([-2.75, 0.0, 0.0, 0.0, 0.0]), static_target(target, 0.0), 80)
+    inside = np.flatnonzero(small.level(np.array(log.states)[:, :2]) <= 0.994)
+    assert inside.size, f"never entered the small ellipsoid (fallbacks {ctl.fallbacks_by_cause})"
+    assert sum(s.status == STATUS_OK for s in log.stats[: inside[0]]) >= 0.9 * inside[0]
+    assert max(log.max_level) <= 1.0 + 1e-9
+
+
+def test_viewpoint_out_of_reach_routes_to_a_reachable_cone_point(nlp) -> None:
+    # the target 0.5 m from the end of the free space with its viewpoint beyond it (a target at a wall):
+    # the controller drives to a reachable cone point by the waypoint cost and visits
+    room = Ellipsoid.from_axes(np.array([0.0, 0.0]), np.array([5.0, 3.0]))
+    planner = Planner(build_graph([room], warn=False))
+    ctl = TrackerController(CONFIG, planner, nlp)
+    target, eta = np.array([4.5, 0.0]), 0.3
+    setup = ctl._target_setups(np.array([1.5, 0.0, 0.0, 0.0, 0.0]), TargetObservation(target, 0.0, eta, 0.0))[0]
+    aim = setup.aims[-1]
+    assert setup.mode == "waypoint" and room.level(aim)[0] <= CONFIG.mpc.level_max
+    assert in_viewing_cone(aim, target, eta, CONFIG.visit_radius_m, CONFIG.visit_half_angle_rad)
+    ctl = TrackerController(CONFIG, planner, nlp)
+    log = run_closed_loop(ctl, np.array([1.5, 0.0, 0.0, 0.0, 0.0]), static_target(target, eta), 120,
+                          stop_on_visit=True)
+    assert log.visit_tick is not None, f"cone not reached (fallbacks {ctl.fallbacks_by_cause})"
+    assert ctl.fallbacks_total == 0 and max(log.max_level) <= 1.0 + 1e-9

@@ -226,6 +226,10 @@ class TrackerController:
             candidates = [(prm, h_t, h_e)]
             if kept:  # if holding the switch time fails, try the switch knot recomputed from positions
                 candidates.append(self._parameters(x, setup, start, False)[:3])
+            if setup.ellipsoids[0] != setup.ellipsoids[1] and h_e <= self.n:
+                # Last, keep the whole horizon in M_1 (feasible from inside it): a guess that sweeps through a
+                # small M_2 too fast to stop in it gives an h_e no plan can meet (knots h_e..N all in M_2).
+                candidates.append(self._parameters(x, setup, start, False, stay_in_first=True)[:3])
             for prm, h_t, h_e in candidates:
                 sol, why = self._solve(prm, start)
                 attempts += 1
@@ -328,10 +332,13 @@ class TrackerController:
                        second: TargetObservation | None = None) -> list[_Setup]:
         """The setup of the chosen route, then (if any) of the alternative route to retry with."""
         previous = self._applied.ellipsoids if self._applied is not None and self._applied.mode != "hold" else None
-        chosen, alternative = choose_route(self.planner, x[:2], self._route_goal(x[:2], target), previous,
+        goal = self._route_goal(x[:2], target)
+        chosen, alternative = choose_route(self.planner, x[:2], goal, previous,
                                            self.config.mpc.level_max, self.config.route_switch_margin_m)
         routes = [chosen] + ([alternative] if alternative is not None else [])
-        return [self._route_setup(r, target, second) for r in routes]
+        pos = np.asarray(target.position, dtype=np.float64)
+        detour = not (np.allclose(goal, pos + self._cone_offsets(target.eta_rad)[0]) or np.allclose(goal, pos))
+        return [self._route_setup(r, target, second, detour) for r in routes]
 
     def _route_goal(self, tracker_xy: FloatArray, target: TargetObservation) -> FloatArray:
         """Where the route leads: the point of the viewing cone nearest the desired viewpoint that lies in free
@@ -366,7 +373,12 @@ class TrackerController:
         pairs = sorted(((d, a) for d in radii for a in angles), key=lambda p: (abs(p[0] - r) + r * abs(p[1]), p))
         return np.asarray(pairs, dtype=np.float64)
 
-    def _route_setup(self, route: Route, tgt: TargetObservation, second: TargetObservation | None = None) -> _Setup:
+    def _route_setup(self, route: Route, tgt: TargetObservation, second: TargetObservation | None = None,
+                     cone_detour: bool = False) -> _Setup:
+        """Costs and constraints for ``route``.  ``cone_detour``: the route ends at another point of the
+        viewing cone because the desired viewpoint lies in no reachable ellipsoid (a target near a wall), so
+        the plan drives to that point by the waypoint cost (the viewpoint cost would pull it out of the
+        ellipsoids towards the unreachable viewpoint, against the constraint, and outside the cone)."""
         seq, wps = route.ellipsoids, route.waypoints
         e1 = seq[0]
         e2 = seq[1] if len(seq) >= 2 else seq[0]
@@ -374,7 +386,7 @@ class TrackerController:
         wp2 = wps[1] if len(wps) >= 2 else wps[0]
         pos, etas, angles = predict_target(tgt.position, tgt.heading_rad, tgt.speed_mps, tgt.eta_rad, self.n, self.dt)
         viewpoint = pos[0] + self.config.mpc.view_distance_m * etas[0]
-        if route.length > self.config.viewpoint_range_m:
+        if route.length > self.config.viewpoint_range_m or cone_detour:
             # Far from the target even if an ellipsoid is shared (long corridors): the quartic viewpoint cost
             # would dominate by orders of magnitude and stall the solver, so drive there by waypoints first.
             return _Setup("waypoint", (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]),
@@ -437,8 +449,8 @@ class TrackerController:
         return _Setup("hold", (e1, e2), here, np.tile(x[:2], (2, n, 1)), np.tile([1.0, 0.0], (2, n, 1)),
                       np.zeros(n), np.zeros(2), np.zeros(2), 1.0, x[None, :2].copy())
 
-    def _parameters(self, x: FloatArray, setup: _Setup, guess: Trajectory,
-                    keep_switch_time: bool) -> tuple[NlpParameters, int, int, bool]:
+    def _parameters(self, x: FloatArray, setup: _Setup, guess: Trajectory, keep_switch_time: bool,
+                    stay_in_first: bool = False) -> tuple[NlpParameters, int, int, bool]:
         """NLP parameters for ``setup``, h_t and h_e computed on the guess (the shifted previous plan), and
         whether h_e was held to the previous solution's switch time.
 
@@ -447,14 +459,15 @@ class TrackerController:
         earlier now, as the horizon moved on).  That solution put its knot h_e
         in both ellipsoids, so the switch time is feasible; recomputing it from
         positions alone lets a plan postpone reaching the lens forever (wait
-        at the start, arrive exactly at h_e, repeat).
+        at the start, arrive exactly at h_e, repeat).  With ``stay_in_first``
+        h_e = N + 1: the whole horizon keeps to ellipsoid 1.
         """
         ells = self.planner.graph.ellipsoids
         m1, m2 = ells[setup.ellipsoids[0]], ells[setup.ellipsoids[1]]
         same = setup.ellipsoids[0] == setup.ellipsoids[1]
         knots = guess.states[1:, :2]
         lmax = self.config.mpc.level_max
-        h_e = constraint_switch_index(knots, m1, m2, lmax, same)
+        h_e = self.n + 1 if stay_in_first else constraint_switch_index(knots, m1, m2, lmax, same)
         kept = False
         prev = self._applied
         if keep_switch_time and not same and prev is not None and prev.solved and prev.mode == setup.mode \
