@@ -26,6 +26,7 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from ellipsoid_map.codec import qos, world_msgs
+from helpers.processes import processes_of
 from helpers.shm import participant_segments, remove_stale
 from ellipsoid_map.codec.sim_time import DT_NS
 from ellipsoid_map.errors import BagError, ConfigError
@@ -51,17 +52,6 @@ def wait_for(cond: Callable[[], object], timeout_s: float, what: str, detail: Ca
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}\n{detail()}")
         time.sleep(0.1)
-
-
-def processes_of(marker: Path) -> list[tuple[int, str]]:
-    """(pid, command line) of every process whose command line names `marker` (the test itself excluded)."""
-    ps = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout.splitlines()
-    out = []
-    for line in ps:
-        pid, _, args = line.strip().partition(" ")
-        if str(marker) in args and int(pid) != os.getpid():
-            out.append((int(pid), args))
-    return out
 
 
 def pid_of(marker: Path, needle: str) -> int:

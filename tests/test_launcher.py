@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 from ellipsoid_map.errors import ConfigError
+from helpers.processes import processes_of
 from helpers.shm import participant_segments, remove_stale
 from monitoring_bringup.bag_reading import open_bag
 from monitoring_bringup.launcher import DomainLock, MissionConfig, node_specs, run_mission
@@ -218,9 +219,7 @@ def _mission(tmp_path: Path, behaviours: dict[str, str]) -> MissionConfig:
 
 
 def _stray(marker: Path) -> list[str]:
-    # -ww: full command lines (the tmp path is long); the marker is in /tmp/pytest-of-*/, so exclude by pid
-    ps = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout.splitlines()
-    return [line for line in ps if str(marker) in line and int(line.split()[0]) != os.getpid()]
+    return [args for _, args in processes_of(marker)]
 
 
 @pytest.mark.ros
