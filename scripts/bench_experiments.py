@@ -24,7 +24,7 @@ from monitoring_bringup.experiments.executors import LocalExecutor
 from monitoring_bringup.experiments.matrix import RunSpec
 from monitoring_bringup.experiments.runner import run_matrix
 from monitoring_bringup.experiments.store import load_results
-from monitoring_bringup.run_params import METHODS
+from monitoring_bringup.launch.run_params import METHODS
 
 
 @cli_main

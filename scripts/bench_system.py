@@ -27,9 +27,9 @@ from collections import defaultdict
 from pathlib import Path
 
 from ellipsoid_map.cli import cli_main
-from ellipsoid_map.codec.tracker_msgs import MpcStats
-from monitoring_bringup.launcher import Mission, MissionConfig
-from monitoring_bringup.run_params import RunSettings
+from monitoring_common.codec.tracker_msgs import MpcStats
+from monitoring_bringup.launch.launcher import Mission, MissionConfig
+from monitoring_bringup.launch.run_params import RunSettings
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 BAR_RTF = 5.0
@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     if not result.completed:
         print(f"run did not complete ({result.stop_reason}); logs in {out / 'logs'}", file=sys.stderr)
         return 1
-    from monitoring_bringup.run_data import load_run
+    from monitoring_bringup.analysis.run_data import load_run
 
     run = load_run(out, with_plans=False)
     wall = sampler.world_end - sampler.world_start

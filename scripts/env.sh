@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Sourced by scripts/demo.sh and scripts/test.sh: creates .venv on first use,
-# installs the pinned packages and the four ROS packages (editable), and is a
+# installs the pinned packages and the ROS packages (editable), and is a
 # no-op when nothing changed (a stamp holds the hash of everything it installs).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -17,7 +17,7 @@ if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.stamp" 2>/dev/null)" != "$wan
   echo "[env] setting up $VENV (first run or changed requirements)..." >&2
   [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.lock" 2> >(grep -v "is ignored: it is neither" >&2)
-  for pkg in ellipsoid_map tracker_mpc target_sim coordinator monitoring_bringup; do
+  for pkg in ellipsoid_map monitoring_common map_publisher tracker_mpc target_sim coordinator monitoring_bringup; do
     "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e "$ROOT/ros2_ws/src/$pkg" 2> >(grep -v "is ignored: it is neither" >&2)
   done
   echo "$want" > "$VENV/.stamp"

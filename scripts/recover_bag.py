@@ -14,7 +14,7 @@ import argparse
 import sys
 
 from ellipsoid_map.cli import cli_main
-from monitoring_bringup.bag_recovery import recover_bag
+from monitoring_bringup.bag.recovery import recover_bag
 
 
 @cli_main

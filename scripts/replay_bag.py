@@ -12,9 +12,9 @@ import argparse
 import sys
 
 from ellipsoid_map.cli import cli_main
-from monitoring_bringup.bag_reading import open_bag
-from monitoring_bringup.preflight import domain_id_from_env
-from monitoring_bringup.replay import parse_rate, plan_replay
+from monitoring_bringup.bag.reader import open_bag
+from monitoring_bringup.launch.preflight import domain_id_from_env
+from monitoring_bringup.record.replay import parse_rate, plan_replay
 
 
 @cli_main
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if args.topics:
         ros_args += ["-p", "topics:=[" + ",".join(f"'{t}'" for t in args.topics) + "]"]
-    from monitoring_bringup.replay_node import main as replay_main
+    from monitoring_bringup.record.replay_node import main as replay_main
 
     return replay_main(ros_args)
 

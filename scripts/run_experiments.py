@@ -22,7 +22,7 @@ from ellipsoid_map.cli import cli_main
 from monitoring_bringup.experiments.executors import EXECUTORS, make_executor
 from monitoring_bringup.experiments.matrix import build_matrix, parse_seeds, resolve_maps, resolve_methods
 from monitoring_bringup.experiments.runner import DEFAULT_WORKERS, run_matrix
-from monitoring_bringup.run_params import read_user_params
+from monitoring_bringup.launch.run_params import read_user_params
 
 
 @cli_main

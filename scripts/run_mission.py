@@ -17,8 +17,8 @@ from pathlib import Path
 
 from ellipsoid_map.cli import cli_main
 from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
-from monitoring_bringup.launcher import MissionConfig, MissionResult, run_mission
-from monitoring_bringup.run_params import METHODS, RunSettings
+from monitoring_bringup.launch.launcher import MissionConfig, MissionResult, run_mission
+from monitoring_bringup.launch.run_params import METHODS, RunSettings
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

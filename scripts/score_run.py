@@ -15,7 +15,7 @@ import argparse
 import sys
 
 from ellipsoid_map.cli import cli_main
-from monitoring_bringup.score_outputs import score_paths
+from monitoring_bringup.analysis.score_outputs import score_paths
 
 
 @cli_main

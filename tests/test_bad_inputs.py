@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError, MapFileError
-from monitoring_bringup.launcher import DomainLock, Mission, MissionConfig
-from monitoring_bringup.preflight import check_trackers, domain_id_from_env
-from monitoring_bringup.run_params import RunSettings, read_user_params
+from monitoring_bringup.launch.launcher import DomainLock, Mission, MissionConfig
+from monitoring_bringup.launch.preflight import check_trackers, domain_id_from_env
+from monitoring_bringup.launch.run_params import RunSettings, read_user_params
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPTS = REPO / "scripts"

@@ -1,4 +1,4 @@
-"""Round trips of ellipsoid_map.codec.coordinator_msgs (assignment, visit, partition)."""
+"""Round trips of monitoring_common.codec.coordinator_msgs (assignment, visit, partition)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from std_msgs.msg import Int32MultiArray
 
-from ellipsoid_map.codec.coordinator_msgs import (
+from monitoring_common.codec.coordinator_msgs import (
     VisitEvent,
     decode_assignment,
     decode_partition,

@@ -1,4 +1,4 @@
-"""Round trips of ellipsoid_map.codec.world_msgs (odom, cmd, target poses, viewpoints, run config)."""
+"""Round trips of monitoring_common.codec.world_msgs (odom, cmd, target poses, viewpoints, run config)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ellipsoid_map.codec import world_msgs as wm
-from ellipsoid_map.codec.sim_time import stamp_of_tick
+from monitoring_common.codec import world_msgs as wm
+from monitoring_common.codec.sim_time import stamp_of_tick
 from ellipsoid_map.errors import ConfigError
 
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)

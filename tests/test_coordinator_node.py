@@ -1,6 +1,6 @@
 """The `coordinator` node as a real process, fed by an in-test rclpy node (own Context).
 
-The feeder publishes the map (latched /map/* via ellipsoid_map.codec.map_msgs),
+The feeder publishes the map (latched /map/* via monitoring_common.codec.map_msgs),
 then plays the world's part of the lockstep: odometry, target poses and
 viewpoints per tick, and waits for the coordinator's assignments.
 """
@@ -27,9 +27,9 @@ from visualization_msgs.msg import MarkerArray
 from coordinator import DEFAULT_PARAMS_FILE
 from coordinator.assignment import Method, build_static_regions
 from helpers.node_process import NodeProcess, spin_until
-from ellipsoid_map.codec import map_msgs, qos
-from ellipsoid_map.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
-from ellipsoid_map.codec.world_msgs import (
+from monitoring_common.codec import map_msgs, qos
+from monitoring_common.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
+from monitoring_common.codec.world_msgs import (
     LIVE_TRACKERS_TOPIC,
     encode_live_trackers,
     encode_odom,

@@ -21,7 +21,7 @@ from monitoring_bringup.experiments.executors import LocalExecutor, make_executo
 from monitoring_bringup.experiments.matrix import (RunSpec, build_matrix, parse_seeds, resolve_maps,
                                                    resolve_methods)
 from monitoring_bringup.experiments.runner import run_matrix
-from monitoring_bringup.run_params import METHODS
+from monitoring_bringup.launch.run_params import METHODS
 
 REPO = Path(__file__).resolve().parents[1]
 RUN_EXPERIMENTS = REPO / "scripts" / "run_experiments.py"

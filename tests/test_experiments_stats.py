@@ -19,7 +19,7 @@ from monitoring_bringup.experiments.matrix import build_matrix
 from monitoring_bringup.experiments.report import collect_values, write_report
 from monitoring_bringup.experiments.runner import run_matrix
 from monitoring_bringup.experiments.stats import bootstrap_ci, paired_difference, wilcoxon_p
-from monitoring_bringup.run_params import METHODS
+from monitoring_bringup.launch.run_params import METHODS
 
 
 def test_bootstrap_ci_is_seeded_and_covers_the_median() -> None:

@@ -25,17 +25,17 @@ import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from ellipsoid_map.codec import qos, world_msgs
+from monitoring_common.codec import qos, world_msgs
 from helpers.processes import processes_of
 from helpers.shm import participant_segments, remove_stale
-from ellipsoid_map.codec.sim_time import DT_NS
+from monitoring_common.codec.sim_time import DT_NS
 from ellipsoid_map.errors import BagError, ConfigError
-from monitoring_bringup import bag_writer
-from monitoring_bringup.bag_reading import open_bag
-from monitoring_bringup.bag_recovery import recover_bag
-from monitoring_bringup.contract import LIVE_TRACKERS
-from monitoring_bringup.launcher import DomainLock
-from monitoring_bringup.qos_yaml import profile_to_dict
+from monitoring_bringup.bag import writer as bag_writer
+from monitoring_bringup.bag.reader import open_bag
+from monitoring_bringup.bag.recovery import recover_bag
+from monitoring_common.contract import LIVE_TRACKERS
+from monitoring_bringup.launch.launcher import DomainLock
+from monitoring_bringup.bag.qos_yaml import profile_to_dict
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = REPO / "scripts" / "run_mission.py"
@@ -149,7 +149,7 @@ STANDIN = textwrap.dedent(
     if "ignore-term" in behaviour:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if "watchdog" in behaviour:
-        from ellipsoid_map.supervision import watch_supervisor
+        from monitoring_common.supervision import watch_supervisor
         assert watch_supervisor(stop_s=1.0, poll_s=0.1) is not None
     print("ready", flush=True)
     time.sleep(120)
@@ -160,8 +160,8 @@ DRIVER = textwrap.dedent(
     """
     import sys, time
     from pathlib import Path
-    from monitoring_bringup.launcher import DomainLock
-    from monitoring_bringup.processes import ChildSpec, start_child
+    from monitoring_bringup.launch.launcher import DomainLock
+    from monitoring_bringup.launch.processes import ChildSpec, start_child
     tmp, behaviours = Path(sys.argv[1]), sys.argv[2:]
     lock = DomainLock()
     children = [start_child(ChildSpec(f"c{k}", [sys.executable, str(tmp / "standin.py"), b, str(tmp)]),
@@ -232,7 +232,7 @@ def _hang_up(argv: list[str], env: dict[str, str], started: str) -> str:
 def test_sighup_closes_the_recorders_bag(ros_env: dict[str, str], tmp_path: Path) -> None:
     """A node's terminal hangs up: it stops like Ctrl-C (the recorder closes its bag)."""
     bag = tmp_path / "bag"
-    out = _hang_up(["monitoring_bringup.recorder_node", "--ros-args", "-p", "num_trackers:=1", "-p",
+    out = _hang_up(["monitoring_bringup.record.recorder_node", "--ros-args", "-p", "num_trackers:=1", "-p",
                     f"bag_path:={bag}"], ros_env, "recorder ready")
     assert "closed bag" in out, out
     assert (bag / "metadata.yaml").exists() and LIVE_TRACKERS in open_bag(bag).topics
@@ -375,7 +375,7 @@ def test_an_essential_node_killed_stops_the_run(ros_env: dict[str, str], cleanup
     domain = run.domain()
     run.wait_sim(2.0)
     needle = {"coordinator": "coordinator.node", "world": "target_sim.node",
-              "recorder": "monitoring_bringup.recorder_node"}[node]
+              "recorder": "monitoring_bringup.record.recorder_node"}[node]
     os.kill(pid_of(out, needle), signal.SIGKILL)
     code = run.finish()
     text = run.text()
@@ -588,9 +588,9 @@ _FILLER = textwrap.dedent(
 def test_disk_full_during_a_run_stops_it_cleanly(ros_env: dict, small_disk: Path, tmp_path: Path) -> None:
     """The real recorder records into a 2 MB tmpfs until it is full; stand-ins for the other nodes,
     the world floods /filler."""
-    from monitoring_bringup.launcher import MissionConfig, Mission, node_specs
-    from monitoring_bringup.processes import ChildSpec, StopTimeouts
-    from monitoring_bringup.run_params import RunSettings
+    from monitoring_bringup.launch.launcher import MissionConfig, Mission, node_specs
+    from monitoring_bringup.launch.processes import ChildSpec, StopTimeouts
+    from monitoring_bringup.launch.run_params import RunSettings
 
     script = tmp_path / "filler.py"
     script.write_text(_FILLER)

@@ -18,10 +18,10 @@ import yaml
 from ellipsoid_map.errors import ConfigError
 from helpers.processes import processes_of
 from helpers.shm import participant_segments, remove_stale
-from monitoring_bringup.bag_reading import open_bag
-from monitoring_bringup.launcher import DomainLock, MissionConfig, node_specs, run_mission
-from monitoring_bringup.processes import ChildSpec, StopTimeouts, group_alive, start_child, stop_children
-from monitoring_bringup.run_params import (
+from monitoring_bringup.bag.reader import open_bag
+from monitoring_bringup.launch.launcher import DomainLock, MissionConfig, node_specs, run_mission
+from monitoring_bringup.launch.processes import ChildSpec, StopTimeouts, group_alive, start_child, stop_children
+from monitoring_bringup.launch.run_params import (
     LOCKSTEP_GRACE_S,
     RunSettings,
     base_params,
@@ -118,7 +118,7 @@ def test_node_commands(tmp_path: Path) -> None:
     assert [s.name for s in specs] == ["recorder", "map", "coordinator", "tracker_0", "tracker_1", "world"]
     assert [s.essential for s in specs] == [True, True, True, False, False, True]
     modules = [s.argv[s.argv.index("-m") + 1] for s in specs]
-    assert modules == ["monitoring_bringup.recorder_node", "ellipsoid_map.node", "coordinator.node",
+    assert modules == ["monitoring_bringup.record.recorder_node", "map_publisher.node", "coordinator.node",
                        "tracker_mpc.node", "tracker_mpc.node", "target_sim.node"]
     assert all(str(tmp_path / "params.yaml") in s.argv for s in specs)
     assert "__ns:=/tracker_1" in specs[4].argv and "tracker_index:=1" in specs[4].argv
@@ -140,7 +140,7 @@ def test_cli_errors_are_one_line(tmp_path: Path, args: list[str], message: str) 
 
 
 def test_an_existing_run_is_kept_unless_overwrite(tmp_path: Path) -> None:
-    from monitoring_bringup.launcher import Mission
+    from monitoring_bringup.launch.launcher import Mission
 
     out = tmp_path / "run"
     (out / "bag").mkdir(parents=True)
@@ -263,7 +263,7 @@ def test_recorder_crash_stops_the_run_and_the_bag_is_recovered(ros_env: dict[str
     import io
     import threading
 
-    from monitoring_bringup.launcher import Mission
+    from monitoring_bringup.launch.launcher import Mission
 
     stream = io.StringIO()
     mission = Mission(_mission(tmp_path, {"world": "wait"}), stream)
@@ -294,7 +294,7 @@ DRIVER = textwrap.dedent(
     from pathlib import Path
     sys.path.insert(0, {tests!r})
     import test_launcher as t
-    from monitoring_bringup.launcher import run_mission
+    from monitoring_bringup.launch.launcher import run_mission
     cfg = t._mission(Path({tmp!r}), {{"world": "wait", "tracker_0": "ignore-int"}})
     sys.exit(run_mission(cfg).exit_code)
     """

@@ -1,4 +1,4 @@
-"""ellipsoid_map.lean_executor.LeanExecutor: what the nodes rely on, in one process with real DDS.
+"""monitoring_common.lean_executor.LeanExecutor: what the nodes rely on, in one process with real DDS.
 
 Two Contexts per test: the node under test spins on a LeanExecutor in the first, a peer on rclpy's
 SingleThreadedExecutor in the second, so messages and service calls really cross the middleware.
@@ -22,7 +22,7 @@ from rclpy.task import Future
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Int32
 
-from ellipsoid_map.lean_executor import LeanExecutor
+from monitoring_common.lean_executor import LeanExecutor
 
 pytestmark = pytest.mark.ros
 

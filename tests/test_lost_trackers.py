@@ -13,19 +13,19 @@ from hypothesis import strategies as st
 from rclpy.serialization import serialize_message
 
 from coordinator.liveness import NEVER, awaited_odometry
-from ellipsoid_map.codec import map_msgs, qos, world_msgs
-from ellipsoid_map.codec.sim_time import DT_NS, DT_S, clock_of_tick
+from monitoring_common.codec import map_msgs, qos, world_msgs
+from monitoring_common.codec.sim_time import DT_NS, DT_S, clock_of_tick
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.errors import EllipsoidGraphsError
 from ellipsoid_map.obstacle_map import ObstacleMap
-from monitoring_bringup.bag_writer import BagWriter
-from monitoring_bringup.contract import LIVE_TRACKERS, contract_topics
-from monitoring_bringup.contract_qos import CLOCK_QOS
-from monitoring_bringup.launcher import MissionResult
-from monitoring_bringup.qos_yaml import profile_to_dict
-from monitoring_bringup.run_data import load_run
-from monitoring_bringup.score_outputs import score_paths
-from monitoring_bringup.scoring import TrackerOutage, score_run, tracker_outages
+from monitoring_bringup.bag.writer import BagWriter
+from monitoring_common.contract import LIVE_TRACKERS, contract_topics
+from monitoring_common.contract_qos import CLOCK_QOS
+from monitoring_bringup.launch.launcher import MissionResult
+from monitoring_bringup.bag.qos_yaml import profile_to_dict
+from monitoring_bringup.analysis.run_data import load_run
+from monitoring_bringup.analysis.score_outputs import score_paths
+from monitoring_bringup.analysis.scoring import TrackerOutage, score_run, tracker_outages
 
 
 def test_live_trackers_round_trip_and_bad_labels() -> None:

@@ -12,7 +12,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
-from ellipsoid_map.codec.map_msgs import (
+from monitoring_common.codec.map_msgs import (
     decode_ellipsoids,
     decode_free_space,
     decode_graph,
@@ -22,7 +22,7 @@ from ellipsoid_map.codec.map_msgs import (
     encode_obstacles,
 )
 from ellipsoid_map.free_space import FreeSpace, build_free_space
-from ellipsoid_map.map_listener import MapListener
+from monitoring_common.map_listener import MapListener
 from ellipsoid_map.map_loading import load_map
 
 
@@ -64,7 +64,7 @@ def test_ellipsoid_markers_show_the_principal_axes(free_space: FreeSpace) -> Non
 def test_late_subscriber_still_receives_the_map(ros_env: dict[str, str], tmp_path) -> None:  # type: ignore[no-untyped-def]
     log = open(tmp_path / "map_node.log", "w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", "map_file:=jagged"],
+        [sys.executable, "-m", "map_publisher.node", "--ros-args", "-p", "map_file:=jagged"],
         env=ros_env, stdout=log, stderr=subprocess.STDOUT,
     )
     try:
@@ -102,7 +102,7 @@ def test_map_node_bad_map_file_is_one_line(ros_env: dict[str, str], tmp_path) ->
     bad = tmp_path / "bad.yaml"
     bad.write_text("bounds: [[0, 10], [0, 10]]\nobstacles: [[[1, 1], [2, 2]]]\n")
     res = subprocess.run(
-        [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={bad}", "-p", "strict:=true"],
+        [sys.executable, "-m", "map_publisher.node", "--ros-args", "-p", f"map_file:={bad}", "-p", "strict:=true"],
         env=ros_env, capture_output=True, text=True, timeout=60,
     )  # strict: a two-vertex polygon is rejected (non-strict loading keeps it as a thin wall)
     assert res.returncode != 0

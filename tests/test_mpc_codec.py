@@ -1,4 +1,4 @@
-"""ellipsoid_map.codec.tracker_msgs: /tracker_<i>/plan and /tracker_<i>/mpc_stats."""
+"""monitoring_common.codec.tracker_msgs: /tracker_<i>/plan and /tracker_<i>/mpc_stats."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ellipsoid_map.codec.sim_time import tick_of_stamp
-from ellipsoid_map.codec.tracker_msgs import (
+from monitoring_common.codec.sim_time import tick_of_stamp
+from monitoring_common.codec.tracker_msgs import (
     COST_MODES,
     MpcStats,
     TrackerMessageError,

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tracker_mpc.collocation import SCHEMES, CollocationScheme
-from tracker_mpc.dynamics import integrate_unicycle
+from ellipsoid_map.unicycle import integrate_unicycle
 
 H = 0.125
 states = st.tuples(

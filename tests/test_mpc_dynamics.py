@@ -1,4 +1,4 @@
-"""The unicycle model and the RK4 plant integrator (tracker_mpc.dynamics)."""
+"""The unicycle model and the RK4 plant integrator (ellipsoid_map.unicycle)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tracker_mpc.dynamics import (
+from ellipsoid_map.unicycle import (
     UnicycleLimits,
     braking_command,
     integrate_unicycle,

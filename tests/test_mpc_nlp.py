@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ellipsoid_map.ellipsoid import Ellipsoid
-from tracker_mpc.dynamics import UnicycleLimits, integrate_unicycle
+from ellipsoid_map.unicycle import UnicycleLimits, integrate_unicycle
 from tracker_mpc.nlp import FUNNEL_ALLOWANCE, KNOT_LEVEL_OFFSET, MpcConfig, MpcNlp, NlpParameters
 
 N = 40

@@ -27,20 +27,20 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from std_msgs.msg import Header, String
 
-from ellipsoid_map.codec import qos
-from ellipsoid_map.codec.coordinator_msgs import encode_assignment, encode_visit
-from ellipsoid_map.codec.sim_time import DT_NS, clock_of_tick, stamp_of_tick
-from ellipsoid_map.codec.world_msgs import encode_odom
+from monitoring_common.codec import qos
+from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visit
+from monitoring_common.codec.sim_time import DT_NS, clock_of_tick, stamp_of_tick
+from monitoring_common.codec.world_msgs import encode_odom
 from ellipsoid_map.errors import BagError
-from monitoring_bringup.bag_reading import open_bag
-from monitoring_bringup.bag_recovery import recover_bag
-from monitoring_bringup.bag_writer import BagWriter
-from monitoring_bringup.cdr_stamp import leading_stamp_ns
-from monitoring_bringup.contract import contract_topics
-from monitoring_bringup.log_time import LogClock
-from monitoring_bringup.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
-from monitoring_bringup.msg_schema import SEPARATOR, ros2msg_schema, type_hash
-from monitoring_bringup.qos_yaml import (
+from monitoring_bringup.bag.reader import open_bag
+from monitoring_bringup.bag.recovery import recover_bag
+from monitoring_bringup.bag.writer import BagWriter
+from monitoring_bringup.bag.cdr_stamp import leading_stamp_ns
+from monitoring_common.contract import contract_topics
+from monitoring_bringup.bag.log_time import LogClock
+from monitoring_bringup.record.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
+from monitoring_bringup.bag.schemas import SEPARATOR, ros2msg_schema, type_hash
+from monitoring_bringup.bag.qos_yaml import (
     dict_to_profile,
     dump_profiles,
     parse_profiles,
@@ -48,7 +48,7 @@ from monitoring_bringup.qos_yaml import (
     recording_profile,
     replay_profile,
 )
-from monitoring_bringup.recording import read_status
+from monitoring_bringup.record.recording import read_status
 
 REPO = Path(__file__).resolve().parents[1]
 RECOVER = REPO / "scripts" / "recover_bag.py"
@@ -303,7 +303,7 @@ class Publisher:
 def _start_recorder(env: dict[str, str], bag_dir: Path, *params: str) -> tuple[subprocess.Popen, list[str]]:
     extra = [arg for p in params for arg in ("-p", p)]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "monitoring_bringup.recorder_node", "--ros-args", "-p", "num_trackers:=1",
+        [sys.executable, "-m", "monitoring_bringup.record.recorder_node", "--ros-args", "-p", "num_trackers:=1",
          "-p", f"bag_path:={bag_dir}", "-p", "flush_period_s:=0.1", *extra],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []

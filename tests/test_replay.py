@@ -23,16 +23,16 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Int32MultiArray, String
 
-from ellipsoid_map.codec import qos
-from ellipsoid_map.codec.coordinator_msgs import encode_visit
-from ellipsoid_map.codec.sim_time import DT_NS, DT_S, clock_of_tick
-from ellipsoid_map.codec.world_msgs import encode_target_poses
+from monitoring_common.codec import qos
+from monitoring_common.codec.coordinator_msgs import encode_visit
+from monitoring_common.codec.sim_time import DT_NS, DT_S, clock_of_tick
+from monitoring_common.codec.world_msgs import encode_target_poses
 from ellipsoid_map.errors import ConfigError
-from monitoring_bringup.bag_reading import open_bag
-from monitoring_bringup.bag_writer import BagWriter
-from monitoring_bringup.msg_schema import message_class
-from monitoring_bringup.qos_yaml import profile_to_dict
-from monitoring_bringup.replay import due_times, parse_rate, plan_replay
+from monitoring_bringup.bag.reader import open_bag
+from monitoring_bringup.bag.writer import BagWriter
+from monitoring_bringup.bag.schemas import message_class
+from monitoring_bringup.bag.qos_yaml import profile_to_dict
+from monitoring_bringup.record.replay import due_times, parse_rate, plan_replay
 
 REPO = Path(__file__).resolve().parents[1]
 REPLAY = REPO / "scripts" / "replay_bag.py"

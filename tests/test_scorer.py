@@ -16,17 +16,17 @@ from hypothesis import strategies as st
 from PIL import Image
 from rclpy.serialization import serialize_message
 
-from ellipsoid_map.codec import coordinator_msgs, map_msgs, qos, world_msgs
-from ellipsoid_map.codec.sim_time import DT_NS, clock_of_tick
+from monitoring_common.codec import coordinator_msgs, map_msgs, qos, world_msgs
+from monitoring_common.codec.sim_time import DT_NS, clock_of_tick
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.errors import BagError, ConfigError
 from ellipsoid_map.obstacle_map import ObstacleMap
-from monitoring_bringup.bag_writer import BagWriter
-from monitoring_bringup.contract_qos import CLOCK_QOS
-from monitoring_bringup.qos_yaml import profile_to_dict
-from monitoring_bringup.run_data import load_run
-from monitoring_bringup.score_outputs import score_paths
-from monitoring_bringup.scoring import (
+from monitoring_bringup.bag.writer import BagWriter
+from monitoring_common.contract_qos import CLOCK_QOS
+from monitoring_bringup.bag.qos_yaml import profile_to_dict
+from monitoring_bringup.analysis.run_data import load_run
+from monitoring_bringup.analysis.score_outputs import score_paths
+from monitoring_bringup.analysis.scoring import (
     age_series,
     method_summary,
     monitoring_score,

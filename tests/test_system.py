@@ -17,10 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from ellipsoid_map.codec import coordinator_msgs
-from ellipsoid_map.codec.sim_time import DT_NS
-from monitoring_bringup.bag_reading import Bag, open_bag
-from monitoring_bringup.contract import contract_topics
+from monitoring_common.codec import coordinator_msgs
+from monitoring_common.codec.sim_time import DT_NS
+from monitoring_bringup.bag.reader import Bag, open_bag
+from monitoring_common.contract import contract_topics
 
 pytestmark = pytest.mark.ros
 
@@ -172,7 +172,7 @@ def _run_data(bag: Bag) -> dict[str, list[tuple[int, bytes]]]:
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
 
-    from ellipsoid_map.codec.tracker_msgs import decode_mpc_stats
+    from monitoring_common.codec.tracker_msgs import decode_mpc_stats
 
     latched = {s.name for s in contract_topics(TRACKERS) if s.qos_kind == "latched"}
     out: dict[str, list[tuple[int, bytes]]] = {}

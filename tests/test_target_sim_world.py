@@ -14,7 +14,7 @@ from ellipsoid_map.errors import ConfigError
 from target_sim.config import WorldConfig, poses_from_flat
 from target_sim.plants import braking_command
 from target_sim.world import World
-from tracker_mpc.dynamics import UnicycleLimits, integrate_unicycle
+from ellipsoid_map.unicycle import UnicycleLimits, integrate_unicycle
 
 DT = 0.125
 

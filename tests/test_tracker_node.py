@@ -24,14 +24,14 @@ from std_msgs.msg import Float64MultiArray, Int32MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from helpers.node_process import NodeProcess, spin_until
-from ellipsoid_map.codec import map_msgs, qos
-from ellipsoid_map.codec.coordinator_msgs import encode_assignment
-from ellipsoid_map.codec.tracker_msgs import MpcStats, decode_mpc_stats, decode_plan
-from ellipsoid_map.codec.world_msgs import decode_cmd, encode_odom, encode_target_poses, encode_viewpoints
+from monitoring_common.codec import map_msgs, qos
+from monitoring_common.codec.coordinator_msgs import encode_assignment
+from monitoring_common.codec.tracker_msgs import MpcStats, decode_mpc_stats, decode_plan
+from monitoring_common.codec.world_msgs import decode_cmd, encode_odom, encode_target_poses, encode_viewpoints
 from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.map_loading import load_map
 from tracker_mpc import DEFAULT_PARAMS_FILE
-from tracker_mpc.dynamics import integrate_unicycle
+from ellipsoid_map.unicycle import integrate_unicycle
 
 pytestmark = pytest.mark.ros
 

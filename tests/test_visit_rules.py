@@ -10,9 +10,9 @@ import pytest
 
 from coordinator.visits import VISIT_RULES, check_visit_rule, counted_visits, counts_as_visit
 from ellipsoid_map.errors import BagError, ConfigError
-from monitoring_bringup.run_data import load_run
-from monitoring_bringup.scoring import score_run
-from monitoring_bringup.visit_rules import events_under_rule, visit_rule_of
+from monitoring_bringup.analysis.run_data import load_run
+from monitoring_bringup.analysis.scoring import score_run
+from monitoring_bringup.analysis.visit_rules import events_under_rule, visit_rule_of
 from target_sim.config import WorldConfig
 from target_sim.world import World
 from test_coordinator_core import fix, make_core

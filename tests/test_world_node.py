@@ -16,7 +16,7 @@ import yaml
 from helpers.node_process import spin_until
 from helpers.stub_controller import read_record, stub_command
 
-from ellipsoid_map.codec import qos, sim_time, world_msgs
+from monitoring_common.codec import qos, sim_time, world_msgs
 from target_sim.plants import braking_command, step_plant
 
 pytestmark = pytest.mark.ros
@@ -153,7 +153,7 @@ def write_params(tmp_path: Path, shared: dict, world: dict) -> Path:
 
 
 def map_argv(map_file: Path) -> list[str]:
-    return [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", f"map_file:={map_file}"]
+    return [sys.executable, "-m", "map_publisher.node", "--ros-args", "-p", f"map_file:={map_file}"]
 
 
 def world_argv(params: Path, *extra: str) -> list[str]:

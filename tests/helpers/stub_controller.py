@@ -54,8 +54,8 @@ def main() -> int:
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
 
-    from ellipsoid_map.codec import qos, sim_time, world_msgs
-    from ellipsoid_map.ros_main import run_node
+    from monitoring_common.codec import qos, sim_time, world_msgs
+    from monitoring_common.ros_main import run_node
 
     record = open(args.record, "a") if args.record else None
 

@@ -16,7 +16,6 @@ setup(
     zip_safe=False,
     maintainer="Ellipsoid Graphs Team",
     maintainer_email="dev@example.com",
-    description="Free-space ellipsoid decomposition, ellipsoid graph, planning and the map node.",
+    description="Free-space ellipsoid decomposition, ellipsoid graph, planning and map loading.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["map_node=ellipsoid_map.node:main"]},
 )

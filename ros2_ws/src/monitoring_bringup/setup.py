@@ -16,5 +16,5 @@ setup(
     maintainer_email="dev@example.com",
     description="Launcher, recorder, replay, scorer and figures for whole-system runs.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["recorder=monitoring_bringup.recorder_node:main", "replay=monitoring_bringup.replay_node:main"]},
+    entry_points={"console_scripts": ["recorder=monitoring_bringup.record.recorder_node:main", "replay=monitoring_bringup.record.replay_node:main"]},
 )

@@ -25,9 +25,9 @@ from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Int32MultiArray
 
-from ellipsoid_map.codec import qos, sim_time
-from ellipsoid_map.codec.coordinator_msgs import encode_assignment, encode_partition, encode_visit
-from ellipsoid_map.codec.world_msgs import (
+from monitoring_common.codec import qos, sim_time
+from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_partition, encode_visit
+from monitoring_common.codec.world_msgs import (
     LIVE_TRACKERS_TOPIC,
     decode_live_trackers,
     decode_odom,
@@ -36,9 +36,9 @@ from ellipsoid_map.codec.world_msgs import (
 )
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
-from ellipsoid_map.map_listener import MapListener
-from ellipsoid_map.ros_main import run_node
-from ellipsoid_map.ros_params import declare_checked
+from monitoring_common.map_listener import MapListener
+from monitoring_common.ros_main import run_node
+from monitoring_common.ros_params import declare_checked
 
 from .assignment import Method
 from .core import CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix

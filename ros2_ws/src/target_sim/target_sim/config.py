@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ellipsoid_map.codec.sim_time import DT_S
+from monitoring_common.codec.sim_time import DT_S
 from ellipsoid_map.errors import ConfigError
 
 FloatArray = NDArray[np.float64]

@@ -1,7 +1,7 @@
 """The `world` node: owns /clock, steps the World in lockstep with the trackers (docs/architecture.md §3).
 
 Thin: parameters -> `WorldConfig`, map from the map node's latched topics (`MapListener`), messages
-via `ellipsoid_map.codec.world_msgs`, protocol bookkeeping in `target_sim.lockstep`.  All waiting
+via `monitoring_common.codec.world_msgs`, protocol bookkeeping in `target_sim.lockstep`.  All waiting
 uses a steady wall clock (never ROS time: this node is the source of simulation time).
 """
 
@@ -24,10 +24,10 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int32MultiArray, String
 
-from ellipsoid_map.codec import qos, sim_time, world_msgs
+from monitoring_common.codec import qos, sim_time, world_msgs
 from ellipsoid_map.errors import ConfigError
-from ellipsoid_map.map_listener import MapListener
-from ellipsoid_map.ros_main import run_node
+from monitoring_common.map_listener import MapListener
+from monitoring_common.ros_main import run_node
 
 from .config import TargetMotionConfig, WorldConfig, poses_from_flat
 from .lockstep import EventKind, LockstepGate, RealtimeHold, TrackerEvent

@@ -1,6 +1,6 @@
 """Tracker plants: the second-order unicycle [x, y, theta, v, omega] driven by [a, alpha].
 
-The dynamics and bounds are `tracker_mpc.dynamics` (one implementation, shared with the MPC's
+The dynamics and bounds are `ellipsoid_map.unicycle` (one implementation, shared with the MPC's
 prediction); this module fixes the paper's bounds for the braking command the world applies when a
 tracker's command is missing, and adds the plant step with theta wrapped to [-pi, pi).  No ROS imports.
 """
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tracker_mpc.dynamics import UnicycleLimits, integrate_unicycle, wrap_angle
-from tracker_mpc.dynamics import braking_command as _braking_command
+from ellipsoid_map.unicycle import UnicycleLimits, integrate_unicycle, wrap_angle
+from ellipsoid_map.unicycle import braking_command as _braking_command
 
 FloatArray = NDArray[np.float64]
 
@@ -20,7 +20,7 @@ LIMITS = UnicycleLimits()  # the paper's bounds (Sec. V-A)
 
 def braking_command(state: ArrayLike, dt_s: float, limits: UnicycleLimits = LIMITS) -> FloatArray:
     """[a, alpha] that drives v and omega towards 0 as fast as the bounds allow, without overshoot
-    (tracker_mpc.dynamics.braking_command with the paper's bounds)."""
+    (ellipsoid_map.unicycle.braking_command with the paper's bounds)."""
     return _braking_command(state, dt_s, limits)
 
 

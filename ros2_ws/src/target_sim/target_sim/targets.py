@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from ellipsoid_map.errors import DecompositionError, PlanningError
 from ellipsoid_map.obstacle_map import ObstacleMap
-from tracker_mpc.dynamics import wrap_angle
+from ellipsoid_map.unicycle import wrap_angle
 
 from .config import TargetMotionConfig
 

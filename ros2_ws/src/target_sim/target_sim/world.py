@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ellipsoid_map.errors import ConfigError, DecompositionError, PlanningError
 from ellipsoid_map.obstacle_map import ObstacleMap
-from tracker_mpc.dynamics import wrap_angle
+from ellipsoid_map.unicycle import wrap_angle
 
 from .config import WorldConfig
 from .plants import braking_command, step_plant

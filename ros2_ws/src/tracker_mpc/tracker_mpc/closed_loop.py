@@ -17,7 +17,7 @@ from coordinator.visits import in_viewing_cone
 from numpy.typing import NDArray
 
 from .controller import ControlResult, StepStats, TargetObservation, TrackerController
-from .dynamics import integrate_unicycle_substeps, wrap_angle
+from ellipsoid_map.unicycle import integrate_unicycle_substeps, wrap_angle
 
 if TYPE_CHECKING:
     from ellipsoid_map.free_space import FreeSpace

@@ -39,7 +39,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .dynamics import STATE_DIM, integrate_unicycle, unicycle_rhs
+from ellipsoid_map.unicycle import STATE_DIM, integrate_unicycle, unicycle_rhs
 
 SCHEMES = ("hermite_simpson", "hermite_simpson_explicit", "radau3", "legendre3")
 EXPLICIT_SWEEPS = 3  # fixed-point sweeps that solve the Hermite-Simpson equations exactly (see above)

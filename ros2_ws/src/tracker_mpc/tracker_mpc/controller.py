@@ -37,7 +37,7 @@ from ellipsoid_map.errors import PlanningError
 from ellipsoid_map.planning import Planner
 from numpy.typing import ArrayLike, NDArray
 
-from .dynamics import STATE_DIM, braking_command, integrate_unicycle
+from ellipsoid_map.unicycle import STATE_DIM, braking_command, integrate_unicycle
 from .initial_guess import is_stationary, pursuit_rollout
 from .nlp import MpcConfig, MpcNlp, NlpParameters, NlpSolution
 from .route import Route, choose_route

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dynamics import STATE_DIM, UnicycleLimits, braking_command, integrate_unicycle, wrap_angle
+from ellipsoid_map.unicycle import STATE_DIM, UnicycleLimits, braking_command, integrate_unicycle, wrap_angle
 
 FloatArray = NDArray[np.float64]
 

@@ -44,7 +44,7 @@ from ellipsoid_map.mpc_levels import KNOT_LEVEL_OFFSET, MPC_LEVEL_MAX
 
 from .codegen import compiled_library
 from .collocation import CollocationScheme
-from .dynamics import CONTROL_DIM, STATE_DIM, UnicycleLimits
+from ellipsoid_map.unicycle import CONTROL_DIM, STATE_DIM, UnicycleLimits
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)

@@ -30,18 +30,18 @@ from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-from ellipsoid_map.codec import qos, sim_time
-from ellipsoid_map.codec.coordinator_msgs import decode_assignment
-from ellipsoid_map.codec.tracker_msgs import MpcStats, encode_mpc_stats, encode_plan
-from ellipsoid_map.codec.world_msgs import decode_odom, decode_target_poses, decode_viewpoints, encode_cmd
+from monitoring_common.codec import qos, sim_time
+from monitoring_common.codec.coordinator_msgs import decode_assignment
+from monitoring_common.codec.tracker_msgs import MpcStats, encode_mpc_stats, encode_plan
+from monitoring_common.codec.world_msgs import decode_odom, decode_target_poses, decode_viewpoints, encode_cmd
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
-from ellipsoid_map.map_listener import MapListener
-from ellipsoid_map.ros_main import run_node
-from ellipsoid_map.ros_params import declare_checked
+from monitoring_common.map_listener import MapListener
+from monitoring_common.ros_main import run_node
+from monitoring_common.ros_params import declare_checked
 
 from .controller import ControllerCheckpoint, ControlResult, TargetObservation, TrackerController
-from .dynamics import braking_command
+from ellipsoid_map.unicycle import braking_command
 from .params import PARAMS, controller_config
 from .target_tracking import TargetSpeedEstimator
 

@@ -20,7 +20,7 @@ from ellipsoid_map.mpc_levels import MPC_LEVEL_MAX
 from . import DEFAULT_PARAMS_FILE  # noqa: F401  (re-exported: the package's default params YAML)
 from .collocation import SCHEMES
 from .controller import ControllerConfig
-from .dynamics import UnicycleLimits
+from ellipsoid_map.unicycle import UnicycleLimits
 from .nlp import SOLVERS, CostWeights, MpcConfig
 
 

@@ -14,7 +14,7 @@ from typing import Any
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 from ellipsoid_map.map_loading import SHIPPED_MAPS, load_map
 
-from ..run_params import METHODS
+from ..launch.run_params import METHODS
 
 _RANGE = re.compile(r"^(\d+)(?:-(\d+))?$")
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from ellipsoid_map.errors import ConfigError
 
-from ..run_params import METHODS
+from ..launch.run_params import METHODS
 from . import store
 from .claims import ALPHA, MIN_PAIRS, Claim, paper_claims
 from .stats import BOOT_RESAMPLES, BOOT_SEED, Estimate, bootstrap_ci, paired_difference

@@ -1,0 +1,1 @@
+"""Offline analysis of recorded runs: scoring, reports, figures and animation."""

@@ -1,0 +1,103 @@
+"""The log time of a recorded message: the simulation time it belongs to.
+
+1. A message that starts with a stamp (std_msgs/Header first, or a Clock): that stamp.
+2. A contract message that carries its tick in the data (assignment, visit,
+   MPC statistics, live trackers): `stamp_of_tick(tick)`, so it is filed under the tick it answers.
+3. Anything else (latched map/config topics, unknown topics): the newest /clock
+   received so far (0 before the first one).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+
+from rclpy.serialization import deserialize_message
+
+from monitoring_common.codec.sim_time import DT_NS
+from ellipsoid_map.errors import EllipsoidGraphsError
+
+from .cdr_stamp import leading_stamp_ns
+from monitoring_common.contract import CLOCK, LIVE_TRACKERS, VISITS
+from .schemas import first_field_is_stamp, message_class
+
+TickOf = Callable[[bytes], int]
+
+
+def _assignment_tick(data: bytes) -> int:
+    from std_msgs.msg import Int32MultiArray
+
+    from monitoring_common.codec.coordinator_msgs import decode_assignment
+
+    return decode_assignment(deserialize_message(data, Int32MultiArray))[0]
+
+
+def _visit_tick(data: bytes) -> int:
+    from std_msgs.msg import Int32MultiArray
+
+    from monitoring_common.codec.coordinator_msgs import decode_visit
+
+    return decode_visit(deserialize_message(data, Int32MultiArray)).tick
+
+
+def _live_trackers_tick(data: bytes) -> int:
+    from std_msgs.msg import Int32MultiArray
+
+    from monitoring_common.codec.world_msgs import decode_live_trackers
+
+    return decode_live_trackers(deserialize_message(data, Int32MultiArray))[0]
+
+
+def _mpc_stats_tick(data: bytes) -> int:
+    from std_msgs.msg import Float64MultiArray
+
+    from monitoring_common.codec.tracker_msgs import decode_mpc_stats
+
+    return int(decode_mpc_stats(deserialize_message(data, Float64MultiArray)).tick)
+
+
+_TICK_IN_DATA: tuple[tuple[re.Pattern[str], TickOf], ...] = (
+    (re.compile(r"^/tracker_\d+/assignment$"), _assignment_tick),
+    (re.compile(rf"^{re.escape(VISITS)}$"), _visit_tick),
+    (re.compile(r"^/tracker_\d+/mpc_stats$"), _mpc_stats_tick),
+    (re.compile(rf"^{re.escape(LIVE_TRACKERS)}$"), _live_trackers_tick),
+)
+
+
+class LogClock:
+    """Assigns log times; remembers the newest /clock."""
+
+    def __init__(self, dt_ns: int = DT_NS) -> None:
+        self.dt_ns = dt_ns
+        self.latest_clock_ns: int | None = None
+        self._stamped: dict[str, bool] = {}
+        self._tick_of: dict[str, TickOf | None] = {}
+
+    def _has_stamp(self, type_name: str) -> bool:
+        if type_name not in self._stamped:
+            try:
+                message_class(type_name)
+                self._stamped[type_name] = first_field_is_stamp(type_name)
+            except EllipsoidGraphsError:
+                self._stamped[type_name] = False
+        return self._stamped[type_name]
+
+    def _tick_reader(self, topic: str) -> TickOf | None:
+        if topic not in self._tick_of:
+            self._tick_of[topic] = next((f for p, f in _TICK_IN_DATA if p.match(topic)), None)
+        return self._tick_of[topic]
+
+    def log_time_ns(self, topic: str, type_name: str, data: bytes) -> int:
+        if self._has_stamp(type_name):
+            stamp = leading_stamp_ns(data)
+            if stamp is not None:
+                if topic == CLOCK:
+                    self.latest_clock_ns = max(stamp, self.latest_clock_ns or 0)
+                return stamp
+        reader = self._tick_reader(topic)
+        if reader is not None:
+            try:
+                return int(reader(data)) * self.dt_ns
+            except (EllipsoidGraphsError, ImportError, ValueError, TypeError, RuntimeError):
+                pass  # malformed: fall back to the clock like any other message
+        return self.latest_clock_ns or 0

@@ -1,0 +1,1 @@
+"""Launching a run: the launcher, its child processes, preflight checks and run parameters."""

@@ -1,0 +1,70 @@
+"""The topic contract of a run (docs/architecture.md §4) as data: name, type, QoS kind.
+
+The recorder subscribes to all of these before the world starts (so tick 0 is
+never missed) and the integration tests check that each one is in the bag.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from monitoring_common.codec.world_msgs import LIVE_TRACKERS_TOPIC
+
+QosKind = Literal["clock", "latched", "lockstep", "reliable"]
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One topic of the contract: `type_name` is the ROS 2 form `pkg/msg/Type`."""
+
+    name: str
+    type_name: str
+    qos_kind: QosKind
+
+
+CLOCK = "/clock"
+RUN_CONFIG = "/run/config"
+MAP_OBSTACLES = "/map/obstacles"
+MAP_ELLIPSOIDS = "/map/ellipsoids"
+MAP_GRAPH = "/map/graph"
+TARGET_POSES = "/targets/poses"
+TARGET_VIEWPOINTS = "/targets/viewpoints"
+VISITS = "/coordinator/visits"
+PARTITION = "/coordinator/partition"
+LIVE_TRACKERS = LIVE_TRACKERS_TOPIC
+
+
+def tracker_topic(tracker_index: int, leaf: str) -> str:
+    """`/tracker_<i>/<leaf>` for leaf in odom, cmd_accel, plan, mpc_stats, assignment."""
+    return f"/tracker_{int(tracker_index)}/{leaf}"
+
+
+_SHARED: tuple[TopicSpec, ...] = (
+    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock"),
+    TopicSpec(RUN_CONFIG, "std_msgs/msg/String", "latched"),
+    TopicSpec(MAP_OBSTACLES, "visualization_msgs/msg/MarkerArray", "latched"),
+    TopicSpec(MAP_ELLIPSOIDS, "visualization_msgs/msg/MarkerArray", "latched"),
+    TopicSpec(MAP_GRAPH, "std_msgs/msg/Float64MultiArray", "latched"),
+    TopicSpec(TARGET_POSES, "geometry_msgs/msg/PoseArray", "lockstep"),
+    TopicSpec(TARGET_VIEWPOINTS, "geometry_msgs/msg/PoseArray", "lockstep"),
+    TopicSpec(VISITS, "std_msgs/msg/Int32MultiArray", "reliable"),
+    TopicSpec(PARTITION, "std_msgs/msg/Int32MultiArray", "latched"),
+    TopicSpec(LIVE_TRACKERS, "std_msgs/msg/Int32MultiArray", "lockstep"),
+)
+
+_PER_TRACKER: tuple[tuple[str, str, QosKind], ...] = (
+    ("odom", "nav_msgs/msg/Odometry", "lockstep"),
+    ("cmd_accel", "geometry_msgs/msg/AccelStamped", "lockstep"),
+    ("plan", "nav_msgs/msg/Path", "reliable"),
+    ("mpc_stats", "std_msgs/msg/Float64MultiArray", "reliable"),
+    ("assignment", "std_msgs/msg/Int32MultiArray", "lockstep"),
+)
+
+
+def contract_topics(num_trackers: int) -> list[TopicSpec]:
+    """Every topic a run with `num_trackers` trackers publishes, shared ones first."""
+    specs = list(_SHARED)
+    for i in range(int(num_trackers)):
+        specs.extend(TopicSpec(tracker_topic(i, leaf), t, kind) for leaf, t, kind in _PER_TRACKER)
+    return specs

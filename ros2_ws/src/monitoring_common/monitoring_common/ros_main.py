@@ -1,0 +1,54 @@
+"""The one `main()` pattern of every node executable (as in ros2/examples).
+
+Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as
+Ctrl-C) and external shutdown end it cleanly; user errors (EllipsoidGraphsError)
+print one line and exit 2.  A node started by the launcher also watches it and
+stops when it is gone (monitoring_common.supervision).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ellipsoid_map.errors import EllipsoidGraphsError
+from .lean_executor import LeanExecutor
+from .supervision import forward_hangup_as_interrupt, watch_supervisor
+
+
+def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
+    """Create the node with its own Context, spin until shutdown, always clean up."""
+    forward_hangup_as_interrupt()
+    watch_supervisor()
+    context = Context()
+    # A non-default Context gets no signal handler unless asked: without this a
+    # node that spins without timers ignores SIGINT.
+    rclpy.init(
+        args=list(sys.argv if args is None else args),
+        context=context,
+        signal_handler_options=SignalHandlerOptions.ALL,
+    )
+    node: Node | None = None
+    code = 0
+    try:
+        node = make_node(context)
+        executor = LeanExecutor(context=context)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except EllipsoidGraphsError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+    return code
