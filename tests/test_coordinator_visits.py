@@ -1,4 +1,4 @@
-"""Visit detection: coordinator.visits.in_viewing_cone (the one visit test)."""
+"""Visit detection: ellipsoid_map.viewing_cone.in_viewing_cone (the one visit test)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from coordinator.visits import detect_visits, in_viewing_cone
+from coordinator.visits import detect_visits
+from ellipsoid_map.viewing_cone import in_viewing_cone
 
 R = 2.0
 HALF = math.pi / 6

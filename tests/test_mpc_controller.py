@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from coordinator.visits import in_viewing_cone
+from ellipsoid_map.viewing_cone import in_viewing_cone
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.graph import build_graph

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coordinator.visits import in_viewing_cone
+from ellipsoid_map.viewing_cone import in_viewing_cone
 from ellipsoid_map.ellipsoid import Ellipsoid
 from tracker_mpc.switching import (
     constraint_switch_index,

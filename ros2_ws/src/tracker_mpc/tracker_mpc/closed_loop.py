@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from coordinator.visits import in_viewing_cone
+from ellipsoid_map.viewing_cone import in_viewing_cone
 from numpy.typing import NDArray
 
 from .controller import ControlResult, StepStats, TargetObservation, TrackerController

@@ -13,7 +13,7 @@ Monitoring metrics, per target and per run (all in simulated seconds):
             sampled age before it, so age_max_s <= gap_max_s <= age_max_s + dt.
   visits    visit episodes (maximal runs of visited ticks) and visited ticks.
 Visits come from /coordinator/visits (what the system acted on) and are recomputed
-from the recorded poses with coordinator.visits.in_viewing_cone under the run's visit rule
+from the recorded poses with ellipsoid_map.viewing_cone.in_viewing_cone under the run's visit rule
 (compared); `monitoring_by_rule` rescores the recomputed visits under each rule.
 Safety: tracker odometry samples outside the ellipsoid union, inside obstacles,
 minimum clearance.  MPC: solve-time statistics and fallbacks from /tracker_<i>/mpc_stats.
@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.visits import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, DEFAULT_VISIT_RULE, VISIT_RULES, in_viewing_cone
+from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
+from ellipsoid_map.viewing_cone import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
 from ellipsoid_map.ellipsoid import covered
 
 from .run_data import RunData
