@@ -30,13 +30,13 @@ from helpers.node_process import NodeProcess, spin_until
 from monitoring_common.codec import map_msgs, qos
 from monitoring_common.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
 from monitoring_common.codec.world_msgs import (
-    LIVE_TRACKERS_TOPIC,
     encode_live_trackers,
     encode_odom,
     encode_target_poses,
     encode_viewpoints,
 )
 from ellipsoid_map.free_space import FreeSpace, build_free_space
+from monitoring_common.contract import LIVE_TRACKERS
 from ellipsoid_map.map_loading import load_map
 
 pytestmark = pytest.mark.ros
@@ -70,7 +70,7 @@ class Feeder:
         self.odom_pubs = [n.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(num_trackers)]
         self.poses_pub = n.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
         self.views_pub = n.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
-        self.live_pub = n.create_publisher(Int32MultiArray, LIVE_TRACKERS_TOPIC, qos.LOCKSTEP)
+        self.live_pub = n.create_publisher(Int32MultiArray, LIVE_TRACKERS, qos.LOCKSTEP)
         for i in range(num_trackers):
             n.create_subscription(
                 Int32MultiArray, f"/tracker_{i}/assignment", lambda m, i=i: self._on_assignment(i, m), qos.LOCKSTEP

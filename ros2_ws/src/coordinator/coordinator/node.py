@@ -25,10 +25,10 @@ from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Int32MultiArray
 
+from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
 from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_partition, encode_visit
 from monitoring_common.codec.world_msgs import (
-    LIVE_TRACKERS_TOPIC,
     decode_live_trackers,
     decode_odom,
     decode_target_poses,
@@ -133,11 +133,11 @@ class CoordinatorNode(Node):
         cfg = self._config
         self._core = CoordinatorCore(cfg, free_space.graph, free_space.planner)
         self._assignment_pubs = [
-            self.create_publisher(Int32MultiArray, f"/tracker_{i}/assignment", qos.LOCKSTEP)
+            self.create_publisher(Int32MultiArray, c.tracker_topic(i, c.ASSIGNMENT), qos.LOCKSTEP)
             for i in range(cfg.num_trackers)
         ]
-        self._visits_pub = self.create_publisher(Int32MultiArray, "/coordinator/visits", qos.RELIABLE)
-        partition_pub = self.create_publisher(Int32MultiArray, "/coordinator/partition", qos.LATCHED)
+        self._visits_pub = self.create_publisher(Int32MultiArray, c.VISITS, qos.RELIABLE)
+        partition_pub = self.create_publisher(Int32MultiArray, c.PARTITION, qos.LATCHED)
         partition_pub.publish(encode_partition(self._core.partition))
         self._partition_pub = partition_pub  # kept alive: it serves the latched message to late joiners
         self._subscribe_lockstep()
@@ -153,11 +153,11 @@ class CoordinatorNode(Node):
     def _subscribe_lockstep(self) -> None:
         for i in range(self._config.num_trackers):
             self.create_subscription(
-                Odometry, f"/tracker_{i}/odom", lambda msg, i=i: self._on_odom(i, msg), qos.LOCKSTEP
+                Odometry, c.tracker_topic(i, c.ODOM), lambda msg, i=i: self._on_odom(i, msg), qos.LOCKSTEP
             )
-        self.create_subscription(PoseArray, "/targets/poses", self._on_poses, qos.LOCKSTEP)
-        self.create_subscription(PoseArray, "/targets/viewpoints", self._on_viewpoints, qos.LOCKSTEP)
-        self.create_subscription(Int32MultiArray, LIVE_TRACKERS_TOPIC, self._on_live, qos.LOCKSTEP)
+        self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP)
+        self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP)
+        self.create_subscription(Int32MultiArray, c.LIVE_TRACKERS, self._on_live, qos.LOCKSTEP)
 
     # -- inputs ----------------------------------------------------------------------------------
 

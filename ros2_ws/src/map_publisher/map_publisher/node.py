@@ -11,9 +11,9 @@ from visualization_msgs.msg import MarkerArray
 
 from monitoring_common.codec import qos
 from monitoring_common.codec.map_msgs import encode_ellipsoids, encode_graph, encode_obstacles
+from monitoring_common.contract import MAP_ELLIPSOIDS, MAP_GRAPH, MAP_OBSTACLES
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import build_free_space, summary_line
-from monitoring_common.map_listener import TOPIC_ELLIPSOIDS, TOPIC_GRAPH, TOPIC_OBSTACLES
 from ellipsoid_map.map_loading import CROP_MARGIN_M, load_map
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import declare_checked
@@ -53,13 +53,13 @@ class MapNode(Node):
         for line in free_space.report.warnings if free_space.report else []:
             self.get_logger().warning(line)
         self._pubs = {
-            TOPIC_OBSTACLES: self.create_publisher(MarkerArray, TOPIC_OBSTACLES, qos.LATCHED),
-            TOPIC_ELLIPSOIDS: self.create_publisher(MarkerArray, TOPIC_ELLIPSOIDS, qos.LATCHED),
-            TOPIC_GRAPH: self.create_publisher(Float64MultiArray, TOPIC_GRAPH, qos.LATCHED),
+            MAP_OBSTACLES: self.create_publisher(MarkerArray, MAP_OBSTACLES, qos.LATCHED),
+            MAP_ELLIPSOIDS: self.create_publisher(MarkerArray, MAP_ELLIPSOIDS, qos.LATCHED),
+            MAP_GRAPH: self.create_publisher(Float64MultiArray, MAP_GRAPH, qos.LATCHED),
         }
-        self._pubs[TOPIC_OBSTACLES].publish(encode_obstacles(obstacle_map))
-        self._pubs[TOPIC_ELLIPSOIDS].publish(encode_ellipsoids(free_space.ellipsoids))
-        self._pubs[TOPIC_GRAPH].publish(encode_graph(free_space.graph))
+        self._pubs[MAP_OBSTACLES].publish(encode_obstacles(obstacle_map))
+        self._pubs[MAP_ELLIPSOIDS].publish(encode_ellipsoids(free_space.ellipsoids))
+        self._pubs[MAP_GRAPH].publish(encode_graph(free_space.graph))
         self.get_logger().info(f"map_node ready: {summary_line(free_space, elapsed)}")
 
 

@@ -1,5 +1,6 @@
 """The topic contract of a run (docs/architecture.md §4) as data: name, type, QoS kind.
 
+The one source of the topic names: nodes, recorder, replay, scorer and tests import them from here.
 The recorder subscribes to all of these before the world starts (so tick 0 is
 never missed) and the integration tests check that each one is in the bag.
 """
@@ -8,8 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Literal
-
-from monitoring_common.codec.world_msgs import LIVE_TRACKERS_TOPIC
 
 QosKind = Literal["clock", "latched", "lockstep", "reliable"]
 
@@ -32,7 +31,14 @@ TARGET_POSES = "/targets/poses"
 TARGET_VIEWPOINTS = "/targets/viewpoints"
 VISITS = "/coordinator/visits"
 PARTITION = "/coordinator/partition"
-LIVE_TRACKERS = LIVE_TRACKERS_TOPIC
+LIVE_TRACKERS = "/world/live_trackers"
+
+# Per-tracker topics: relative names inside the tracker's namespace /tracker_<i>.
+ODOM = "odom"
+CMD_ACCEL = "cmd_accel"
+PLAN = "plan"
+MPC_STATS = "mpc_stats"
+ASSIGNMENT = "assignment"
 
 
 def tracker_topic(tracker_index: int, leaf: str) -> str:
@@ -54,11 +60,11 @@ _SHARED: tuple[TopicSpec, ...] = (
 )
 
 _PER_TRACKER: tuple[tuple[str, str, QosKind], ...] = (
-    ("odom", "nav_msgs/msg/Odometry", "lockstep"),
-    ("cmd_accel", "geometry_msgs/msg/AccelStamped", "lockstep"),
-    ("plan", "nav_msgs/msg/Path", "reliable"),
-    ("mpc_stats", "std_msgs/msg/Float64MultiArray", "reliable"),
-    ("assignment", "std_msgs/msg/Int32MultiArray", "lockstep"),
+    (ODOM, "nav_msgs/msg/Odometry", "lockstep"),
+    (CMD_ACCEL, "geometry_msgs/msg/AccelStamped", "lockstep"),
+    (PLAN, "nav_msgs/msg/Path", "reliable"),
+    (MPC_STATS, "std_msgs/msg/Float64MultiArray", "reliable"),
+    (ASSIGNMENT, "std_msgs/msg/Int32MultiArray", "lockstep"),
 )
 
 

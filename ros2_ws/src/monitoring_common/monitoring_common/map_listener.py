@@ -8,13 +8,11 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from .codec import qos
-from .codec.map_msgs import decode_free_space
 from ellipsoid_map.free_space import FreeSpace
 
-TOPIC_OBSTACLES = "/map/obstacles"
-TOPIC_ELLIPSOIDS = "/map/ellipsoids"
-TOPIC_GRAPH = "/map/graph"
+from .codec import qos
+from .codec.map_msgs import decode_free_space
+from .contract import MAP_ELLIPSOIDS, MAP_GRAPH, MAP_OBSTACLES
 
 
 class MapListener:
@@ -26,9 +24,9 @@ class MapListener:
         self._msgs: dict[str, object] = {}
         self.free_space: FreeSpace | None = None
         self._subs = [
-            node.create_subscription(MarkerArray, TOPIC_OBSTACLES, self._store(TOPIC_OBSTACLES), qos.LATCHED),
-            node.create_subscription(MarkerArray, TOPIC_ELLIPSOIDS, self._store(TOPIC_ELLIPSOIDS), qos.LATCHED),
-            node.create_subscription(Float64MultiArray, TOPIC_GRAPH, self._store(TOPIC_GRAPH), qos.LATCHED),
+            node.create_subscription(MarkerArray, MAP_OBSTACLES, self._store(MAP_OBSTACLES), qos.LATCHED),
+            node.create_subscription(MarkerArray, MAP_ELLIPSOIDS, self._store(MAP_ELLIPSOIDS), qos.LATCHED),
+            node.create_subscription(Float64MultiArray, MAP_GRAPH, self._store(MAP_GRAPH), qos.LATCHED),
         ]
 
     def _store(self, topic: str) -> Callable[[object], None]:
@@ -38,9 +36,9 @@ class MapListener:
             self._msgs[topic] = msg
             if len(self._msgs) == 3:
                 self.free_space = decode_free_space(
-                    self._msgs[TOPIC_OBSTACLES],  # type: ignore[arg-type]
-                    self._msgs[TOPIC_ELLIPSOIDS],  # type: ignore[arg-type]
-                    self._msgs[TOPIC_GRAPH],  # type: ignore[arg-type]
+                    self._msgs[MAP_OBSTACLES],  # type: ignore[arg-type]
+                    self._msgs[MAP_ELLIPSOIDS],  # type: ignore[arg-type]
+                    self._msgs[MAP_GRAPH],  # type: ignore[arg-type]
                 )
                 self._node.get_logger().info(
                     f"map received: {self.free_space.graph.size} ellipsoids, "

@@ -24,6 +24,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int32MultiArray, String
 
+from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time, world_msgs
 from ellipsoid_map.errors import ConfigError
 from monitoring_common.map_listener import MapListener
@@ -149,14 +150,14 @@ class WorldNode(Node):
         self._finished = False
         self._wall_start = time.monotonic()
 
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
-        self._config_pub = self.create_publisher(String, "/run/config", qos.LATCHED)
-        self._poses_pub = self.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
-        self._view_pub = self.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
+        self._clock_pub = self.create_publisher(ClockMsg, c.CLOCK, 10)
+        self._config_pub = self.create_publisher(String, c.RUN_CONFIG, qos.LATCHED)
+        self._poses_pub = self.create_publisher(PoseArray, c.TARGET_POSES, qos.LOCKSTEP)
+        self._view_pub = self.create_publisher(PoseArray, c.TARGET_VIEWPOINTS, qos.LOCKSTEP)
         # Who is live at each tick: the coordinator waits for exactly these trackers' odometry.
-        self._live_pub = self.create_publisher(Int32MultiArray, world_msgs.LIVE_TRACKERS_TOPIC, qos.LOCKSTEP)
+        self._live_pub = self.create_publisher(Int32MultiArray, c.LIVE_TRACKERS, qos.LOCKSTEP)
         self._odom_pubs = [
-            self.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(n)
+            self.create_publisher(Odometry, c.tracker_topic(i, c.ODOM), qos.LOCKSTEP) for i in range(n)
         ]
         self._cmd_subs: list = []
         self._early_odom: set[int] = set()  # lockstep: trackers whose odometry of tick k+1 is out
@@ -217,7 +218,7 @@ class WorldNode(Node):
             self._cmd_subs.append(
                 self.create_subscription(
                     AccelStamped,
-                    f"/tracker_{i}/cmd_accel",
+                    c.tracker_topic(i, c.CMD_ACCEL),
                     lambda msg, i=i: self._on_cmd(i, msg),
                     qos.LOCKSTEP,
                 )

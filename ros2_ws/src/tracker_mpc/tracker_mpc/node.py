@@ -30,6 +30,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
+from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
 from monitoring_common.codec.coordinator_msgs import decode_assignment
 from monitoring_common.codec.tracker_msgs import MpcStats, encode_mpc_stats, encode_plan
@@ -96,13 +97,13 @@ class TrackerMpcNode(Node):
         started = time.monotonic()
         self._controller = TrackerController(self._config, free_space.planner)
         build_s = time.monotonic() - started
-        self._cmd_pub = self.create_publisher(AccelStamped, "cmd_accel", qos.LOCKSTEP)
-        self._plan_pub = self.create_publisher(Path, "plan", qos.RELIABLE)
-        self._stats_pub = self.create_publisher(Float64MultiArray, "mpc_stats", qos.RELIABLE)
-        self.create_subscription(Odometry, "odom", self._on_odom, qos.LOCKSTEP)
-        self.create_subscription(Int32MultiArray, "assignment", self._on_assignment, qos.LOCKSTEP)
-        self.create_subscription(PoseArray, "/targets/poses", self._on_poses, qos.LOCKSTEP)
-        self.create_subscription(PoseArray, "/targets/viewpoints", self._on_viewpoints, qos.LOCKSTEP)
+        self._cmd_pub = self.create_publisher(AccelStamped, c.CMD_ACCEL, qos.LOCKSTEP)
+        self._plan_pub = self.create_publisher(Path, c.PLAN, qos.RELIABLE)
+        self._stats_pub = self.create_publisher(Float64MultiArray, c.MPC_STATS, qos.RELIABLE)
+        self.create_subscription(Odometry, c.ODOM, self._on_odom, qos.LOCKSTEP)
+        self.create_subscription(Int32MultiArray, c.ASSIGNMENT, self._on_assignment, qos.LOCKSTEP)
+        self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP)
+        self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP)
         # One-shot, armed only while a complete tick waits for its assignment.
         self._grace_timer = self.create_timer(1.0, self._on_grace, clock=self._wall, autostart=False)
         compiled = "compiled" if self._controller.nlp.compiled else "uncompiled"

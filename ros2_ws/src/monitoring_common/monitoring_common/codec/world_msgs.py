@@ -23,8 +23,6 @@ from ellipsoid_map.errors import ConfigError
 from .coordinator_msgs import decode_tick_ids, encode_tick_ids
 from .sim_time import stamp_of_tick, tick_of_stamp
 
-LIVE_TRACKERS_TOPIC = "/world/live_trackers"
-
 FRAME_ID = "map"
 FloatArray = NDArray[np.float64]
 
