@@ -7,18 +7,15 @@
   <maintainer email="dev@example.com">Ellipsoid Graphs Team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>ellipsoid_map</exec_depend>
-  <exec_depend>coordinator</exec_depend>
+  <exec_depend>monitoring_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <!-- casadi (IPOPT, FATROP) comes from PyPI (requirements.lock); a C compiler is optional (compiled NLP functions) -->
+  <exec_depend>python3-casadi-pip</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>
