@@ -1,1 +1,1 @@
-"""Free-space ellipsoid decomposition, ellipsoid graph, planning and the map node."""
+"""The core layer (no ROS): free-space ellipsoid decomposition, graph, planning, map loading, viewing cone, unicycle model."""
