@@ -1,6 +1,6 @@
 """The topic contract of a run (docs/architecture.md §4) as data: name, type, QoS kind.
 
-The one source of the topic names: nodes, recorder, replay, scorer and tests import them from here.
+The one source of the topic names: the nodes, the map listener, recorder, replay and scorer import them from here.
 The recorder subscribes to all of these before the world starts (so tick 0 is
 never missed) and the integration tests check that each one is in the bag.
 """
