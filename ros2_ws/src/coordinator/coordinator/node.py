@@ -14,8 +14,6 @@ and one /coordinator/visits event per (tracker, target) in the viewing cone.
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
@@ -42,7 +40,7 @@ from ellipsoid_map.ros_params import declare_checked
 
 from .assignment import Method
 from .core import CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
-from .liveness import NEVER, awaited_odometry
+from .lockstep import TickAssembly
 from .visits import DEFAULT_VISIT_RULE
 
 NODE_NAME = "coordinator"
@@ -83,43 +81,12 @@ def config_from_values(values: dict[str, object]) -> tuple[CoordinatorConfig, fl
     return config, grace_s
 
 
-@dataclass
-class _TickInputs:
-    target_xy: np.ndarray | None = None
-    eta: np.ndarray | None = None
-    complete_since: float | None = None  # wall time (monotonic) when poses and viewpoints were both in
-
-
-@dataclass
-class _OdomBuffer:
-    """Newest tracker positions by tick (a few ticks kept; liveness needs only the newest)."""
-
-    by_tick: dict[int, np.ndarray] = field(default_factory=dict)
-
-    def newest_at_or_before(self, tick: int) -> tuple[int, np.ndarray] | None:
-        ticks = [t for t in self.by_tick if t <= tick]
-        if not ticks:
-            return None
-        t = max(ticks)
-        return t, self.by_tick[t]
-
-    def prune_before(self, tick: int) -> None:
-        newest = self.newest_at_or_before(tick)
-        self.by_tick = {t: xy for t, xy in self.by_tick.items() if t >= tick or (newest and t == newest[0])}
-
-
 class CoordinatorNode(Node):
     def __init__(self, context: Context):
         super().__init__(NODE_NAME, context=context)
         values = {name: self._declare(name, default, text) for name, (default, text) in PARAMETERS.items()}
         self._config, self._grace_s = config_from_values(values)
-        self._core: CoordinatorCore | None = None
-        self._inputs: dict[int, _TickInputs] = {}
-        self._odom = [_OdomBuffer() for _ in range(self._config.num_trackers)]
-        self._last_tick = -1
         self._was_live = np.zeros(self._config.num_trackers, dtype=bool)
-        self._world_live: dict[int, list[int]] = {}  # tick -> trackers the world holds live
-        self._world_reports_live = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{NODE_NAME} waiting for the map (method {self._config.method.value})")
@@ -131,19 +98,20 @@ class CoordinatorNode(Node):
 
     def _on_map(self, free_space: FreeSpace) -> None:
         cfg = self._config
-        self._core = CoordinatorCore(cfg, free_space.graph, free_space.planner)
+        core = CoordinatorCore(cfg, free_space.graph, free_space.planner)
+        self._assembly = TickAssembly(core, cfg.num_trackers, cfg.odom_timeout_ticks, self._grace_s, self._on_tick)
         self._assignment_pubs = [
             self.create_publisher(Int32MultiArray, f"/tracker_{i}/assignment", qos.LOCKSTEP)
             for i in range(cfg.num_trackers)
         ]
         self._visits_pub = self.create_publisher(Int32MultiArray, "/coordinator/visits", qos.RELIABLE)
         partition_pub = self.create_publisher(Int32MultiArray, "/coordinator/partition", qos.LATCHED)
-        partition_pub.publish(encode_partition(self._core.partition))
+        partition_pub.publish(encode_partition(core.partition))
         self._partition_pub = partition_pub  # kept alive: it serves the latched message to late joiners
         self._subscribe_lockstep()
         # One-shot, armed only while a tick waits for the odometry of a live tracker.
         self._grace_timer = self.create_timer(1.0, self._on_grace, clock=self._wall, autostart=False)
-        regions = self._core.assigner.regions
+        regions = core.assigner.regions
         centres = "" if regions is None else f", k-center ellipsoids {regions.centers.tolist()}"
         self.get_logger().info(
             f"{NODE_NAME} ready: method {cfg.method.value}, {cfg.num_trackers} trackers, "
@@ -163,84 +131,37 @@ class CoordinatorNode(Node):
 
     def _on_odom(self, tracker: int, msg: Odometry) -> None:
         tick, state = decode_odom(msg)
-        self._odom[tracker].by_tick[tick] = np.asarray(state[:2], dtype=np.float64)
-        self._try_process()
+        self._waiting(self._assembly.on_odom(tracker, tick, np.asarray(state[:2], dtype=np.float64)))
 
     def _on_poses(self, msg: PoseArray) -> None:
         tick, positions, _headings = decode_target_poses(msg)
-        if tick > self._last_tick:
-            self._tick_inputs(tick).target_xy = np.asarray(positions, dtype=np.float64)
-        self._try_process()
+        self._waiting(self._assembly.on_poses(tick, np.asarray(positions, dtype=np.float64)))
 
     def _on_viewpoints(self, msg: PoseArray) -> None:
         tick, _viewpoints, eta = decode_viewpoints(msg)
-        if tick > self._last_tick:
-            self._tick_inputs(tick).eta = np.asarray(eta, dtype=np.float64)
-        self._try_process()
+        self._waiting(self._assembly.on_viewpoints(tick, np.asarray(eta, dtype=np.float64)))
 
     def _on_live(self, msg: Int32MultiArray) -> None:
         tick, live = decode_live_trackers(msg)
-        self._world_reports_live = True
-        if tick > self._last_tick:
-            self._world_live[tick] = live
-        self._try_process()
+        self._waiting(self._assembly.on_live(tick, live))
 
-    def _tick_inputs(self, tick: int) -> _TickInputs:
-        return self._inputs.setdefault(tick, _TickInputs())
+    # -- processing (coordinator.lockstep) --------------------------------------------------------
 
-    # -- processing ------------------------------------------------------------------------------
-
-    def _newest_odom_ticks(self, tick: int) -> np.ndarray:
-        newest = [buf.newest_at_or_before(tick) for buf in self._odom]
-        return np.array([n[0] if n is not None else NEVER for n in newest], dtype=np.int64)
-
-    def _odom_complete(self, tick: int) -> bool:
-        cfg = self._config
-        expected = awaited_odometry(cfg.num_trackers, tick, self._world_live, self._world_reports_live,
-                                    self._newest_odom_ticks(tick - 1), cfg.odom_timeout_ticks, self._last_tick < 0)
-        return expected is not None and all(tick in self._odom[i].by_tick for i in np.flatnonzero(expected))
-
-    def _try_process(self) -> None:
-        if self._core is None:
-            return
-        now = time.monotonic()
-        complete = sorted(
-            t for t, inp in self._inputs.items() if inp.target_xy is not None and inp.eta is not None
-        )
-        for k, tick in enumerate(complete):
-            inputs = self._inputs[tick]
-            if inputs.complete_since is None:
-                inputs.complete_since = now
-            # A newer tick with its odometry in: do not hold this one back.  (Targets alone do not count:
-            # the world publishes tick k+1's targets as soon as tick k is out.)
-            superseded = any(self._odom_complete(t) for t in complete[k + 1 :])
-            waited_out = now - inputs.complete_since >= self._grace_s
-            if not (superseded or waited_out or self._odom_complete(tick)):
-                left_s = self._grace_s - (now - inputs.complete_since)
-                self._grace_timer.timer_period_ns = max(int(left_s * 1e9), 1_000_000)
-                self._grace_timer.reset()
-                return
+    def _waiting(self, left_s: float | None) -> None:
+        """Arm the one-shot grace timer while a tick waits for the odometry of a live tracker."""
+        if left_s is None:
             self._grace_timer.cancel()
-            self._process(tick, inputs)
+            return
+        self._grace_timer.timer_period_ns = max(int(left_s * 1e9), 1_000_000)
+        self._grace_timer.reset()
 
     def _on_grace(self) -> None:
         self._grace_timer.cancel()
-        self._try_process()
+        self._waiting(self._assembly.poll())
 
-    def _process(self, tick: int, inputs: _TickInputs) -> None:
-        assert self._core is not None and inputs.target_xy is not None and inputs.eta is not None
-        fixes: list[TrackerFix | None] = []
-        for buf in self._odom:
-            newest = buf.newest_at_or_before(tick)
-            fixes.append(None if newest is None else TrackerFix(odom_tick=newest[0], xy=newest[1]))
-        result = self._core.step(tick, fixes, inputs.target_xy, inputs.eta)
+    def _on_tick(self, result: TickResult, fixes: list[TrackerFix | None]) -> None:
         self._publish(result)
         self._log_liveness(result, fixes)
-        self._last_tick = tick
-        self._inputs = {t: inp for t, inp in self._inputs.items() if t > tick}
-        self._world_live = {t: ids for t, ids in self._world_live.items() if t > tick}
-        for buf in self._odom:
-            buf.prune_before(tick)
 
     def _publish(self, result: TickResult) -> None:
         for pub, targets in zip(self._assignment_pubs, result.assignments):
