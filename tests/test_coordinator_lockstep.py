@@ -48,7 +48,8 @@ class Harness:
         self.core = FakeCore()
         self.now = 50.0
         self.sunk: list[int] = []
-        self.a = TickAssembly(self.core, num_trackers, TIMEOUT_TICKS, GRACE_S, self._sink, clock=lambda: self.now)
+        self.a = TickAssembly(self.core, num_trackers, TIMEOUT_TICKS, GRACE_S, self._sink,
+                              clock=lambda: self.now)
 
     def _sink(self, result: TickResult, fixes: list[TrackerFix | None]) -> None:
         assert self.core.calls[-1][0] == result.tick and len(fixes) == len(result.live)

@@ -1,7 +1,8 @@
-"""tracker_mpc.lockstep: speculate / checkpoint / restore / prune per tick, with a fake controller (no ROS)."""
+"""tracker_mpc.lockstep: speculate / checkpoint / restore / prune per tick with a fake controller (no ROS)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
@@ -61,7 +62,7 @@ class FakeController:
         self._trace.append(("reset",))
         self.memory = 0
 
-    def step(self, state: np.ndarray, targets: list[TargetObservation]) -> tuple[Any, ...]:
+    def step(self, state: np.ndarray, targets: Sequence[TargetObservation]) -> Any:
         tick = int(state[0])
         seen = tuple((float(t.position[0]), round(t.speed_mps, 9), t.eta_rad) for t in targets)
         self._trace.append(("step", tick, seen))
@@ -150,7 +151,8 @@ def test_state_before_assignment_waits_then_answers_with_the_speculative_result(
     speculative = h.controller.memory
     assert h.assign(1, [1, 2, 0]) is None  # same first two targets: the speculative result stands
     assert h.answers[-1] == (1, (1, h.steps()[0][2], speculative, 2))
-    assert [e[0] for e in h.trace] == ["step", "answer", "replenish"]  # no second solve, spare after the answer
+    # no second solve; the spare solver is built after the answer went out
+    assert [e[0] for e in h.trace] == ["step", "answer", "replenish"]
 
 
 def test_early_assignment_still_solves_for_the_previous_one_first() -> None:
@@ -213,7 +215,7 @@ def test_no_assignment_within_the_grace_answers_with_the_newest_one() -> None:
     assert [a[0] for a in h.answers] == [0, 1] and h.log.lines == [
         ("warning", "tracker_0: no assignment for tick 1 after 1.0 s; using the one of tick 0")
     ]
-    assert [e[0] for e in h.trace] == ["step", "answer", "replenish"]  # the assignment of tick 0 was speculated
+    assert [e[0] for e in h.trace] == ["step", "answer", "replenish"]  # speculated for assignment 0
     h.assign(1, [3])  # late: tick 1 is answered
     assert [a[0] for a in h.answers] == [0, 1]
     h.world(2)  # tick 2 speculates for assignment 1, which did arrive
@@ -267,7 +269,9 @@ def test_a_controller_failure_brakes_and_the_lockstep_goes_on() -> None:
     h.world(1)
     h.assign(1, [1, 2])
     assert h.answers[-1] == (1, None)  # None: the node publishes a braking command
-    assert h.log.lines == [("error", "tracker_0: controller failed at tick 1: RuntimeError('injected'); braking")]
+    assert h.log.lines == [
+        ("error", "tracker_0: controller failed at tick 1: RuntimeError('injected'); braking")
+    ]
     h.world(2)
     h.assign(2, [1, 2])
     assert h.answers[-1][0] == 2 and h.answers[-1][1] is not None
@@ -320,7 +324,9 @@ def _outcome(h: Harness) -> tuple[object, ...]:
 
 @settings(max_examples=150, deadline=None)
 @given(
-    assignments=st.lists(st.lists(st.sampled_from([0, 1, 2, 3, UNKNOWN]), max_size=3), min_size=1, max_size=6),
+    assignments=st.lists(
+        st.lists(st.sampled_from([0, 1, 2, 3, UNKNOWN]), max_size=3), min_size=1, max_size=6
+    ),
     second_target=st.booleans(),
     data=st.data(),
 )

@@ -120,8 +120,10 @@ class TickAssembly:
         return np.array([n[0] if n is not None else NEVER for n in newest], dtype=np.int64)
 
     def _odom_complete(self, tick: int) -> bool:
-        expected = awaited_odometry(self._num_trackers, tick, self._world_live, self._world_reports_live,
-                                    self._newest_odom_ticks(tick - 1), self._timeout_ticks, self.last_tick < 0)
+        expected = awaited_odometry(
+            self._num_trackers, tick, self._world_live, self._world_reports_live,
+            self._newest_odom_ticks(tick - 1), self._timeout_ticks, self.last_tick < 0,
+        )
         return expected is not None and all(tick in self._odom[i].by_tick for i in np.flatnonzero(expected))
 
     def poll(self) -> float | None:

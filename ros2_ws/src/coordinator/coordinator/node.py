@@ -99,7 +99,9 @@ class CoordinatorNode(Node):
     def _on_map(self, free_space: FreeSpace) -> None:
         cfg = self._config
         core = CoordinatorCore(cfg, free_space.graph, free_space.planner)
-        self._assembly = TickAssembly(core, cfg.num_trackers, cfg.odom_timeout_ticks, self._grace_s, self._on_tick)
+        self._assembly = TickAssembly(
+            core, cfg.num_trackers, cfg.odom_timeout_ticks, self._grace_s, self._on_tick
+        )
         self._assignment_pubs = [
             self.create_publisher(Int32MultiArray, f"/tracker_{i}/assignment", qos.LOCKSTEP)
             for i in range(cfg.num_trackers)

@@ -1,4 +1,4 @@
-"""One tracker's per-tick lockstep protocol: when tick k is solved, for which targets, and when it is answered.
+"""One tracker's per-tick lockstep protocol: when tick k is solved, for which targets, when it is answered.
 
 Pure bookkeeping around the controller (no ROS; the wall clock is passed in), so the node only
 converts messages and the protocol is unit-testable (docs/tracker_mpc.md, docs/architecture.md §3).
@@ -246,7 +246,8 @@ class TrackerLockstep:
             return None
 
     def _prune(self, tick: int) -> None:
-        """Drop inputs of solved ticks; keep the newest assignment at or before ``tick`` (the grace fallback)."""
+        """Drop inputs of solved ticks; keep the newest assignment at or before ``tick`` (the grace
+        fallback)."""
         for buf in (self._odom, self._poses, self._etas, self._complete_since):
             for t in [t for t in buf if t <= tick]:
                 del buf[t]

@@ -33,7 +33,6 @@ from ellipsoid_map.codec import qos, sim_time
 from ellipsoid_map.codec.coordinator_msgs import decode_assignment
 from ellipsoid_map.codec.tracker_msgs import MpcStats, encode_mpc_stats, encode_plan
 from ellipsoid_map.codec.world_msgs import decode_odom, decode_target_poses, decode_viewpoints, encode_cmd
-from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
