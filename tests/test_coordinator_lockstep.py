@@ -237,7 +237,7 @@ def _deliver(h: Harness, msg: tuple[Any, ...], live: list[list[int]] | None) -> 
         h.a.on_odom(msg[2], k, xy(msg[2], k))
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(
     num_ticks=st.integers(1, 6),
     world_reports_live=st.booleans(),

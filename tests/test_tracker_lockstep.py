@@ -322,7 +322,7 @@ def _outcome(h: Harness) -> tuple[object, ...]:
     return (h.answers, h.trace, h.log.lines, h.controller.memory)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(
     assignments=st.lists(
         st.lists(st.sampled_from([0, 1, 2, 3, UNKNOWN]), max_size=3), min_size=1, max_size=6

@@ -2,7 +2,8 @@
 
 Pure cores (no rclpy): visits (the viewing-cone test), kcenter, assignment
 (the four methods), visit_order (t_seen and the staleness heuristic),
-liveness, core (one tick).  node.py is the `coordinator` ROS node.
+liveness, core (one tick), lockstep (tick assembly: which tick is processed
+when).  node.py is the `coordinator` ROS node.
 """
 
 from pathlib import Path

@@ -1,14 +1,12 @@
 """`coordinator` node: lockstep target assignment, visit events and the static partition.
 
 Waits for the map (MapListener), builds the core, logs "ready", then
-subscribes to /tracker_<i>/odom, /targets/poses and /targets/viewpoints.
-Tick k is processed once poses k and viewpoints k are in and the odometry k
-of every tracker the world holds live at k (/world/live_trackers; a world
-without that topic: every tracker live at k - 1, at the first tick every
-tracker) is in, or odom_grace_s wall seconds after poses and viewpoints k
-were in, or at once when a newer tick has all its odometry.  It publishes /tracker_<i>/assignment
-[k, ids in visit order...] for every tracker (empty for trackers not live)
-and one /coordinator/visits event per (tracker, target) in the viewing cone.
+subscribes to /tracker_<i>/odom, /targets/poses, /targets/viewpoints and
+/world/live_trackers.  Decoded messages go to `coordinator.lockstep.TickAssembly`
+(which tick is processed when); for each processed tick the node publishes
+/tracker_<i>/assignment [k, ids in visit order...] for every tracker (empty for
+trackers not live) and one /coordinator/visits event per (tracker, target) in the
+viewing cone, logs liveness changes, and runs the one-shot odometry grace timer.
 """
 
 from __future__ import annotations

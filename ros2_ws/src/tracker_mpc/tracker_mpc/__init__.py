@@ -2,7 +2,8 @@
 
 Core modules (no rclpy): dynamics (unicycle + RK4 plant), collocation, nlp
 (the parametric NLP and its solvers), switching (h_t, h_e), route, initial_guess,
-controller (TrackerController), closed_loop (runs against the plant), params.
+controller (TrackerController), closed_loop (runs against the plant), params,
+lockstep (the per-tick protocol: speculate, answer, prune).
 ROS: node (the tracker_mpc executable).
 """
 

@@ -2,16 +2,10 @@
 
 Waits for the map (MapListener), builds the controller (the NLP, compiled on
 first use), logs "tracker_<i> ready", then subscribes to its odom and
-assignment and to /targets/poses and /targets/viewpoints.  Once odom k,
-poses k and viewpoints k are in, tick k is solved for the first targets of the
-assignment before k (speculatively: the controller steers for the first two
-targets, or the first only with second_target off); it is answered when
-assignment k is in (the speculative result if those targets are the same,
-else a new solve) or after
-`assignment_grace_s` wall seconds with the newest assignment it has; it
-publishes cmd_accel, plan and mpc_stats stamped k.  Older ticks are ignored;
-a gap in the ticks (the world braked or lost this tracker) resets the warm
-start.
+assignment and to /targets/poses and /targets/viewpoints.  Decoded messages go
+to `tracker_mpc.lockstep.TrackerLockstep` (when tick k is solved, for which
+targets, when it is answered); the node publishes its answers as cmd_accel,
+plan and mpc_stats stamped k, and runs the one-shot assignment grace timer.
 
 Run: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 -p tracker_index:=0
      [--params-file tracker_mpc/config/default.yaml]
