@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from coordinator.core import TickResult, TrackerFix
 from coordinator.lockstep import TickAssembly
+from helpers.causal_orders import deliver_in_random_causal_order
 
 GRACE_S = 0.2
 TIMEOUT_TICKS = 2
@@ -260,20 +261,11 @@ def test_any_message_order_gives_the_in_order_outcome(
     assert reference.ticks() == list(range(num_ticks))
 
     h = Harness(n_trackers)
-    pending = _messages(num_ticks, n_trackers, live)
-    repeats: list[tuple[Any, ...]] = []
-    while pending or repeats:
+
+    def available(msg: tuple[Any, ...], pending: list[tuple[Any, ...]]) -> bool:
         processed = h.ticks()[-1] if h.ticks() else -1
-        first_live_in = live is None or ("live", 0) not in pending
-        ready = [m for m in pending if _available(m, processed, first_live_in)]
-        assert ready or not pending, "the assembly stalls"
-        choices = ready + repeats
-        msg = choices[data.draw(st.integers(0, len(choices) - 1))]
-        if msg in pending:
-            pending.remove(msg)
-            if data.draw(st.booleans()):
-                repeats.append(msg)
-        else:
-            repeats.remove(msg)
-        _deliver(h, msg, live)
+        return _available(msg, processed, live is None or ("live", 0) not in pending)
+
+    deliver_in_random_causal_order(_messages(num_ticks, n_trackers, live), available,
+                                   lambda msg: _deliver(h, msg, live), data)
     assert h.core.calls == reference.core.calls and h.sunk == reference.sunk

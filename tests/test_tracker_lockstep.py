@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers.causal_orders import deliver_in_random_causal_order
 from tracker_mpc.controller import TargetObservation
 from tracker_mpc.lockstep import TrackerLockstep
 from tracker_mpc.target_tracking import TargetSpeedEstimator
@@ -343,19 +344,9 @@ def test_any_message_order_gives_the_in_order_outcome(
     assert [a[0] for a in reference.answers] == list(range(n))
 
     h = Harness(second_target, fail_at)
-    pending = _messages(n)
-    repeats: list[tuple[str, int]] = []  # delivered once, may come again (duplicate, or late)
-    while pending or repeats:
-        answered = h.answers[-1][0] if h.answers else -1
-        ready = [m for m in pending if _available(m, answered)]
-        assert ready or not pending, "the protocol stalls"
-        choices = ready + repeats
-        msg = choices[data.draw(st.integers(0, len(choices) - 1))]
-        if msg in pending:
-            pending.remove(msg)
-            if data.draw(st.booleans()):
-                repeats.append(msg)
-        else:
-            repeats.remove(msg)
-        _deliver(h, msg, assignments)
+
+    def available(msg: tuple[str, int], _pending: list[tuple[str, int]]) -> bool:
+        return _available(msg, h.answers[-1][0] if h.answers else -1)
+
+    deliver_in_random_causal_order(_messages(n), available, lambda msg: _deliver(h, msg, assignments), data)
     assert _outcome(h) == _outcome(reference)
