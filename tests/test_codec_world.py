@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from ellipsoid_map.codec import world_msgs as wm
 from ellipsoid_map.codec.sim_time import stamp_of_tick
-from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.errors import MessageError
 
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)
 angle = st.floats(min_value=-math.pi + 1e-9, max_value=math.pi, allow_nan=False)
@@ -131,7 +131,7 @@ def test_run_config_round_trip() -> None:
 def test_run_config_rejects_non_mapping() -> None:
     from std_msgs.msg import String
 
-    with pytest.raises(ConfigError, match="expected a YAML mapping"):
+    with pytest.raises(MessageError, match="expected a YAML mapping"):
         wm.decode_run_config(String(data="- 1\n- 2\n"))
-    with pytest.raises(ConfigError, match="not valid YAML"):
+    with pytest.raises(MessageError, match="not valid YAML"):
         wm.decode_run_config(String(data="a: [1, 2"))

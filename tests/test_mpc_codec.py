@@ -11,19 +11,13 @@ from hypothesis import strategies as st
 
 from ellipsoid_map.codec.sim_time import tick_of_stamp
 from ellipsoid_map.codec.tracker_msgs import (
-    COST_MODES,
     MpcStats,
-    TrackerMessageError,
     decode_mpc_stats,
     decode_plan,
     encode_mpc_stats,
     encode_plan,
 )
-from tracker_mpc import controller
-
-
-def test_cost_modes_match_the_controller() -> None:
-    assert COST_MODES == controller.COST_MODES
+from ellipsoid_map.errors import MessageError
 
 
 @settings(max_examples=30, deadline=None)
@@ -42,7 +36,7 @@ def test_plan_round_trip(tick: int, n: int, seed: int) -> None:
 
 
 def test_plan_rejects_bad_shape() -> None:
-    with pytest.raises(TrackerMessageError, match="plan: states must be"):
+    with pytest.raises(MessageError, match="plan: states must be"):
         encode_plan(0, np.zeros((3, 2)))
 
 
@@ -95,13 +89,13 @@ def test_stats_decoding_goes_by_column_name() -> None:
 def test_stats_errors() -> None:
     bad = _stats()
     bad.cost_mode = "flying"
-    with pytest.raises(TrackerMessageError, match="unknown cost_mode 'flying'"):
+    with pytest.raises(MessageError, match="unknown cost_mode 'flying'"):
         encode_mpc_stats(bad)
     msg = encode_mpc_stats(_stats())
     msg.data = list(msg.data)[:-1]
-    with pytest.raises(TrackerMessageError, match="values for"):
+    with pytest.raises(MessageError, match="values for"):
         decode_mpc_stats(msg)
     msg = encode_mpc_stats(_stats())
     msg.layout.dim[1].label = msg.layout.dim[1].label.replace("h_e", "h_x")
-    with pytest.raises(TrackerMessageError, match="missing columns \\['h_e'\\]"):
+    with pytest.raises(MessageError, match="missing columns \\['h_e'\\]"):
         decode_mpc_stats(msg)

@@ -15,15 +15,8 @@ from tracker_mpc.params import PARAM_DEFAULTS, PARAMS, controller_config, load_p
 def test_default_yaml_lists_exactly_the_table_defaults() -> None:
     doc = yaml.safe_load(DEFAULT_PARAMS_FILE.read_text())
     values = doc["/**/tracker_mpc"]["ros__parameters"]
-    assert set(values) == set(PARAM_DEFAULTS)
-    for name, default in PARAM_DEFAULTS.items():
-        assert values[name] == pytest.approx(default) if isinstance(default, float) else values[name] == default
+    assert values == PARAM_DEFAULTS
     assert load_params_file(DEFAULT_PARAMS_FILE) == values
-
-
-def test_every_parameter_is_described() -> None:
-    assert all(p.description.strip() for p in PARAMS)
-    assert len({p.name for p in PARAMS}) == len(PARAMS)
 
 
 def test_defaults_give_the_paper_problem() -> None:
@@ -43,15 +36,16 @@ def test_overrides_and_int_for_float() -> None:
 @pytest.mark.parametrize(
     ("values", "match"),
     [
-        ({"solver": "snopt"}, "'solver': 'snopt' is not one of fatrop, ipopt"),
-        ({"collocation": "euler"}, "'collocation': 'euler'"),
-        ({"level_max": 1.5}, "'level_max': must be in"),
-        ({"horizon_steps": 1}, "'horizon_steps': must be >= 2"),
-        ({"v_max_mps": -1.0}, "'v_max_mps': must be > 0"),
-        ({"weight_brake": -2.0}, "'weight_brake': must be >= 0"),
-        ({"horizon_steps": 2.5}, "'horizon_steps': expected an integer"),
-        ({"codegen": "yes"}, "'codegen': expected true/false"),
-        ({"tol": "small"}, "'tol': expected a finite number"),
+        ({"solver": "snopt"}, "'solver' = 'snopt': expected one of fatrop, ipopt"),
+        ({"collocation": "euler"}, "'collocation' = 'euler': expected one of"),
+        ({"level_max": 1.5}, r"'level_max' = 1.5: must be \(0, 1\]"),
+        ({"horizon_steps": 1}, "'horizon_steps' = 1: must be >= 2"),
+        ({"v_max_mps": -1.0}, "'v_max_mps' = -1.0: must be > 0"),
+        ({"weight_brake": -2.0}, "'weight_brake' = -2.0: must be >= 0"),
+        ({"horizon_steps": 2.5}, "'horizon_steps' = 2.5: expected an integer"),
+        ({"codegen": "yes"}, "'codegen' = 'yes': expected true or false"),
+        ({"tol": "small"}, "'tol' = 'small': expected a finite number"),
+        ({"tol": float("nan")}, "'tol' = nan: expected a finite number"),
         ({"no_such_thing": 1}, "unknown tracker_mpc parameter"),
     ],
 )

@@ -8,15 +8,15 @@ import pytest
 import yaml
 
 import target_sim
+from monitoring_bringup.param_files import RUN_PARAMS
 from target_sim.node import PARAMS
 
 PARAMS_YAML = Path(target_sim.__file__).parent / "params" / "world.yaml"
-SHARED = {"map_file", "lattice_spacing", "num_trackers", "num_targets", "seed", "method", "duration_s"}
 
 
 def test_packaged_yaml_lists_every_own_parameter_with_its_default() -> None:
     section = yaml.safe_load(PARAMS_YAML.read_text())["world"]["ros__parameters"]
-    own = {p.name: p.default for p in PARAMS if p.name not in SHARED and p.default is not None}
+    own = {p.name: p.default for p in PARAMS if p.name not in RUN_PARAMS and p.default is not None}
     assert section == own
 
 
@@ -53,7 +53,7 @@ def test_node_loads_the_params_file_and_overrides(ros_env: dict[str, str], tmp_p
         assert get("cmd_timeout_s") == 0.25 and get("lost_after") == 3 and get("target_speed_mps") == 0.3
         assert list(get("eta_offsets_rad")) == [0.5]
         descriptor = node.describe_parameter("cmd_timeout_s")
-        assert "wall seconds" in descriptor.description and descriptor.read_only
+        assert "Wall seconds" in descriptor.description and descriptor.read_only
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)

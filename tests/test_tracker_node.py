@@ -166,5 +166,5 @@ def test_bad_parameter_is_one_line_and_exit_2(ros_env) -> None:
         env=ros_env, capture_output=True, text=True, timeout=60,
     )
     assert proc.returncode == 2
-    assert "error: tracker_mpc parameter 'solver': 'snopt' is not one of fatrop, ipopt" in proc.stderr
+    assert "error: tracker_mpc parameter 'solver' = 'snopt': expected one of fatrop, ipopt" in proc.stderr
     assert "Traceback" not in proc.stderr

@@ -55,6 +55,11 @@ class Method(str, Enum):
             raise ConfigError(f"parameter method: {name!r} is not one of {names}") from None
 
 
+# The method names as the parameters and the launcher's --method take them, in the experiments' order.
+METHODS: tuple[str, ...] = tuple(m.value for m in (Method.DYNAMIC_ELLIPSOID, Method.STATIC_ELLIPSOID,
+                                                   Method.DYNAMIC_VORONOI, Method.STATIC_VORONOI))
+
+
 class GraphLike(Protocol):
     dist: np.ndarray
     ellipsoids: list  # of ellipsoid_map.ellipsoid.Ellipsoid (.center)

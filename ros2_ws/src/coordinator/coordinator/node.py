@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
@@ -34,53 +36,50 @@ from ellipsoid_map.codec.world_msgs import (
     decode_target_poses,
     decode_viewpoints,
 )
-from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
-from ellipsoid_map.ros_params import declare_checked
+from ellipsoid_map.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked, declare_all
 
-from .assignment import Method
-from .core import CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
+from .assignment import METHODS, Method
+from .core import DEFAULT_ODOM_TIMEOUT_S, DEFAULT_W_STALENESS_MPS, CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
 from .liveness import NEVER, awaited_odometry
-from .visits import DEFAULT_VISIT_RULE
 
 NODE_NAME = "coordinator"
 
-# name -> (default, description); floats accept ints from a params YAML (dynamic typing, checked here)
-PARAMETERS: dict[str, tuple[object, str]] = {
-    "method": ("dynamic-ellipsoid", "dynamic-ellipsoid | static-ellipsoid | static-voronoi | dynamic-voronoi"),
-    "seed": (0, "run seed; fixes the first k-center centre"),
-    "num_trackers": (4, "number of trackers (topics /tracker_0 .. /tracker_<N-1>)"),
-    "num_targets": (15, "number of targets (entries of /targets/poses)"),
-    "w_staleness_mps": (8.0, "staleness weight of the visit order h = D-hat - w (t_now - t_seen), m/s"),
-    "r_max_m": (2.0, "viewing cone radius, m"),
-    "view_half_angle_deg": (30.0, "viewing cone half opening angle, degrees"),
-    "visit_rule": (DEFAULT_VISIT_RULE, "which cone entries count: current | assigned | any (coordinator/visits.py)"),
-    "odom_timeout_s": (0.5, "a tracker without odometry for longer than this (sim s) is not live"),
-    "odom_grace_s": (0.2, "wall seconds to wait for the odometry of trackers live at the previous tick"),
-}
-FLOAT_PARAMETERS = {"w_staleness_mps", "r_max_m", "view_half_angle_deg", "odom_timeout_s", "odom_grace_s"}
+PARAMS: tuple[Param, ...] = (
+    Param("method", Method.DYNAMIC_ELLIPSOID.value, "Assignment method.", choices=METHODS),
+    Param("seed", 0, "Run seed; fixes the first k-center centre."),
+    Param("num_trackers", 4, "Number of trackers (topics /tracker_0 .. /tracker_<N-1>).", min=1),
+    Param("num_targets", 15, "Number of targets (entries of /targets/poses).", min=0),
+    Param("w_staleness_mps", DEFAULT_W_STALENESS_MPS,
+          "Staleness weight of the visit order h = D-hat - w (t_now - t_seen), m/s.", min=0.0),
+    R_MAX_M,
+    VIEW_HALF_ANGLE_DEG,
+    VISIT_RULE,
+    Param("odom_timeout_s", DEFAULT_ODOM_TIMEOUT_S,
+          "A tracker without odometry for longer than this (sim s) is not live.", min=0.0),
+    Param("odom_grace_s", 0.2, "Wall seconds to wait for the odometry of trackers live at the previous tick.",
+          min=0.0),
+)
 
 
-def config_from_values(values: dict[str, object]) -> tuple[CoordinatorConfig, float]:
+def config_from_values(values: Mapping[str, Any]) -> tuple[CoordinatorConfig, float]:
     """(core config, odom grace in wall s) from the parameter values; ConfigError on a bad value."""
+    p = checked(NODE_NAME, PARAMS, values)
     config = CoordinatorConfig(
-        method=Method.parse(str(values["method"])),
-        seed=int(values["seed"]),  # type: ignore[call-overload]
-        num_trackers=int(values["num_trackers"]),  # type: ignore[call-overload]
-        num_targets=int(values["num_targets"]),  # type: ignore[call-overload]
+        method=Method.parse(p["method"]),
+        seed=p["seed"],
+        num_trackers=p["num_trackers"],
+        num_targets=p["num_targets"],
         dt_s=sim_time.DT_S,
-        w_staleness_mps=float(values["w_staleness_mps"]),  # type: ignore[arg-type]
-        r_max_m=float(values["r_max_m"]),  # type: ignore[arg-type]
-        view_half_angle_rad=math.radians(float(values["view_half_angle_deg"])),  # type: ignore[arg-type]
-        odom_timeout_s=float(values["odom_timeout_s"]),  # type: ignore[arg-type]
-        visit_rule=str(values["visit_rule"]),
+        w_staleness_mps=p["w_staleness_mps"],
+        r_max_m=p["r_max_m"],
+        view_half_angle_rad=math.radians(p["view_half_angle_deg"]),
+        odom_timeout_s=p["odom_timeout_s"],
+        visit_rule=p["visit_rule"],
     )
-    grace_s = float(values["odom_grace_s"])  # type: ignore[arg-type]
-    if not grace_s >= 0:
-        raise ConfigError(f"parameter odom_grace_s: {grace_s} must not be negative")
-    return config, grace_s
+    return config, p["odom_grace_s"]
 
 
 @dataclass
@@ -111,7 +110,7 @@ class _OdomBuffer:
 class CoordinatorNode(Node):
     def __init__(self, context: Context):
         super().__init__(NODE_NAME, context=context)
-        values = {name: self._declare(name, default, text) for name, (default, text) in PARAMETERS.items()}
+        values = declare_all(self, PARAMS, NODE_NAME)
         self._config, self._grace_s = config_from_values(values)
         self._core: CoordinatorCore | None = None
         self._inputs: dict[int, _TickInputs] = {}
@@ -123,9 +122,6 @@ class CoordinatorNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{NODE_NAME} waiting for the map (method {self._config.method.value})")
-
-    def _declare(self, name: str, default: object, description: str) -> object:
-        return declare_checked(self, name, default, description, is_float=name in FLOAT_PARAMETERS)
 
     # -- start-up --------------------------------------------------------------------------------
 

@@ -19,16 +19,17 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, VISIT_RULES
 
-DEFAULT_R_MAX_M = 2.0
-DEFAULT_HALF_ANGLE_RAD = math.pi / 6
+DEFAULT_R_MAX_M: float = R_MAX_M.default
+DEFAULT_HALF_ANGLE_RAD = math.radians(VIEW_HALF_ANGLE_DEG.default)
 
 # Which cone entries count as a visit (paper Sec. V-C: a tracker's current target, the first of its
 # visit order). `current`: only that one; `assigned`: any target assigned to the tracker; `any`: any
 # tracker in any target's cone (the geometry alone). The coordinator marks t_seen and publishes
 # /coordinator/visits under the rule; the scorer rescores a bag under each (docs/coordinator.md).
-VISIT_RULES = ("current", "assigned", "any")
-DEFAULT_VISIT_RULE = "any"  # single runs; the experiment runner uses EXPERIMENT_VISIT_RULE
+# VISIT_RULES is defined with the shared visit_rule parameter (ellipsoid_map.ros_params).
+DEFAULT_VISIT_RULE: str = VISIT_RULE.default  # single runs; the experiment runner uses EXPERIMENT_VISIT_RULE
 EXPERIMENT_VISIT_RULE = "current"
 
 

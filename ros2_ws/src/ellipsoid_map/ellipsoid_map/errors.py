@@ -34,5 +34,5 @@ class BagError(EllipsoidGraphsError):
     """A recorded bag is missing, truncated, corrupt or lacks a required topic."""
 
 
-class SolverError(EllipsoidGraphsError):
-    """An optimisation solver failed in a way that cannot be recovered locally."""
+class MessageError(EllipsoidGraphsError):
+    """A ROS message does not decode: wrong layout, size or values (every codec raises this)."""

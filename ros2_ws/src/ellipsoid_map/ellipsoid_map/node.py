@@ -16,39 +16,32 @@ from .free_space import build_free_space, summary_line
 from .map_listener import TOPIC_ELLIPSOIDS, TOPIC_GRAPH, TOPIC_OBSTACLES
 from .map_loading import CROP_MARGIN_M, load_map
 from .ros_main import run_node
-from .ros_params import declare_checked
+from .ros_params import Param, declare_all
 
 
 NODE_NAME = "map_node"
-# name -> (default, description); the launcher's preflight checks a run's params against these
-PARAMETERS: dict[str, tuple[object, str]] = {
-    "map_file": ("", "polygon map YAML/JSON, map_server YAML, or a shipped name"),
-    "lattice_spacing": (0.0, "seed lattice spacing d [m]; 0 = adapt to the map"),
-    "strict": (False, "reject messy polygons instead of repairing them"),
-    "crop_margin_m": (CROP_MARGIN_M, "map_server maps: crop to the free cells + this margin [m]; 0 = off"),
-}
+# The launcher's preflight checks a run's params against this table.
+PARAMS: tuple[Param, ...] = (
+    Param("map_file", "", "Polygon map YAML/JSON, map_server YAML, or a shipped name (required)."),
+    Param("lattice_spacing", 0.0, "Seed lattice spacing d [m]; 0 = adapt to the map.", min=0.0),
+    Param("strict", False, "Reject messy polygons instead of repairing them."),
+    Param("crop_margin_m", CROP_MARGIN_M, "map_server maps: crop to the free cells + this margin [m]; 0 = off.",
+          min=0.0),
+)
 
 
 class MapNode(Node):
     def __init__(self, context: Context) -> None:
         super().__init__(NODE_NAME, context=context)
-        map_file, spacing, strict, crop = (
-            declare_checked(self, name, default, text, is_float=isinstance(default, float))
-            for name, (default, text) in PARAMETERS.items()
-        )
+        p = declare_all(self, PARAMS, NODE_NAME)
+        map_file, spacing = p["map_file"], p["lattice_spacing"]
         if not map_file:
             raise ConfigError("map_node: parameter 'map_file' is required")
-        if isinstance(spacing, bool) or not isinstance(spacing, (int, float)) or spacing < 0:
-            raise ConfigError(f"map_node: parameter 'lattice_spacing' must be >= 0 (0 = adapt), got {spacing}")
-        if not isinstance(strict, bool):
-            raise ConfigError(f"map_node: parameter 'strict' must be a bool, got {strict!r}")
-        if isinstance(crop, bool) or not isinstance(crop, (int, float)) or crop < 0:
-            raise ConfigError(f"map_node: parameter 'crop_margin_m' must be >= 0, got {crop!r}")
-        obstacle_map = load_map(map_file, strict=strict, crop_margin_m=float(crop))
+        obstacle_map = load_map(map_file, strict=p["strict"], crop_margin_m=p["crop_margin_m"])
         for line in obstacle_map.warnings:
             self.get_logger().warning(line)
         t0 = time.perf_counter()
-        free_space = build_free_space(obstacle_map, float(spacing) if spacing > 0 else None)
+        free_space = build_free_space(obstacle_map, spacing if spacing > 0 else None)
         elapsed = time.perf_counter() - t0
         for line in free_space.report.warnings if free_space.report else []:
             self.get_logger().warning(line)

@@ -18,12 +18,13 @@ import logging
 import math
 import os
 import re
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.ros_params import Param, checked, type_problem
 
 from .run_params import SHARED, TRACKER_SECTION, RunSettings
 
@@ -40,11 +41,14 @@ ROS_GENERIC = {"use_sim_time", "start_type_description_service"}  # declared by 
 
 @dataclass(frozen=True)
 class NodeParams:
-    """One node of a run: its full name and its parameters (name -> default, type checked)."""
+    """One node of a run: its full name and its parameter table (ellipsoid_map.ros_params)."""
 
     fqn: str
-    defaults: Mapping[str, Any]
-    float_takes_int: bool  # declared with dynamic typing (an integer is accepted for a float)
+    table: tuple[Param, ...]
+
+    @property
+    def params(self) -> dict[str, Param]:
+        return {p.name: p for p in self.table}
 
 
 def check_out_dir(out: Path, overwrite: bool, run_entries: Iterable[str]) -> None:
@@ -123,33 +127,24 @@ def check_trackers(num_trackers: int, available_mb: float | None = None) -> None
 
 def run_nodes(num_trackers: int) -> list[NodeParams]:
     """The nodes of a run with their parameter tables (imported from the nodes themselves)."""
-    from coordinator.node import FLOAT_PARAMETERS
     from coordinator.node import NODE_NAME as COORDINATOR
-    from coordinator.node import PARAMETERS as COORDINATOR_PARAMS
+    from coordinator.node import PARAMS as COORDINATOR_PARAMS
     from ellipsoid_map.node import NODE_NAME as MAP_NODE
-    from ellipsoid_map.node import PARAMETERS as MAP_PARAMS
+    from ellipsoid_map.node import PARAMS as MAP_PARAMS
     from target_sim.node import NODE_NAME as WORLD
     from target_sim.node import PARAMS as WORLD_PARAMS
-    from tracker_mpc.params import PARAM_DEFAULTS as TRACKER_PARAMS
+    from tracker_mpc.params import PARAMS as TRACKER_PARAMS
 
-    from .recorder_node import PARAMETERS as RECORDER_PARAMS
+    from .recorder_node import PARAMS as RECORDER_PARAMS
 
-    coordinator = {n: (float(d) if n in FLOAT_PARAMETERS else d) for n, (d, _) in COORDINATOR_PARAMS.items()}
-    world = {p.name: _world_default(p) for p in WORLD_PARAMS}
     nodes = [
-        NodeParams("/recorder", RECORDER_PARAMS, False),
-        NodeParams(f"/{MAP_NODE}", {n: d for n, (d, _) in MAP_PARAMS.items()}, True),
-        NodeParams(f"/{COORDINATOR}", coordinator, True),
-        NodeParams(f"/{WORLD}", world, False),
+        NodeParams("/recorder", RECORDER_PARAMS),
+        NodeParams(f"/{MAP_NODE}", MAP_PARAMS),
+        NodeParams(f"/{COORDINATOR}", COORDINATOR_PARAMS),
+        NodeParams(f"/{WORLD}", WORLD_PARAMS),
     ]
-    nodes += [NodeParams(f"/tracker_{i}/tracker_mpc", TRACKER_PARAMS, True) for i in range(num_trackers)]
+    nodes += [NodeParams(f"/tracker_{i}/tracker_mpc", TRACKER_PARAMS) for i in range(num_trackers)]
     return nodes
-
-
-def _world_default(p: Any) -> Any:
-    from rcl_interfaces.msg import ParameterType
-
-    return [0.0] if p.type_ == ParameterType.PARAMETER_DOUBLE_ARRAY else p.default
 
 
 def section_pattern(section: str) -> re.Pattern[str]:
@@ -166,26 +161,11 @@ def _nearest(word: str, options: Iterable[str]) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def _type_problem(value: Any, default: Any, float_takes_int: bool) -> str:
-    """'' if a ROS parameter declared with `default` accepts `value`, else what was expected."""
-    if isinstance(default, bool):
-        return "" if isinstance(value, bool) else "expected true or false"
-    if isinstance(default, int):
-        return "" if isinstance(value, int) and not isinstance(value, bool) else "expected an integer"
-    if isinstance(default, float):
-        if isinstance(value, float):
-            return "" if math.isfinite(value) else "expected a finite number"
-        if isinstance(value, int) and not isinstance(value, bool):
-            return "" if float_takes_int else f"expected a floating-point number (write {value}.0)"
-        return "expected a number"
-    if isinstance(default, str):
-        return "" if isinstance(value, str) else "expected a string"
-    if isinstance(default, list):
-        if not isinstance(value, list) or not value:
-            return "expected a non-empty list"
-        problems = (_type_problem(v, default[0], float_takes_int) for v in value)
-        return next((f"{problem} in the list" for problem in problems if problem), "")
-    return ""
+def _type_problem(value: Any, param: Param) -> str:
+    """'' if the node declaring ``param`` accepts ``value`` from a params file, else what was expected."""
+    if isinstance(value, list) and not value:
+        return "expected a non-empty list"  # rcl cannot type an empty YAML list
+    return type_problem(param, value)
 
 
 def check_params(params: Mapping[str, Any], num_trackers: int, source: str,
@@ -206,17 +186,17 @@ def check_params(params: Mapping[str, Any], num_trackers: int, source: str,
         for name, value in body["ros__parameters"].items():
             if name in ROS_GENERIC or str(name).startswith("qos_overrides."):
                 continue
-            readers = [n for n in matched if name in n.defaults]
+            readers = [n for n in matched if name in n.params]
             # A wildcard section (/** ...) feeds several nodes, each taking what it declares; a named
             # node must declare every name of its section.
             if not readers or "*" not in str(section) and len(readers) < len(matched):
-                known = {k for n in matched for k in n.defaults}
+                known = {k for n in matched for k in n.params}
                 text = f"{source}: {section}.{name}: unknown parameter{_nearest(str(name), known)}"
                 if not allow_unknown:
                     raise ConfigError(text + " (or run with --allow-unknown-params)")
                 notes.append(f"warning: {text} (ignored)")
             for node in readers:
-                problem = _type_problem(value, node.defaults[name], node.float_takes_int)
+                problem = _type_problem(value, node.params[name])
                 if problem:
                     raise ConfigError(f"{source}: {section}.{name} = {value!r}: {problem} ({node.fqn})")
                 values[node.fqn][name] = value
@@ -229,31 +209,33 @@ def _sections(nodes: list[NodeParams]) -> list[str]:
 
 
 def _check_ranges(nodes: list[NodeParams], values: dict[str, dict[str, Any]], source: str) -> None:
-    """Build each node's config record from its values: the node's own range checks."""
+    """Each node's values against its table (types, ranges), then its config record's own checks."""
     from coordinator.node import config_from_values
     from ellipsoid_map.codec.sim_time import DT_S
-    from target_sim.node import check_values
     from tracker_mpc.params import controller_config
 
-    checks = {"/coordinator": config_from_values, "/world": check_values}
-    seen: list[dict[str, Any]] = []  # trackers with the same values are checked once
+    builders: dict[str, Callable[[dict[str, Any]], object]] = {
+        "/coordinator": config_from_values, "/tracker_mpc": lambda v: controller_config(v, DT_S)}
+    seen: list[tuple[tuple[Param, ...], dict[str, Any]]] = []  # nodes with the same table and values: checked once
     for node in nodes:
         mine = values[node.fqn]
+        if (node.table, mine) in seen:
+            continue
+        seen.append((node.table, mine))
         try:
-            if node.fqn in checks:
-                checks[node.fqn]({**node.defaults, **mine})
-            elif node.fqn.endswith("/tracker_mpc") and mine not in seen:
-                seen.append(mine)
-                controller_config(mine, DT_S)
+            checked(node.fqn.rsplit("/", 1)[-1], node.table, mine)
+            build = builders.get(node.fqn) or builders.get(node.fqn[node.fqn.rfind("/"):])
+            if build is not None:
+                build(mine)
         except ConfigError as exc:
             raise ConfigError(f"{source}: {exc} ({node.fqn})") from None
 
 
 def world_values(values: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """The world's parameters (defaults filled in) as the world node will read them."""
-    from target_sim.node import PARAMS
+    from target_sim.node import NODE_NAME, PARAMS
 
-    return {p.name: values["/world"].get(p.name, p.default) for p in PARAMS}
+    return checked(NODE_NAME, PARAMS, values["/world"])
 
 
 # -- map ------------------------------------------------------------------------------------------

@@ -25,13 +25,13 @@ from pathlib import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
-from rcl_interfaces.msg import Log, ParameterDescriptor
+from rcl_interfaces.msg import Log
 
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 from ellipsoid_map.ros_main import run_node
+from ellipsoid_map.ros_params import Param, declare_all
 
 from .bag_writer import BagWriter, BagWriteError
 from .contract import TopicSpec, contract_topics
@@ -44,12 +44,23 @@ from .recording import RecordingSession, write_status
 DEFAULT_EXCLUDED = ["/rosout", "/parameter_events"]  # wall-clock logs; not part of a run's data
 # rcl's /rosout publisher profile: reliable, transient-local (keep last 1000)
 ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# What RecorderNode declares (name -> default); the launcher's preflight checks params against it.
-PARAMETERS: dict[str, object] = {
-    "num_trackers": 0, "bag_path": "", "exclude_topics": DEFAULT_EXCLUDED, "subscription_depth": 1000,
-    "flush_period_s": 0.25, "drain_period_s": 0.02, "discovery_period_s": 0.5, "status_file": "",
-    "map_gate_prefix": "", "map_gate_timeout_s": 30.0, "expected_nodes": [""],
-}
+NODE_LABEL = "recorder"
+# What RecorderNode declares; the launcher's preflight checks params against it.
+PARAMS: tuple[Param, ...] = (
+    Param("num_trackers", 0, "Trackers in the run (their topics are subscribed at start).", min=0),
+    Param("bag_path", "", "Bag directory to create (must not exist or be empty)."),
+    Param("exclude_topics", DEFAULT_EXCLUDED, "Topics never recorded."),
+    Param("subscription_depth", 1000, "Reader history per topic.", min=1),
+    Param("flush_period_s", 0.25, "Wall seconds between flushes to disk.", min=0.0, min_open=True),
+    Param("drain_period_s", 0.02, "Wall seconds between takes of the received messages.", min=0.0, min_open=True),
+    Param("discovery_period_s", 0.5, "Wall seconds between topic polls.", min=0.0, min_open=True),
+    Param("status_file", "", "JSON progress file (empty: none)."),
+    Param("map_gate_prefix", "", "Republish /map/* under this prefix once every node has discovered the "
+          "recorder (empty: off; see map_gate)."),
+    Param("map_gate_timeout_s", 30.0, "Open the map gate after this anyway.", min=0.0),
+    Param("expected_nodes", [""], "Full names of the run's nodes; any other node in the domain is reported "
+          "(['']: no check)."),
+)
 
 
 class RecorderNode(Node):
@@ -57,24 +68,15 @@ class RecorderNode(Node):
         super().__init__("recorder", context=context)
         self._stop_requested = stop_requested or threading.Event()
 
-        def declare(name: str, text: str) -> Parameter:
-            return self.declare_parameter(name, PARAMETERS[name], ParameterDescriptor(description=text))
-
-        num_trackers = int(declare("num_trackers", "trackers in the run (their topics are subscribed at start)").value)
-        bag_path = str(declare("bag_path", "bag directory to create (must not exist or be empty)").value)
-        self._excluded = set(
-            declare("exclude_topics", "topics never recorded").value  # type: ignore[arg-type]
-        )
-        self._depth = int(declare("subscription_depth", "reader history per topic").value)
-        flush_s = float(declare("flush_period_s", "wall seconds between flushes to disk").value)
-        drain_s = float(declare("drain_period_s", "wall seconds between takes of the received messages").value)
-        discovery_s = float(declare("discovery_period_s", "wall seconds between topic polls").value)
-        status = str(declare("status_file", "JSON progress file (empty: none)").value)
-        gate_prefix = str(declare("map_gate_prefix", "republish /map/* under this prefix once every "
-                                  "node has discovered the recorder (empty: off; see map_gate)").value)
-        gate_timeout_s = float(declare("map_gate_timeout_s", "open the map gate after this anyway").value)
-        self._expected_nodes = set(declare("expected_nodes", "full names of the run's nodes; any "
-                                           "other node in the domain is reported (['']: no check)").value) - {""}
+        p = declare_all(self, PARAMS, NODE_LABEL)
+        num_trackers = p["num_trackers"]
+        bag_path = p["bag_path"]
+        self._excluded = set(p["exclude_topics"])
+        self._depth = p["subscription_depth"]
+        flush_s, drain_s, discovery_s = p["flush_period_s"], p["drain_period_s"], p["discovery_period_s"]
+        status = p["status_file"]
+        gate_prefix, gate_timeout_s = p["map_gate_prefix"], p["map_gate_timeout_s"]
+        self._expected_nodes = set(p["expected_nodes"]) - {""}
         if not bag_path:
             raise ConfigError("recorder: parameter bag_path is empty (give -p bag_path:=DIR)")
         self._status_path = Path(status) if status else None

@@ -2,21 +2,20 @@
 
 Parameters: bag (path), rate (times real time; 0 = as fast as possible), delay_s (wall wait before the
 first message, so subscribers are discovered), linger_s (stay up after the last
-message, so latched topics still reach late joiners), topics (subset; empty = all).
+message, so latched topics still reach late joiners), topics (subset; unset = all): the PARAMS table.
 """
 
 from __future__ import annotations
 
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.ros_main import run_node
+from ellipsoid_map.ros_params import Param, declare_all
 
 from .bag_reading import open_bag
 from .msg_schema import message_class
@@ -24,6 +23,14 @@ from .qos_yaml import replay_profile
 from .replay import parse_rate, plan_replay
 
 MAX_RATE_BATCH = 20  # messages per callback at rate 'max' (lets the middleware drain in between)
+NODE_LABEL = "replay"
+PARAMS: tuple[Param, ...] = (
+    Param("bag", "", "Bag directory, run directory or .mcap (required)."),
+    Param("rate", 1.0, "Times real time; 0 = as fast as possible."),
+    Param("delay_s", 1.0, "Wall seconds to wait before the first message.", min=0.0),
+    Param("linger_s", 0.0, "Wall seconds to stay up after the last message.", min=0.0),
+    Param("topics", None, "Topics to replay (unset: all).", kind="str[]"),
+)
 
 
 class ReplayFinished(KeyboardInterrupt):
@@ -32,19 +39,13 @@ class ReplayFinished(KeyboardInterrupt):
 
 class ReplayNode(Node):
     def __init__(self, context: Context) -> None:
-        super().__init__("replay", context=context)
-
-        def declare(name: str, value: object, text: str) -> object:
-            return self.declare_parameter(name, value, ParameterDescriptor(description=text)).value
-
-        bag_path = str(declare("bag", "", "bag directory, run directory or .mcap"))
-        rate = float(declare("rate", 1.0, "times real time; 0 = as fast as possible"))
-        self._rate = None if rate == 0 else parse_rate(rate)
-        delay_s = float(declare("delay_s", 1.0, "wall seconds to wait before the first message"))
-        self._linger_s = float(declare("linger_s", 0.0, "wall seconds to stay up after the last message"))
-        # Declared by type: a default [] would make it a BYTE_ARRAY parameter that rejects a string list.
-        topics = self.declare_parameter("topics", Parameter.Type.STRING_ARRAY,
-                                        ParameterDescriptor(description="topics to replay (unset: all)")).value
+        super().__init__(NODE_LABEL, context=context)
+        p = declare_all(self, PARAMS, NODE_LABEL)
+        bag_path = p["bag"]
+        self._rate = None if p["rate"] == 0 else parse_rate(p["rate"])
+        delay_s = p["delay_s"]
+        self._linger_s = p["linger_s"]
+        topics = p["topics"]
         if not bag_path:
             raise ConfigError("replay: parameter bag is empty (give -p bag:=PATH)")
         bag = open_bag(bag_path)

@@ -10,10 +10,11 @@ from typing import Any
 
 import yaml
 
+from coordinator.assignment import METHODS
 from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
 from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG
 
-METHODS = ("dynamic-ellipsoid", "static-ellipsoid", "dynamic-voronoi", "static-voronoi")
 SHARED = "/**"
 
 
@@ -80,8 +81,8 @@ def base_params(s: RunSettings) -> dict[str, Any]:
                 "duration_s": float(s.duration_s),
                 "use_sim_time": True,
                 # viewing cone: read by the coordinator, recorded by the world in /run/config
-                "r_max_m": 2.0,
-                "view_half_angle_deg": 30.0,
+                R_MAX_M.name: R_MAX_M.default,
+                VIEW_HALF_ANGLE_DEG.name: VIEW_HALF_ANGLE_DEG.default,
                 "visit_rule": s.visit_rule,  # read by the coordinator, recorded by the world
             }
         },

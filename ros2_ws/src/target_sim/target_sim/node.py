@@ -9,25 +9,22 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int32MultiArray, String
 
 from ellipsoid_map.codec import qos, sim_time, world_msgs
-from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
+from ellipsoid_map.ros_params import R_MAX_M, VIEW_DISTANCE_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked, declare_all
 
 from .config import TargetMotionConfig, WorldConfig, poses_from_flat
 from .lockstep import EventKind, LockstepGate, RealtimeHold, TrackerEvent
@@ -38,71 +35,60 @@ NODE_NAME = "world"
 # was stalled (CPU load, a blocking publish), the timer and the late-processed commands become
 # ready together and rclpy runs timers first; the extra executor turn lets those commands count.
 TIMEOUT_GRACE_S = 0.02
-_T = ParameterType
 
 
-@dataclass(frozen=True)
-class Param:
-    name: str
-    default: Any  # None: a double array declared by type only (unset unless given)
-    type_: int
-    description: str
-
-
-_STR, _DBL, _INT = _T.PARAMETER_STRING, _T.PARAMETER_DOUBLE, _T.PARAMETER_INTEGER
-_BOOL, _ARR = _T.PARAMETER_BOOL, _T.PARAMETER_DOUBLE_ARRAY
+_MOTION = TargetMotionConfig()
+_WORLD = WorldConfig(num_trackers=1, num_targets=1, seed=0)  # the model defaults
+_POS = {"min": 0.0, "min_open": True}  # > 0
 
 PARAMS: tuple[Param, ...] = (
     # Shared run parameters (params YAML under /**).
-    Param("map_file", "", _STR, "map name or file (recorded in /run/config; the map comes from /map/*)"),
-    Param("lattice_spacing", 0.0, _DBL, "decomposition lattice spacing in m, 0 = adapted (recorded in /run/config)"),
-    Param("num_trackers", 1, _INT, "number of tracker plants N"),
-    Param("num_targets", 1, _INT, "number of targets M"),
-    Param("seed", 0, _INT, "seed of the one random generator (initial poses, destinations)"),
-    Param("method", "", _STR, "assignment method (recorded in /run/config)"),
-    Param("duration_s", 60.0, _DBL, "simulated duration; the world then logs 'finished' and exits 0"),
+    Param("map_file", "", "Map name or file (recorded in /run/config; the map comes from /map/*)."),
+    Param("lattice_spacing", 0.0, "Decomposition lattice spacing in m, 0 = adapted (recorded in /run/config)."),
+    Param("num_trackers", 1, "Number of tracker plants N.", min=0),
+    Param("num_targets", 1, "Number of targets M.", min=0),
+    Param("seed", 0, "Seed of the one random generator (initial poses, destinations)."),
+    Param("method", "", "Assignment method (recorded in /run/config)."),
+    Param("duration_s", 60.0, "Simulated duration; the world then logs 'finished' and exits 0.", **_POS),
     # Lockstep.
-    Param("cmd_timeout_s", 2.0, _DBL, "wall seconds to wait for each live tracker's cmd_accel k"),
-    Param("startup_timeout_s", 120.0, _DBL, "wall seconds to wait for the commands of tick 0"),
-    Param("lost_after", 3, _INT, "consecutive missed ticks after which a tracker is lost"),
-    Param("realtime", False, _BOOL, "advance at wall rate with the newest command of each tracker"),
-    Param("realtime_rate", 1.0, _DBL, "realtime mode: simulated seconds per wall second"),
-    Param("progress_period_s", 10.0, _DBL, "simulated seconds between progress log lines"),
-    Param("finish_linger_s", 0.5, _DBL, "wall seconds to stay up after 'finished' (message delivery)"),
+    Param("cmd_timeout_s", 2.0, "Wall seconds to wait for each live tracker's cmd_accel k.", **_POS),
+    Param("startup_timeout_s", 120.0, "Wall seconds to wait for the commands of tick 0.", **_POS),
+    Param("lost_after", 3, "Consecutive missed ticks after which a tracker is lost.", min=1),
+    Param("realtime", False, "Advance at wall rate with the newest command of each tracker."),
+    Param("realtime_rate", 1.0, "Realtime mode: simulated seconds per wall second.", **_POS),
+    Param("progress_period_s", 10.0, "Simulated seconds between progress log lines.", **_POS),
+    Param("finish_linger_s", 0.5, "Wall seconds to stay up after 'finished' (message delivery)."),
     # World model.
-    Param("plant_substeps", 4, _INT, "RK4 substeps per tick of the tracker plants"),
-    Param("initial_margin_m", 0.5, _DBL, "clearance of random initial positions from obstacles and bounds"),
-    Param("view_distance_m", 1.0, _DBL, "desired viewing distance r (viewpoint = target + r eta)"),
-    # The coordinator's viewing cone, declared here only so /run/config records it for the scorer
-    # (set both under /** so the coordinator and the world agree).
-    Param("r_max_m", 2.0, _DBL, "viewing cone radius (recorded in /run/config)"),
-    Param("view_half_angle_deg", 30.0, _DBL, "viewing cone half opening angle, degrees (recorded in /run/config)"),
-    Param("visit_rule", "", _STR, "the coordinator's visit rule (recorded in /run/config; '' = its default)"),
-    Param("eta_offsets_rad", None, _ARR, "eta = heading + offset: unset -> 0, one value -> all, or M"),
-    Param("tracker_initial_poses", None, _ARR, "flat [x, y, theta] per tracker; unset -> random (seed)"),
-    Param("target_initial_poses", None, _ARR, "flat [x, y, heading] per target; unset -> random (seed)"),
-    Param("tracker_start_seed", -1, _INT, "-1: random tracker starts from seed; >= 0: from this seed (fixed starts)"),
-    Param("target_speed_mps", 0.3, _DBL, "constant target speed"),
-    Param("target_heading_kp", 2.0, _DBL, "PD heading controller: proportional gain (1/s)"),
-    Param("target_heading_kd", 0.1, _DBL, "PD heading controller: derivative gain"),
-    Param("target_max_turn_rate_rps", 2.0, _DBL, "target turn-rate bound"),
-    Param("waypoint_tolerance_m", 0.25, _DBL, "a target reaches a waypoint within this distance"),
-    Param("destination_margin_m", 0.5, _DBL, "clearance of target destinations from obstacles and bounds"),
+    Param("plant_substeps", _WORLD.plant_substeps, "RK4 substeps per tick of the tracker plants.", min=1),
+    Param("initial_margin_m", _WORLD.initial_margin_m,
+          "Clearance of random initial positions from obstacles and bounds.", min=0.0),
+    VIEW_DISTANCE_M,
+    # The coordinator's viewing cone and visit rule, declared here so /run/config records them for the scorer.
+    R_MAX_M,
+    VIEW_HALF_ANGLE_DEG,
+    VISIT_RULE,
+    Param("eta_offsets_rad", None, "eta = heading + offset: unset -> 0, one value -> all, or M.", kind="float[]"),
+    Param("tracker_initial_poses", None, "Flat [x, y, theta] per tracker; unset -> random (seed).", kind="float[]"),
+    Param("target_initial_poses", None, "Flat [x, y, heading] per target; unset -> random (seed).", kind="float[]"),
+    Param("tracker_start_seed", _WORLD.tracker_start_seed,
+          "-1: random tracker starts from seed; >= 0: from this seed (fixed starts).", min=-1),
+    Param("target_speed_mps", _MOTION.speed_mps, "Constant target speed.", min=0.0),
+    Param("target_heading_kp", _MOTION.heading_kp, "PD heading controller: proportional gain (1/s)."),
+    Param("target_heading_kd", _MOTION.heading_kd, "PD heading controller: derivative gain."),
+    Param("target_max_turn_rate_rps", _MOTION.max_turn_rate_rps, "Target turn-rate bound.", **_POS),
+    Param("waypoint_tolerance_m", _MOTION.waypoint_tolerance_m, "A target reaches a waypoint within this distance.",
+          **_POS),
+    Param("destination_margin_m", _MOTION.destination_margin_m,
+          "Clearance of target destinations from obstacles and bounds.", min=0.0),
 )
 
 
-def check_values(values: dict[str, Any]) -> None:
-    """Range checks of the world's own parameters (WorldConfig checks the model ones)."""
-    for name in ("cmd_timeout_s", "startup_timeout_s", "realtime_rate", "progress_period_s"):
-        if not values[name] > 0:
-            raise ConfigError(f"world parameter '{name}' = {values[name]!r}: must be > 0")
-    if values["lost_after"] < 1:
-        raise ConfigError(f"world parameter 'lost_after' = {values['lost_after']!r}: must be >= 1")
-    if not values["duration_s"] > 0:
-        raise ConfigError(f"world parameter 'duration_s' = {values['duration_s']!r}: must be > 0")
+def check_values(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The world's parameter values checked against PARAMS (types, ranges); ConfigError on a bad value."""
+    return checked(NODE_NAME, PARAMS, values)
 
 
-def world_config(p: dict[str, Any]) -> WorldConfig:
+def world_config(p: Mapping[str, Any]) -> WorldConfig:
     """The WorldConfig of these parameter values (PARAMS names); ConfigError on a bad value."""
     n, m = int(p["num_trackers"]), int(p["num_targets"])
     return WorldConfig(
@@ -176,19 +162,7 @@ class WorldNode(Node):
 
     # -- parameters ----------------------------------------------------------------------------
     def _declare_parameters(self) -> dict[str, Any]:
-        values: dict[str, Any] = {}
-        for p in PARAMS:
-            desc = ParameterDescriptor(description=p.description, type=p.type_, read_only=True)
-            try:
-                if p.default is None:
-                    value = self.declare_parameter(p.name, Parameter.Type.DOUBLE_ARRAY, desc).value
-                else:
-                    value = self.declare_parameter(p.name, p.default, desc).value
-            except ParameterException as exc:
-                raise ConfigError(f"world parameter '{p.name}': {exc}") from None
-            values[p.name] = list(value) if value is not None and p.type_ == _ARR else value
-        check_values(values)
-        return values
+        return declare_all(self, PARAMS, NODE_NAME)
 
     def _world_config(self) -> WorldConfig:
         return world_config(self._p)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from coordinator.visits import in_viewing_cone
+from coordinator.visits import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
 from numpy.typing import NDArray
 
 from .controller import ControlResult, StepStats, TargetObservation, TrackerController
@@ -64,8 +64,8 @@ def run_closed_loop(
     ticks: int,
     substeps: int = 10,
     stop_on_visit: bool = False,
-    visit_radius_m: float = 2.0,
-    visit_half_angle_rad: float = np.pi / 6,
+    visit_radius_m: float = DEFAULT_R_MAX_M,
+    visit_half_angle_rad: float = DEFAULT_HALF_ANGLE_RAD,
     on_tick: Callable[[int, ControlResult], None] | None = None,
     wrap_heading: bool = True,
 ) -> ClosedLoopLog:

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ellipsoid_map.errors import PlanningError
+from ellipsoid_map.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG
 from ellipsoid_map.planning import Planner
 from numpy.typing import ArrayLike, NDArray
 
@@ -54,7 +55,6 @@ FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
 
 STATUS_OK, STATUS_SHIFTED, STATUS_BRAKE = 0, 1, 2
-COST_MODES = ("hold", "waypoint", "adjacent", "viewpoint")
 FALLBACK_CAUSES = (
     "solver_failed",  # the solver reported failure (infeasible, restoration failed, numerical trouble)
     "max_iter",  # iteration cap reached: the deterministic "slow solve"
@@ -81,8 +81,8 @@ class ControllerConfig:
     waypoint_radius_m: float = 0.5  # h_t: a predicted knot this close to waypoint 1 switches to cost 2
     waypoint_reached_m: float = 1.0  # the tracker this close to waypoint 1: cost 2 from the first knot
     viewpoint_range_m: float = 4.0  # the viewpoint cost is used only this close (route length) to the cone
-    visit_radius_m: float = 2.0  # viewing cone for h_t in viewpoint mode (the coordinator's visit test)
-    visit_half_angle_rad: float = math.pi / 6
+    visit_radius_m: float = R_MAX_M.default  # viewing cone for h_t in viewpoint mode (the coordinator's visit test)
+    visit_half_angle_rad: float = math.radians(VIEW_HALF_ANGLE_DEG.default)
     route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
     plan_match_tol_m: float = 0.3  # a shifted plan is reused only if it predicted the position this well
     second_target: bool = True  # l^2 after h_t steers for the second target of the visit order (paper Sec. V-C)
@@ -104,7 +104,7 @@ class StepStats:
     solve_time_s: float  # wall time of this tick's solves (incl. a retry or a braking solve)
     cpu_time_s: float  # their CPU time (the same without other load on the machine)
     iterations: int  # solver iterations of this tick's solves
-    cost_mode: str  # one of COST_MODES, of the plan the command comes from
+    cost_mode: str  # one of ellipsoid_map.mpc_levels.COST_MODES, of the plan the command comes from
     h_t: int
     h_e: int
     ellipsoids: tuple[int, int]  # (M_1, M_2) graph indices the applied plan keeps to

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ellipsoid_map.mpc_levels import KNOT_LEVEL_OFFSET, MPC_LEVEL_MAX
+from ellipsoid_map.ros_params import VIEW_DISTANCE_M
 
 from .codegen import compiled_library
 from .collocation import CollocationScheme
@@ -78,7 +79,7 @@ class MpcConfig:
     collocation: str = "hermite_simpson_explicit"
     level_max: float = MPC_LEVEL_MAX  # ellipsoid rows: level <= level_max (< 1 leaves room for the plant between points)
     recovery_knots: int = 16  # funnel length when the tracker starts above level_max (see MpcNlp.ubg)
-    view_distance_m: float = 1.0  # r of the viewpoint cost
+    view_distance_m: float = VIEW_DISTANCE_M.default  # r of the viewpoint cost
     solver: str = "fatrop"
     tol: float = 1e-4  # FATROP's tolerance (IPOPT keeps its defaults unless ipopt_paper_defaults is False)
     max_iter: int = 100

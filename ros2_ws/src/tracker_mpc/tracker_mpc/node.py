@@ -38,11 +38,11 @@ from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
-from ellipsoid_map.ros_params import declare_checked
+from ellipsoid_map.ros_params import declare_all
 
 from .controller import ControllerCheckpoint, ControlResult, TargetObservation, TrackerController
 from .dynamics import braking_command
-from .params import PARAMS, controller_config
+from .params import NODE_LABEL, PARAMS, controller_config
 from .target_tracking import TargetSpeedEstimator
 
 NODE_NAME = "tracker_mpc"
@@ -67,7 +67,7 @@ class _Speculation:
 class TrackerMpcNode(Node):
     def __init__(self, context: Context):
         super().__init__(NODE_NAME, context=context)
-        values = {p.name: self._declare(p.name, p.default, p.description) for p in PARAMS}
+        values = declare_all(self, PARAMS, NODE_LABEL)
         self._index = int(values["tracker_index"])
         self._name = f"tracker_{self._index}"
         self._config = controller_config(values, sim_time.DT_S)
@@ -87,9 +87,6 @@ class TrackerMpcNode(Node):
         self._speeds_now = np.zeros(0)
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{self._name} waiting for the map (solver {self._config.mpc.solver})")
-
-    def _declare(self, name: str, default: object, description: str) -> object:
-        return declare_checked(self, name, default, description, is_float=isinstance(default, float))
 
     # ------------------------------------------------------------------ start-up
     def _on_map(self, free_space: FreeSpace) -> None:

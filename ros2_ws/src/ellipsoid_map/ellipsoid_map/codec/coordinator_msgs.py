@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..errors import EllipsoidGraphsError
+from ..errors import MessageError
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ def _dim(label: str, size: int, stride: int) -> MultiArrayDimension:
 def _check_labels(msg: Int32MultiArray, expected: Sequence[str], what: str) -> None:
     labels = [d.label for d in msg.layout.dim]
     if labels != list(expected):
-        raise EllipsoidGraphsError(f"{what} message: layout labels {labels}, expected {list(expected)}")
+        raise MessageError(f"{what} message: layout labels {labels}, expected {list(expected)}")
 
 
 def encode_tick_ids(tick: int, ids: Sequence[int], label: str) -> Int32MultiArray:
@@ -47,7 +47,7 @@ def decode_tick_ids(msg: Int32MultiArray, label: str, what: str) -> tuple[int, l
     _check_labels(msg, ("tick", label), what)
     data = list(msg.data)
     if not data:
-        raise EllipsoidGraphsError(f"{what} message: empty data (expected [tick, ids...])")
+        raise MessageError(f"{what} message: empty data (expected [tick, ids...])")
     return int(data[0]), [int(t) for t in data[1:]]
 
 
@@ -70,7 +70,7 @@ def decode_visit(msg: Int32MultiArray) -> VisitEvent:
     _check_labels(msg, ("tick", "tracker", "target"), "visit")
     data = list(msg.data)
     if len(data) != 3:
-        raise EllipsoidGraphsError(f"visit message: {len(data)} values, expected 3 [tick, tracker, target]")
+        raise MessageError(f"visit message: {len(data)} values, expected 3 [tick, tracker, target]")
     return VisitEvent(tick=int(data[0]), tracker=int(data[1]), target=int(data[2]))
 
 

@@ -21,7 +21,7 @@ from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension, Mult
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..ellipsoid import Ellipsoid
-from ..errors import EllipsoidGraphsError
+from ..errors import MessageError
 from ..free_space import FreeSpace
 from ..graph import Edge, EllipsoidGraph
 from ..obstacle_map import ObstacleMap
@@ -31,10 +31,6 @@ NS_BOUNDS = "bounds"
 NS_OBSTACLE_2D, NS_OBSTACLE_3D = "obstacle_2d", "obstacle_3d"
 NS_ELLIPSOID_2D, NS_ELLIPSOID_3D = "ellipsoid_2d", "ellipsoid_3d"
 FLAT_THICKNESS_M = 0.02  # display thickness of 2D shapes
-
-
-class MapMessageError(EllipsoidGraphsError):
-    """A /map/* message does not follow the contract."""
 
 
 def _point(v: np.ndarray) -> Point:
@@ -97,11 +93,11 @@ def decode_ellipsoids(msg: MarkerArray) -> list[Ellipsoid]:
             continue
         dim = 2 if m.ns == NS_ELLIPSOID_2D else 3
         if len(m.points) != dim:
-            raise MapMessageError(f"/map/ellipsoids marker {m.id}: expected {dim} shape rows in points")
+            raise MessageError(f"/map/ellipsoids marker {m.id}: expected {dim} shape rows in points")
         center = np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z][:dim])
         found[m.id] = Ellipsoid(center, _xyz(m.points, dim))
     if sorted(found) != list(range(len(found))):
-        raise MapMessageError("/map/ellipsoids: marker ids are not 0..n-1")
+        raise MessageError("/map/ellipsoids: marker ids are not 0..n-1")
     return [found[k] for k in range(len(found))]
 
 
@@ -139,7 +135,7 @@ def encode_obstacles(obstacle_map: ObstacleMap, stamp: Time | None = None) -> Ma
 def decode_obstacles(msg: MarkerArray) -> ObstacleMap:
     bounds_markers = [m for m in msg.markers if m.ns == NS_BOUNDS]
     if len(bounds_markers) != 1 or len(bounds_markers[0].points) != 2:
-        raise MapMessageError("/map/obstacles: missing the 'bounds' marker")
+        raise MessageError("/map/obstacles: missing the 'bounds' marker")
     info = yaml.safe_load(bounds_markers[0].text) or {}
     dim = int(info.get("dim", 2))
     corners = _xyz(bounds_markers[0].points, dim)
@@ -182,11 +178,11 @@ def encode_graph(graph: EllipsoidGraph) -> Float64MultiArray:
 
 def decode_graph(msg: Float64MultiArray, ellipsoids: list[Ellipsoid]) -> EllipsoidGraph:
     if len(msg.layout.dim) != 2:
-        raise MapMessageError("/map/graph: layout must have 2 dimensions (edges, columns)")
+        raise MessageError("/map/graph: layout must have 2 dimensions (edges, columns)")
     ncols = int(msg.layout.dim[1].size)
     data = np.asarray(msg.data, dtype=np.float64)
     if ncols < 5 or data.size % ncols:
-        raise MapMessageError(f"/map/graph: {data.size} values do not fill rows of {ncols}")
+        raise MessageError(f"/map/graph: {data.size} values do not fill rows of {ncols}")
     table = data.reshape(-1, ncols)
     edges = [Edge(int(r[0]), int(r[1]), float(r[2]), r[3:].copy()) for r in table]
     return EllipsoidGraph.from_edges(ellipsoids, edges)

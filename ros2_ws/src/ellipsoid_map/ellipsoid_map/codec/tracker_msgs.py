@@ -36,13 +36,13 @@ from nav_msgs.msg import Path
 from numpy.typing import ArrayLike, NDArray
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..errors import EllipsoidGraphsError
+from ..errors import MessageError
+from ..mpc_levels import COST_MODES
 from .sim_time import stamp_of_tick, tick_of_stamp
 from .world_msgs import FRAME_ID, quaternion_to_yaw, yaw_to_quaternion
 
 FloatArray = NDArray[np.float64]
 
-COST_MODES = ("hold", "waypoint", "adjacent", "viewpoint")
 FIXED_COLUMNS = (
     "tick",
     "solve_time_s",
@@ -57,10 +57,6 @@ FIXED_COLUMNS = (
 )
 CPU_COLUMN = "solve_cpu_s"
 CAUSE_PREFIX = "fallbacks_"
-
-
-class TrackerMessageError(EllipsoidGraphsError):
-    """A /tracker_<i>/plan or mpc_stats message does not follow the contract."""
 
 
 @dataclass
@@ -87,7 +83,7 @@ def encode_plan(tick: int, states: ArrayLike, reuse: Path | None = None) -> Path
     """
     s = np.asarray(states, dtype=np.float64)
     if s.ndim != 2 or s.shape[1] < 3:
-        raise TrackerMessageError(f"plan: states must be (N+1, >= 3), got shape {s.shape}")
+        raise MessageError(f"plan: states must be (N+1, >= 3), got shape {s.shape}")
     if reuse is not None and len(reuse.poses) == s.shape[0]:
         msg = reuse
     else:
@@ -124,7 +120,7 @@ def stats_columns(causes: list[str]) -> list[str]:
 def encode_mpc_stats(stats: MpcStats) -> Float64MultiArray:
     causes = list(stats.fallbacks_by_cause)
     if stats.cost_mode not in COST_MODES:
-        raise TrackerMessageError(f"mpc_stats: unknown cost_mode '{stats.cost_mode}' (one of {', '.join(COST_MODES)})")
+        raise MessageError(f"mpc_stats: unknown cost_mode '{stats.cost_mode}' (one of {', '.join(COST_MODES)})")
     cols = stats_columns(causes)
     values = [
         float(stats.tick),
@@ -153,18 +149,18 @@ def encode_mpc_stats(stats: MpcStats) -> Float64MultiArray:
 
 def decode_mpc_stats(msg: Float64MultiArray) -> MpcStats:
     if len(msg.layout.dim) != 2 or msg.layout.dim[0].label != "stats":
-        raise TrackerMessageError("mpc_stats: layout must have 2 dimensions (stats, columns)")
+        raise MessageError("mpc_stats: layout must have 2 dimensions (stats, columns)")
     cols = msg.layout.dim[1].label.split(",")
     data = list(msg.data)
     if len(cols) != len(data):
-        raise TrackerMessageError(f"mpc_stats: {len(data)} values for {len(cols)} columns")
+        raise MessageError(f"mpc_stats: {len(data)} values for {len(cols)} columns")
     row = dict(zip(cols, data))
     missing = [c for c in FIXED_COLUMNS if c not in row]
     if missing:
-        raise TrackerMessageError(f"mpc_stats: missing columns {missing}")
+        raise MessageError(f"mpc_stats: missing columns {missing}")
     mode = int(row["cost_mode"])
     if not 0 <= mode < len(COST_MODES):
-        raise TrackerMessageError(f"mpc_stats: cost_mode {mode} out of range")
+        raise MessageError(f"mpc_stats: cost_mode {mode} out of range")
     causes = {c[len(CAUSE_PREFIX) :]: int(v) for c, v in row.items() if c.startswith(CAUSE_PREFIX) and c != "fallbacks_total"}
     return MpcStats(
         tick=int(row["tick"]),

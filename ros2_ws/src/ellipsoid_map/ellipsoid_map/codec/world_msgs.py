@@ -19,7 +19,7 @@ from nav_msgs.msg import Odometry
 from numpy.typing import ArrayLike, NDArray
 from std_msgs.msg import Int32MultiArray, String
 
-from ..errors import ConfigError
+from ..errors import MessageError
 from .coordinator_msgs import decode_tick_ids, encode_tick_ids
 from .sim_time import stamp_of_tick, tick_of_stamp
 
@@ -159,15 +159,15 @@ def encode_run_config(config: Mapping[str, object]) -> String:
 
 
 def decode_run_config(msg: String) -> dict:
-    """The run configuration dict; ConfigError if the text is not a YAML mapping."""
+    """The run configuration dict; MessageError if the text is not a YAML mapping."""
     try:
         config = yaml.safe_load(msg.data)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"/run/config: not valid YAML ({exc.__class__.__name__})") from None
+        raise MessageError(f"/run/config: not valid YAML ({exc.__class__.__name__})") from None
     if config is None:
         return {}
     if not isinstance(config, dict):
-        raise ConfigError(f"/run/config: expected a YAML mapping, got {type(config).__name__}")
+        raise MessageError(f"/run/config: expected a YAML mapping, got {type(config).__name__}")
     return config
 
 
