@@ -61,22 +61,22 @@ def run_script(name: str, *args: str, env: dict[str, str] | None = None) -> subp
 @pytest.mark.parametrize(
     ("params", "message"),
     [
-        ('/**:\n  ros__parameters:\n    lattice_spacing: "x"\n', r"/\*\*\.lattice_spacing = 'x': expected a number"),
-        ("/**:\n  ros__parameters:\n    lattice_spacing: -1.0\n", "lattice_spacing -1.0: must be >= 0"),
+        ('/**:\n  ros__parameters:\n    lattice_spacing: "x"\n', r"/\*\*\.lattice_spacing = 'x': expected a finite number"),
+        ("/**:\n  ros__parameters:\n    lattice_spacing: -1.0\n", "map_node parameter 'lattice_spacing' = -1.0: must be >= 0"),
         ("world:\n  ros__parameters:\n    target_speeed_mps: 0.3\n",
          "world.target_speeed_mps: unknown parameter; did you mean 'target_speed_mps'"),
         ("/**:\n  ros__parameters:\n    r_max: 2.0\n", r"/\*\*\.r_max: unknown parameter; did you mean 'r_max_m'"),
         ("world:\n  ros__parameters:\n    lost_after: 0\n", "'lost_after' = 0: must be >= 1"),
-        ("world:\n  ros__parameters:\n    target_speed_mps: 1\n", r"expected a floating-point number \(write 1.0\)"),
-        ("coordinator:\n  ros__parameters:\n    r_max_m: -1.0\n", "parameter r_max_m: -1.0 must be positive"),
+        ("world:\n  ros__parameters:\n    target_speed_mps: -1\n", r"'target_speed_mps' = -1.0: must be >= 0 \(/world\)"),
+        ("coordinator:\n  ros__parameters:\n    r_max_m: -1.0\n", r"coordinator parameter 'r_max_m' = -1.0: must be > 0 \(/coordinator\)"),
         ("/**/tracker_mpc:\n  ros__parameters:\n    collocation: 3\n", "collocation = 3: expected a string"),
-        ("/**/tracker_mpc:\n  ros__parameters:\n    solver: cplex\n", "'solver': 'cplex' is not one of"),
+        ("/**/tracker_mpc:\n  ros__parameters:\n    solver: cplex\n", "'solver' = 'cplex': expected one of fatrop, ipopt"),
         ("/**/tracker_mpc:\n  ros__parameters:\n    horizon_steps: 2.5\n", "expected an integer"),
         ("tracker_mpc:\n  ros__parameters:\n    v_max_mps: 1.0\n",
          "section 'tracker_mpc' matches no node of this run .*did you mean '/.*/tracker_mpc'"),
         ("coordinater:\n  ros__parameters:\n    r_max_m: 1.0\n", "did you mean 'coordinator'"),
         ("world:\n  ros__parameters:\n    tracker_initial_poses: [0.0, 0.0]\n", "tracker_initial_poses"),
-        ("world:\n  ros__parameters:\n    eta_offsets_rad: [1, 2]\n", r"expected a floating-point number .* in the list"),
+        ("world:\n  ros__parameters:\n    eta_offsets_rad: [1, 'a']\n", r"expected a list of finite numbers"),
         ("/*:\n  ros__parameters:\n    r_maxx_m: 2.0\n", r"/\*\.r_maxx_m: unknown parameter; did you mean 'r_max_m'"),
     ],
 )
@@ -97,8 +97,10 @@ def test_unknown_parameters_are_a_warning_when_allowed(tmp_path: Path) -> None:
 
 
 def test_good_parameters_pass(tmp_path: Path) -> None:
-    params = ("/**:\n  ros__parameters:\n    lattice_spacing: 0.9\n    r_max_m: 2.5\n"
-              "coordinator:\n  ros__parameters:\n    w_staleness_mps: 4\n"  # ints are fine where declared dynamic
+    params = ("/**:\n  ros__parameters:\n    lattice_spacing: 0.9\n    r_max_m: 2\n"  # an int for a float: every node
+              "coordinator:\n  ros__parameters:\n    w_staleness_mps: 4\n"
+              "world:\n  ros__parameters:\n    target_speed_mps: 1\n    eta_offsets_rad: [1]\n"
+              "recorder:\n  ros__parameters:\n    flush_period_s: 1\n"
               "/**/tracker_mpc:\n  ros__parameters:\n    v_max_mps: 2\n    solver: ipopt\n"
               "/*:\n  ros__parameters:\n    view_half_angle_deg: 25.0\n")  # read by some of the nodes
     mission(tmp_path, params).check()
