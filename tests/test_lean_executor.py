@@ -1,7 +1,9 @@
 """ellipsoid_map.lean_executor.LeanExecutor: what the nodes rely on, in one process with real DDS.
 
-Two Contexts per test: the node under test spins on a LeanExecutor in the first, a peer on rclpy's
-SingleThreadedExecutor in the second, so messages and service calls really cross the middleware.
+Two Contexts per test: the node under test spins on the executor under test in the first (LeanExecutor,
+and rclpy's SingleThreadedExecutor that MONITORING_EXECUTOR=rclpy switches back to: both must keep the
+same semantics), a peer on rclpy's SingleThreadedExecutor in the second, so messages and service calls
+really cross the middleware.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from rclpy.task import Future
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Int32
 
-from ellipsoid_map.lean_executor import LeanExecutor
+from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.lean_executor import EXECUTOR_ENV, LeanExecutor, check_rclpy_version, make_executor
 
 pytestmark = pytest.mark.ros
 
@@ -30,7 +33,7 @@ pytestmark = pytest.mark.ros
 @dataclass
 class Pair:
     node: Node
-    executor: LeanExecutor
+    executor: LeanExecutor | SingleThreadedExecutor
     peer: Node
     peer_executor: SingleThreadedExecutor
 
@@ -42,14 +45,14 @@ class Pair:
         spin_until(self.executor, done_after_peer, timeout_s, what)
 
 
-@pytest.fixture
-def pair(ros_env: dict[str, str]) -> Iterator[Pair]:
+@pytest.fixture(params=["lean", "rclpy"])
+def pair(ros_env: dict[str, str], request: pytest.FixtureRequest) -> Iterator[Pair]:
     contexts = [Context(), Context()]
     for c in contexts:
         rclpy.init(context=c)
     node = Node("lean_under_test", context=contexts[0])
     peer = Node("lean_peer", context=contexts[1])
-    ex, peer_ex = LeanExecutor(context=contexts[0]), SingleThreadedExecutor(context=contexts[1])
+    ex, peer_ex = make_executor(contexts[0], request.param), SingleThreadedExecutor(context=contexts[1])
     ex.add_node(node)
     peer_ex.add_node(peer)
     try:
@@ -162,3 +165,27 @@ def test_shutdown_while_waiting_raises_external_shutdown(pair: Pair) -> None:
             pair.executor.spin()  # nothing to do: blocked in the wait when the shutdown comes
     finally:
         stopper.join()
+
+
+def test_make_executor_chooses_by_name_or_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    context = Context()
+    assert type(make_executor(context, "lean")) is LeanExecutor
+    assert type(make_executor(context, "rclpy")) is SingleThreadedExecutor
+    monkeypatch.setenv(EXECUTOR_ENV, "rclpy")
+    assert type(make_executor(context)) is SingleThreadedExecutor
+    monkeypatch.delenv(EXECUTOR_ENV)
+    assert type(make_executor(context)) is LeanExecutor
+    with pytest.raises(ConfigError, match="MONITORING_EXECUTOR='multi': expected one of lean, rclpy"):
+        make_executor(context, "multi")
+
+
+def test_rclpy_version_guard(monkeypatch: pytest.MonkeyPatch) -> None:
+    check_rclpy_version()  # the installed rclpy is the one it was written for
+    check_rclpy_version("7.1.9")
+    with pytest.raises(ConfigError, match=r"written for rclpy 7\.1\.x .*found 8\.0\.0; set MONITORING_EXECUTOR=rclpy"):
+        check_rclpy_version("8.0.0")
+    monkeypatch.setenv("ROS_DISTRO", "jazzy")
+    check_rclpy_version("")  # no package metadata (a source build): trust ROS_DISTRO
+    monkeypatch.setenv("ROS_DISTRO", "rolling")
+    with pytest.raises(ConfigError, match="found an unknown rclpy"):
+        check_rclpy_version("")

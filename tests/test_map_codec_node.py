@@ -22,6 +22,7 @@ from ellipsoid_map.codec.map_msgs import (
     encode_obstacles,
 )
 from ellipsoid_map.free_space import FreeSpace, build_free_space
+from ellipsoid_map.lean_executor import EXECUTOR_ENV, EXECUTORS
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.map_loading import load_map
 
@@ -61,11 +62,12 @@ def test_ellipsoid_markers_show_the_principal_axes(free_space: FreeSpace) -> Non
     assert m.scale.x == pytest.approx(2 * semi[0]) and m.ns.startswith("ellipsoid_")
 
 
-def test_late_subscriber_still_receives_the_map(ros_env: dict[str, str], tmp_path) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("executor", EXECUTORS)
+def test_late_subscriber_still_receives_the_map(ros_env: dict[str, str], tmp_path, executor: str) -> None:  # type: ignore[no-untyped-def]
     log = open(tmp_path / "map_node.log", "w")
     proc = subprocess.Popen(
         [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", "map_file:=jagged"],
-        env=ros_env, stdout=log, stderr=subprocess.STDOUT,
+        env={**ros_env, EXECUTOR_ENV: executor}, stdout=log, stderr=subprocess.STDOUT,
     )
     try:
         deadline = time.monotonic() + 60
@@ -108,3 +110,12 @@ def test_map_node_bad_map_file_is_one_line(ros_env: dict[str, str], tmp_path) ->
     assert res.returncode != 0
     assert "Traceback" not in res.stderr
     assert str(bad) in res.stderr
+
+
+def test_a_bad_executor_choice_is_one_line_before_the_node_starts(ros_env: dict[str, str]) -> None:
+    res = subprocess.run(
+        [sys.executable, "-m", "ellipsoid_map.node", "--ros-args", "-p", "map_file:=jagged"],
+        env={**ros_env, EXECUTOR_ENV: "multi"}, capture_output=True, text=True, timeout=60, check=False,
+    )
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr == "error: MONITORING_EXECUTOR='multi': expected one of lean, rclpy\n"

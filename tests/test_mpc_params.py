@@ -9,7 +9,7 @@ import yaml
 
 from ellipsoid_map.errors import ConfigError
 from tracker_mpc import DEFAULT_PARAMS_FILE
-from tracker_mpc.params import PARAM_DEFAULTS, PARAMS, controller_config, load_params_file, resolved
+from tracker_mpc.params import PARAM_DEFAULTS, controller_config, load_params_file, resolved
 
 
 def test_default_yaml_lists_exactly_the_table_defaults() -> None:

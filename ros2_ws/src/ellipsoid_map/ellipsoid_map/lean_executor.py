@@ -21,11 +21,22 @@ their callbacks, SIGINT/shutdown raise ExternalShutdownException out of
 `spin`, and exceptions of callbacks propagate.  A coroutine callback is run
 to completion if it never suspends; one that awaits raises (none of our
 nodes have one).
+
+Order within one wait (as rclpy's SingleThreadedExecutor): ready waitables, then timers, then
+subscriptions, guard conditions, clients, services.  The world relies on timers running before
+subscriptions: when its command-timeout timer and late-processed commands become ready in the same
+wait, the timer runs first and only starts a short grace (target_sim.node.TIMEOUT_GRACE_S), so the
+commands still count in the next turn.
+
+It uses rclpy Executor internals (``_guard``, ``_sigint_gc``, ``_tasks``, the C WaitSet), so it is
+guarded to the rclpy it was written for (WRITTEN_FOR_RCLPY, ROS 2 Jazzy); ``make_executor`` gives
+rclpy's own SingleThreadedExecutor instead when ``MONITORING_EXECUTOR=rclpy`` (docs/architecture.md §3).
 """
 
 from __future__ import annotations
 
 import inspect
+import os
 import time
 from collections.abc import Coroutine
 from dataclasses import dataclass, field
@@ -34,12 +45,47 @@ from typing import Any
 from rclpy.context import Context
 from rclpy.event_handler import EventHandler
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import Executor, ExternalShutdownException, ShutdownException
+from rclpy.executors import Executor, ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
+from .errors import ConfigError
 
 EVENT_POLL_S = 0.2  # wall seconds between waits that include the QoS-event handlers
+WRITTEN_FOR_RCLPY = "7.1."  # the rclpy release (Jazzy) whose Executor internals LeanExecutor uses
+EXECUTOR_ENV = "MONITORING_EXECUTOR"  # lean (default) | rclpy: which executor make_executor builds
+EXECUTORS = ("lean", "rclpy")
+
+
+def rclpy_version() -> str:
+    """The installed rclpy's version ('' if its package metadata is missing, e.g. a source build)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("rclpy")
+    except PackageNotFoundError:
+        return ""
+
+
+def check_rclpy_version(found: str | None = None) -> None:
+    """ConfigError unless rclpy is the release LeanExecutor was written for (or unknown but ROS_DISTRO=jazzy)."""
+    found = rclpy_version() if found is None else found
+    if found.startswith(WRITTEN_FOR_RCLPY) or (not found and os.environ.get("ROS_DISTRO") == "jazzy"):
+        return
+    raise ConfigError(
+        f"LeanExecutor was written for rclpy {WRITTEN_FOR_RCLPY}x (ROS 2 Jazzy), found {found or 'an unknown rclpy'}; "
+        f"set {EXECUTOR_ENV}=rclpy to spin rclpy's SingleThreadedExecutor instead"
+    )
+
+
+def make_executor(context: Context, choice: str | None = None) -> Executor:
+    """The executor a node spins: LeanExecutor, or rclpy's SingleThreadedExecutor with MONITORING_EXECUTOR=rclpy."""
+    choice = os.environ.get(EXECUTOR_ENV, "lean") if choice is None else choice
+    if choice == "rclpy":
+        return SingleThreadedExecutor(context=context)
+    if choice != "lean":
+        raise ConfigError(f"{EXECUTOR_ENV}={choice!r}: expected one of {', '.join(EXECUTORS)}")
+    return LeanExecutor(context=context)
 
 
 def _run_to_completion(result: Any) -> Any:
@@ -72,6 +118,7 @@ class LeanExecutor(Executor):
     """Single-threaded executor with a reused wait set and direct callback calls (see the module doc)."""
 
     def __init__(self, *, context: Context | None = None) -> None:
+        check_rclpy_version()
         super().__init__(context=context)
         self._entities: _Entities | None = None  # None: rebuild before the next wait
         self._wait_set: Any = None

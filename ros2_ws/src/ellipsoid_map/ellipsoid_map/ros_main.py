@@ -2,7 +2,8 @@
 
 Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as
 Ctrl-C) and external shutdown end it cleanly; user errors (EllipsoidGraphsError)
-print one line and exit 2.  A node started by the launcher also watches it and
+print one line and exit 2.  The executor is LeanExecutor unless
+MONITORING_EXECUTOR=rclpy (ellipsoid_map.lean_executor.make_executor).  A node started by the launcher also watches it and
 stops when it is gone (ellipsoid_map.supervision).
 """
 
@@ -18,7 +19,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from .errors import EllipsoidGraphsError
-from .lean_executor import LeanExecutor
+from .lean_executor import make_executor
 from .supervision import forward_hangup_as_interrupt, watch_supervisor
 
 
@@ -37,8 +38,8 @@ def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = 
     node: Node | None = None
     code = 0
     try:
+        executor = make_executor(context)  # before the node: a bad MONITORING_EXECUTOR costs nothing
         node = make_node(context)
-        executor = LeanExecutor(context=context)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

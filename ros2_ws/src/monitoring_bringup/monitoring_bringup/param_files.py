@@ -59,7 +59,7 @@ def yaml_files() -> dict[Path, str]:
 
 DOCS = ("docs/architecture.md", "docs/tracker_mpc.md", "docs/coordinator.md", "docs/target_sim.md",
         "docs/run_tools.md")
-_BLOCK = re.compile(r"(<!-- params:(\w+) -->\n)(.*?)(<!-- /params -->)", re.S)
+_BLOCK = re.compile(r"(<!-- params:(\w+) -->\n)(.*?)(<!-- /params -->)", re.DOTALL)
 
 
 def doc_files() -> dict[Path, str]:
@@ -69,7 +69,7 @@ def doc_files() -> dict[Path, str]:
     for name in DOCS:
         path = ROOT / name
         text = path.read_text()
-        render: Callable[[re.Match[str]], str] = lambda m: m[1] + markdown_table(t[m[2]]) + m[4]  # noqa: E731
+        render: Callable[[re.Match[str]], str] = lambda m: m[1] + markdown_table(t[m[2]]) + m[4]
         out[path] = _BLOCK.sub(render, text)
     return out
 
