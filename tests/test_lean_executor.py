@@ -167,22 +167,32 @@ def test_shutdown_while_waiting_raises_external_shutdown(pair: Pair) -> None:
         stopper.join()
 
 
-def test_make_executor_chooses_by_name_or_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_make_executor_chooses_by_name_or_environment(ros_env: dict[str, str],
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     context = Context()
-    assert type(make_executor(context, "lean")) is LeanExecutor
-    assert type(make_executor(context, "rclpy")) is SingleThreadedExecutor
-    monkeypatch.setenv(EXECUTOR_ENV, "rclpy")
-    assert type(make_executor(context)) is SingleThreadedExecutor
-    monkeypatch.delenv(EXECUTOR_ENV)
-    assert type(make_executor(context)) is LeanExecutor
-    with pytest.raises(ConfigError, match="MONITORING_EXECUTOR='multi': expected one of lean, rclpy"):
-        make_executor(context, "multi")
+    rclpy.init(context=context)
+    try:
+        made = []
+        for choice, env, kind in [("lean", None, LeanExecutor), ("rclpy", None, SingleThreadedExecutor),
+                                  (None, "rclpy", SingleThreadedExecutor), (None, None, LeanExecutor)]:
+            if env is None:
+                monkeypatch.delenv(EXECUTOR_ENV, raising=False)
+            else:
+                monkeypatch.setenv(EXECUTOR_ENV, env)
+            made.append(make_executor(context, choice))
+            assert type(made[-1]) is kind
+        with pytest.raises(ConfigError, match="MONITORING_EXECUTOR='multi': expected one of lean, rclpy"):
+            make_executor(context, "multi")
+        for executor in made:
+            executor.shutdown()
+    finally:
+        rclpy.shutdown(context=context)
 
 
 def test_rclpy_version_guard(monkeypatch: pytest.MonkeyPatch) -> None:
     check_rclpy_version()  # the installed rclpy is the one it was written for
     check_rclpy_version("7.1.9")
-    with pytest.raises(ConfigError, match=r"written for rclpy 7\.1\.x .*found 8\.0\.0; set MONITORING_EXECUTOR=rclpy"):
+    with pytest.raises(ConfigError, match=r"rclpy 7\.1\.x .*found 8\.0\.0; set MONITORING_EXECUTOR=rclpy"):
         check_rclpy_version("8.0.0")
     monkeypatch.setenv("ROS_DISTRO", "jazzy")
     check_rclpy_version("")  # no package metadata (a source build): trust ROS_DISTRO

@@ -32,7 +32,8 @@ def test_shared_parameters_are_the_same_objects_in_every_table() -> None:
         assert len(readers) >= 2, (param.name, readers)
         for key in readers:
             mine = next(p for p in TABLES[key] if p.name == param.name)
-            assert (mine.default, mine.description, mine.kind) == (param.default, param.description, param.kind)
+            assert (mine.default, mine.description) == (param.default, param.description)
+            assert mine.kind == param.kind
 
 
 def test_rendered_yaml_and_docs_are_current() -> None:
@@ -55,8 +56,8 @@ def test_coordinator_config_defaults_agree_with_the_table() -> None:
 
     d = defaults(PARAMS)
     config, grace_s = config_from_values({})
-    plain = CoordinatorConfig(method=Method.parse(d["method"]), seed=d["seed"], num_trackers=d["num_trackers"],
-                              num_targets=d["num_targets"], dt_s=DT_S)
+    plain = CoordinatorConfig(method=Method.parse(d["method"]), seed=d["seed"],
+                              num_trackers=d["num_trackers"], num_targets=d["num_targets"], dt_s=DT_S)
     assert config == plain and grace_s == d["odom_grace_s"]
 
 
@@ -132,7 +133,8 @@ def coordinator(ros_env: dict[str, str]) -> Iterator[Any]:
     from coordinator.node import CoordinatorNode
 
     context = Context()
-    rclpy.init(args=["coordinator", "--ros-args", "-p", "r_max_m:=3", "-p", "num_trackers:=2"], context=context)
+    args = ["coordinator", "--ros-args", "-p", "r_max_m:=3", "-p", "num_trackers:=2"]
+    rclpy.init(args=args, context=context)
     node = CoordinatorNode(context)
     try:
         yield node

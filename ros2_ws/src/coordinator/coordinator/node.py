@@ -42,7 +42,8 @@ from ellipsoid_map.ros_main import run_node
 from ellipsoid_map.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked, declare_all
 
 from .assignment import METHODS, Method
-from .core import DEFAULT_ODOM_TIMEOUT_S, DEFAULT_W_STALENESS_MPS, CoordinatorConfig, CoordinatorCore, TickResult, TrackerFix
+from .core import (DEFAULT_ODOM_TIMEOUT_S, DEFAULT_W_STALENESS_MPS, CoordinatorConfig, CoordinatorCore, TickResult,
+                   TrackerFix)
 from .liveness import NEVER, awaited_odometry
 
 NODE_NAME = "coordinator"

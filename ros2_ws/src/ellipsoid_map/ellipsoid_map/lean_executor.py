@@ -68,18 +68,19 @@ def rclpy_version() -> str:
 
 
 def check_rclpy_version(found: str | None = None) -> None:
-    """ConfigError unless rclpy is the release LeanExecutor was written for (or unknown but ROS_DISTRO=jazzy)."""
+    """ConfigError unless rclpy is the release LeanExecutor was written for (unknown: ROS_DISTRO=jazzy)."""
     found = rclpy_version() if found is None else found
     if found.startswith(WRITTEN_FOR_RCLPY) or (not found and os.environ.get("ROS_DISTRO") == "jazzy"):
         return
     raise ConfigError(
-        f"LeanExecutor was written for rclpy {WRITTEN_FOR_RCLPY}x (ROS 2 Jazzy), found {found or 'an unknown rclpy'}; "
+        f"LeanExecutor was written for rclpy {WRITTEN_FOR_RCLPY}x (ROS 2 Jazzy), "
+        f"found {found or 'an unknown rclpy'}; "
         f"set {EXECUTOR_ENV}=rclpy to spin rclpy's SingleThreadedExecutor instead"
     )
 
 
 def make_executor(context: Context, choice: str | None = None) -> Executor:
-    """The executor a node spins: LeanExecutor, or rclpy's SingleThreadedExecutor with MONITORING_EXECUTOR=rclpy."""
+    """The executor a node spins: LeanExecutor, or with MONITORING_EXECUTOR=rclpy rclpy's SingleThreadedExecutor."""
     choice = os.environ.get(EXECUTOR_ENV, "lean") if choice is None else choice
     if choice == "rclpy":
         return SingleThreadedExecutor(context=context)

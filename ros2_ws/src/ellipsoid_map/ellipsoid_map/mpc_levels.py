@@ -9,5 +9,6 @@ one definition.  No ROS imports.
 
 MPC_LEVEL_MAX = 0.995  # ellipsoid rows: level <= this (< 1 leaves room for the plant between points)
 KNOT_LEVEL_OFFSET = 1e-3  # knot rows use MPC_LEVEL_MAX - this
-COST_MODES = ("hold", "waypoint", "adjacent", "viewpoint")  # the MPC cost of a plan; /mpc_stats sends the index
+# The MPC cost of a plan; /mpc_stats sends its index.
+COST_MODES = ("hold", "waypoint", "adjacent", "viewpoint")
 MPC_EDGE_LEVEL = MPC_LEVEL_MAX - KNOT_LEVEL_OFFSET  # 0.994: an edge's overlap must survive this tightening

@@ -25,7 +25,8 @@ PARAMS: tuple[Param, ...] = (
     Param("map_file", "", "Polygon map YAML/JSON, map_server YAML, or a shipped name (required)."),
     Param("lattice_spacing", 0.0, "Seed lattice spacing d [m]; 0 = adapt to the map.", min=0.0),
     Param("strict", False, "Reject messy polygons instead of repairing them."),
-    Param("crop_margin_m", CROP_MARGIN_M, "map_server maps: crop to the free cells + this margin [m]; 0 = off.",
+    Param("crop_margin_m", CROP_MARGIN_M,
+          "map_server maps: crop to the free cells + this margin [m]; 0 = off.",
           min=0.0),
 )
 

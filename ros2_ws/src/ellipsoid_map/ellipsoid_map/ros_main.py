@@ -1,11 +1,9 @@
 """The one `main()` pattern of every node executable (as in ros2/examples).
 
-Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as
-Ctrl-C) and external shutdown end it cleanly; user errors (EllipsoidGraphsError)
-print one line and exit 2.  The executor is LeanExecutor unless
-MONITORING_EXECUTOR=rclpy (ellipsoid_map.lean_executor.make_executor).  A node started by the launcher also watches it and
-stops when it is gone (ellipsoid_map.supervision).
-"""
+Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as Ctrl-C) and external
+shutdown end it cleanly; user errors (EllipsoidGraphsError) print one line and exit 2. The executor
+is LeanExecutor unless MONITORING_EXECUTOR=rclpy (ellipsoid_map.lean_executor.make_executor). A node
+started by the launcher also watches it and stops when it is gone (ellipsoid_map.supervision)."""
 
 from __future__ import annotations
 

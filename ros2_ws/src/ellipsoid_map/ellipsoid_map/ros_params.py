@@ -85,7 +85,7 @@ def _is_number(value: Any) -> bool:
 
 
 def type_problem(param: Param, value: Any) -> str:
-    """'' if ``value`` has the type ``param`` takes (a float parameter takes an integer), else what was expected."""
+    """'' if ``value`` has the type ``param`` takes (a float takes an integer too), else what was expected."""
     kind = param.kind
     if kind == "bool":
         return "" if isinstance(value, bool) else "expected true or false"
@@ -222,15 +222,16 @@ def markdown_table(table: Iterable[Param]) -> str:
         default = "unset" if p.default is None else f"`{p.default!r}`".replace("|", "\\|")
         rule = p.range_text().replace("|", "\\|")
         text = p.description.replace("|", "\\|")
-        rows.append(f"| `{p.name}` | {p.kind} | {default} | {rule} | {'yes' if p.read_only else 'no'} | {text} |")
+        read_only = "yes" if p.read_only else "no"
+        rows.append(f"| `{p.name}` | {p.kind} | {default} | {rule} | {read_only} | {text} |")
     return "\n".join(rows) + "\n"
 
 
 # -- parameters several nodes read (set them under /** so the nodes agree) ---------------------------------
 
 VISIT_RULES = ("current", "assigned", "any")
-R_MAX_M = Param("r_max_m", 2.0, "Viewing cone radius r_max (m): the coordinator's visit test, the tracker's h_t, "
-                "recorded by the world in /run/config.", min=0.0, min_open=True)
+R_MAX_M = Param("r_max_m", 2.0, "Viewing cone radius r_max (m): the coordinator's visit test, the tracker's "
+                "h_t, recorded by the world in /run/config.", min=0.0, min_open=True)
 VIEW_HALF_ANGLE_DEG = Param("view_half_angle_deg", 30.0, "Viewing cone half opening angle theta/2 (degrees), "
                             "read and recorded as r_max_m.", min=0.0, max=180.0, min_open=True)
 VISIT_RULE = Param("visit_rule", "any", "Which viewing-cone entries count as visits (current = the paper's; "

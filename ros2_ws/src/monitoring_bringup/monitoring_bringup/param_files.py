@@ -7,7 +7,6 @@ Docs hold each table between ``<!-- params:<key> -->`` and ``<!-- /params -->``.
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
 from pathlib import Path
 
 from ellipsoid_map.ros_params import SHARED, Param, markdown_table, params_yaml
@@ -21,12 +20,14 @@ num_trackers, num_targets, seed, method, duration_s, use_sim_time) come from the
 YAML under `/**`. Unset array parameters: eta_offsets_rad (-> 0), tracker_initial_poses /
 target_initial_poses (-> random free poses from the seed); give them as flat lists,
 e.g. [x0, y0, th0, x1, y1, th1]."""
-_TRACKER_HEADER = """Default parameters of the tracker_mpc node (one process per tracker, namespace /tracker_<i>),
-generated from tracker_mpc/params.py PARAMS by scripts/gen_params.py (a test keeps it current).
-Use: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 --params-file <this file> -p tracker_index:=0"""
-_COORDINATOR_HEADER = """Default parameters of the `coordinator` node (python -m coordinator.node --ros-args --params-file
-<this>), generated from coordinator/node.py PARAMS by scripts/gen_params.py (a test keeps it current).
-The launcher's run YAML sets the shared ones (method, seed, num_trackers, num_targets) under /**."""
+_TRACKER_HEADER = """Default parameters of the tracker_mpc node (one process per tracker, namespace
+/tracker_<i>), generated from tracker_mpc/params.py PARAMS by scripts/gen_params.py (a test keeps
+it current). Use: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 --params-file <this file>
+-p tracker_index:=0"""
+_COORDINATOR_HEADER = """Default parameters of the `coordinator` node (python -m coordinator.node --ros-args
+--params-file <this>), generated from coordinator/node.py PARAMS by scripts/gen_params.py (a test
+keeps it current). The launcher's run YAML sets the shared ones (method, seed, num_trackers,
+num_targets) under /**."""
 
 
 def tables() -> dict[str, tuple[Param, ...]]:
@@ -66,11 +67,13 @@ def doc_files() -> dict[Path, str]:
     """The docs with every parameter block re-rendered from its table."""
     t = tables()
     out: dict[Path, str] = {}
+
+    def render(m: re.Match[str]) -> str:
+        return m[1] + markdown_table(t[m[2]]) + m[4]
+
     for name in DOCS:
         path = ROOT / name
-        text = path.read_text()
-        render: Callable[[re.Match[str]], str] = lambda m: m[1] + markdown_table(t[m[2]]) + m[4]
-        out[path] = _BLOCK.sub(render, text)
+        out[path] = _BLOCK.sub(render, path.read_text())
     return out
 
 

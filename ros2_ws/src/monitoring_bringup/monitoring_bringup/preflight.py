@@ -216,7 +216,7 @@ def _check_ranges(nodes: list[NodeParams], values: dict[str, dict[str, Any]], so
 
     builders: dict[str, Callable[[dict[str, Any]], object]] = {
         "/coordinator": config_from_values, "/tracker_mpc": lambda v: controller_config(v, DT_S)}
-    seen: list[tuple[tuple[Param, ...], dict[str, Any]]] = []  # nodes with the same table and values: checked once
+    seen: list[tuple[tuple[Param, ...], dict[str, Any]]] = []  # same table and values: checked once
     for node in nodes:
         mine = values[node.fqn]
         if (node.table, mine) in seen:

@@ -51,7 +51,7 @@ class WorldConfig:
     dt_s: float = DT_S
     plant_substeps: int = 4  # RK4 substeps per tick for the tracker plants
     initial_margin_m: float = 0.5  # clearance of random initial positions from obstacles
-    view_distance_m: float = VIEW_DISTANCE_M.default  # desired viewing distance r (viewpoint = target + r * eta)
+    view_distance_m: float = VIEW_DISTANCE_M.default  # desired viewing distance r (viewpoint = target + r eta)
     eta_offsets_rad: tuple[float, ...] = ()
     tracker_initial_poses: tuple[tuple[float, ...], ...] = ()
     target_initial_poses: tuple[tuple[float, ...], ...] = ()

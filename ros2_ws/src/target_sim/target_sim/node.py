@@ -24,7 +24,8 @@ from std_msgs.msg import Int32MultiArray, String
 from ellipsoid_map.codec import qos, sim_time, world_msgs
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
-from ellipsoid_map.ros_params import R_MAX_M, VIEW_DISTANCE_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked, declare_all
+from ellipsoid_map.ros_params import (R_MAX_M, VIEW_DISTANCE_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked,
+                                      declare_all)
 
 from .config import TargetMotionConfig, WorldConfig, poses_from_flat
 from .lockstep import EventKind, LockstepGate, RealtimeHold, TrackerEvent
@@ -39,24 +40,27 @@ TIMEOUT_GRACE_S = 0.02
 
 _MOTION = TargetMotionConfig()
 _WORLD = WorldConfig(num_trackers=1, num_targets=1, seed=0)  # the model defaults
-_POS = {"min": 0.0, "min_open": True}  # > 0
 
 PARAMS: tuple[Param, ...] = (
     # Shared run parameters (params YAML under /**).
     Param("map_file", "", "Map name or file (recorded in /run/config; the map comes from /map/*)."),
-    Param("lattice_spacing", 0.0, "Decomposition lattice spacing in m, 0 = adapted (recorded in /run/config)."),
+    Param("lattice_spacing", 0.0,
+          "Decomposition lattice spacing in m, 0 = adapted (recorded in /run/config)."),
     Param("num_trackers", 1, "Number of tracker plants N.", min=0),
     Param("num_targets", 1, "Number of targets M.", min=0),
     Param("seed", 0, "Seed of the one random generator (initial poses, destinations)."),
     Param("method", "", "Assignment method (recorded in /run/config)."),
-    Param("duration_s", 60.0, "Simulated duration; the world then logs 'finished' and exits 0.", **_POS),
+    Param("duration_s", 60.0, "Simulated duration; the world then logs 'finished' and exits 0.",
+          min=0.0, min_open=True),
     # Lockstep.
-    Param("cmd_timeout_s", 2.0, "Wall seconds to wait for each live tracker's cmd_accel k.", **_POS),
-    Param("startup_timeout_s", 120.0, "Wall seconds to wait for the commands of tick 0.", **_POS),
+    Param("cmd_timeout_s", 2.0, "Wall seconds to wait for each live tracker's cmd_accel k.",
+          min=0.0, min_open=True),
+    Param("startup_timeout_s", 120.0, "Wall seconds to wait for the commands of tick 0.",
+          min=0.0, min_open=True),
     Param("lost_after", 3, "Consecutive missed ticks after which a tracker is lost.", min=1),
     Param("realtime", False, "Advance at wall rate with the newest command of each tracker."),
-    Param("realtime_rate", 1.0, "Realtime mode: simulated seconds per wall second.", **_POS),
-    Param("progress_period_s", 10.0, "Simulated seconds between progress log lines.", **_POS),
+    Param("realtime_rate", 1.0, "Realtime mode: simulated seconds per wall second.", min=0.0, min_open=True),
+    Param("progress_period_s", 10.0, "Simulated seconds between progress log lines.", min=0.0, min_open=True),
     Param("finish_linger_s", 0.5, "Wall seconds to stay up after 'finished' (message delivery)."),
     # World model.
     Param("plant_substeps", _WORLD.plant_substeps, "RK4 substeps per tick of the tracker plants.", min=1),
@@ -67,17 +71,22 @@ PARAMS: tuple[Param, ...] = (
     R_MAX_M,
     VIEW_HALF_ANGLE_DEG,
     VISIT_RULE,
-    Param("eta_offsets_rad", None, "eta = heading + offset: unset -> 0, one value -> all, or M.", kind="float[]"),
-    Param("tracker_initial_poses", None, "Flat [x, y, theta] per tracker; unset -> random (seed).", kind="float[]"),
-    Param("target_initial_poses", None, "Flat [x, y, heading] per target; unset -> random (seed).", kind="float[]"),
+    Param("eta_offsets_rad", None, "eta = heading + offset: unset -> 0, one value -> all, or M.",
+          kind="float[]"),
+    Param("tracker_initial_poses", None, "Flat [x, y, theta] per tracker; unset -> random (seed).",
+          kind="float[]"),
+    Param("target_initial_poses", None, "Flat [x, y, heading] per target; unset -> random (seed).",
+          kind="float[]"),
     Param("tracker_start_seed", _WORLD.tracker_start_seed,
           "-1: random tracker starts from seed; >= 0: from this seed (fixed starts).", min=-1),
     Param("target_speed_mps", _MOTION.speed_mps, "Constant target speed.", min=0.0),
     Param("target_heading_kp", _MOTION.heading_kp, "PD heading controller: proportional gain (1/s)."),
     Param("target_heading_kd", _MOTION.heading_kd, "PD heading controller: derivative gain."),
-    Param("target_max_turn_rate_rps", _MOTION.max_turn_rate_rps, "Target turn-rate bound.", **_POS),
-    Param("waypoint_tolerance_m", _MOTION.waypoint_tolerance_m, "A target reaches a waypoint within this distance.",
-          **_POS),
+    Param("target_max_turn_rate_rps", _MOTION.max_turn_rate_rps, "Target turn-rate bound.",
+          min=0.0, min_open=True),
+    Param("waypoint_tolerance_m", _MOTION.waypoint_tolerance_m,
+          "A target reaches a waypoint within this distance.",
+          min=0.0, min_open=True),
     Param("destination_margin_m", _MOTION.destination_margin_m,
           "Clearance of target destinations from obstacles and bounds.", min=0.0),
 )

@@ -81,7 +81,7 @@ class ControllerConfig:
     waypoint_radius_m: float = 0.5  # h_t: a predicted knot this close to waypoint 1 switches to cost 2
     waypoint_reached_m: float = 1.0  # the tracker this close to waypoint 1: cost 2 from the first knot
     viewpoint_range_m: float = 4.0  # the viewpoint cost is used only this close (route length) to the cone
-    visit_radius_m: float = R_MAX_M.default  # viewing cone for h_t in viewpoint mode (the coordinator's visit test)
+    visit_radius_m: float = R_MAX_M.default  # viewing cone for h_t in viewpoint mode (the coordinator's test)
     visit_half_angle_rad: float = math.radians(VIEW_HALF_ANGLE_DEG.default)
     route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
     plan_match_tol_m: float = 0.3  # a shifted plan is reused only if it predicted the position this well

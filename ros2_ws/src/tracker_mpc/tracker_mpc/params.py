@@ -14,7 +14,8 @@ from typing import Any
 
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.mpc_levels import MPC_LEVEL_MAX
-from ellipsoid_map.ros_params import R_MAX_M, VIEW_DISTANCE_M, VIEW_HALF_ANGLE_DEG, Param, checked, defaults, shared
+from ellipsoid_map.ros_params import (R_MAX_M, VIEW_DISTANCE_M, VIEW_HALF_ANGLE_DEG, Param, checked, defaults,
+                                      shared)
 
 from . import DEFAULT_PARAMS_FILE  # noqa: F401  (re-exported: the package's default params YAML)
 from .collocation import SCHEMES
@@ -23,55 +24,62 @@ from .dynamics import UnicycleLimits
 from .nlp import SOLVERS, CostWeights, MpcConfig
 
 NODE_LABEL = "tracker_mpc"
-_POS = {"min": 0.0, "min_open": True}  # > 0
-_NONNEG = {"min": 0.0}  # >= 0
 
 PARAMS: tuple[Param, ...] = (
     Param("tracker_index", 0, "Index i of this tracker: topics live under /tracker_<i>/.", min=0),
     Param("solver", "fatrop", "NLP solver (ipopt = the paper's configuration).", choices=SOLVERS),
-    Param("collocation", "hermite_simpson_explicit", "Third-order collocation transcription.", choices=SCHEMES),
+    Param("collocation", "hermite_simpson_explicit", "Third-order collocation transcription.",
+          choices=SCHEMES),
     Param("codegen", True, "Compile the NLP functions to C once (cached on disk) for fast solves."),
     Param("horizon_steps", 40, "MPC horizon N in ticks (0.125 s each): 40 = 5 s as in the paper.", min=2),
-    Param("tol", 1e-4, "FATROP convergence tolerance (IPOPT keeps its defaults).", **_POS),
+    Param("tol", 1e-4, "FATROP convergence tolerance (IPOPT keeps its defaults).", min=0.0, min_open=True),
     Param("max_iter", 100, "Solver iteration cap; reaching it is a 'max_iter' fallback.", min=1),
     Param("mu_init", 0.1, "FATROP initial barrier parameter."),
     Param("max_solve_time_s", 0.0,
-          "Wall-clock cap per solve, 0 = off (keeps lockstep runs deterministic); exceeding it is a fallback.",
-          **_NONNEG),
-    Param("level_max", MPC_LEVEL_MAX, "Ellipsoid constraint bound on the level (x-m)^T M (x-m) (1 = boundary).",
-          max=1.0, **_POS),
-    Param("recovery_knots", 16, "Knots over which a tracker starting above level_max is funnelled back inside.",
+          "Wall-clock cap per solve, 0 = off (keeps lockstep runs deterministic); exceeding it: a fallback.",
+          min=0.0),
+    Param("level_max", MPC_LEVEL_MAX,
+          "Ellipsoid constraint bound on the level (x-m)^T M (x-m) (1 = boundary).",
+          max=1.0, min=0.0, min_open=True),
+    Param("recovery_knots", 16,
+          "Knots over which a tracker starting above level_max is funnelled back inside.",
           min=0),
-    shared(VIEW_DISTANCE_M, **_POS),
-    Param("waypoint_radius_m", 0.5, "h_t: first predicted knot this close to waypoint 1 starts cost 2 (m).", **_POS),
-    Param("waypoint_reached_m", 1.0, "The tracker this close to waypoint 1 uses cost 2 over the whole horizon (m).",
-          **_POS),
+    shared(VIEW_DISTANCE_M, min=0.0, min_open=True),
+    Param("waypoint_radius_m", 0.5, "h_t: first predicted knot this close to waypoint 1 starts cost 2 (m).",
+          min=0.0, min_open=True),
+    Param("waypoint_reached_m", 1.0,
+          "The tracker this close to waypoint 1 uses cost 2 over the whole horizon (m).",
+          min=0.0, min_open=True),
     Param("viewpoint_range_m", 4.0,
-          "The viewpoint cost is used only when the route to the viewing cone is this short (m).", **_POS),
+          "The viewpoint cost is used only when the route to the viewing cone is this short (m).",
+          min=0.0, min_open=True),
     R_MAX_M,
     VIEW_HALF_ANGLE_DEG,
     Param("route_switch_margin_m", 1.0,
-          "A fresh ellipsoid route replaces the current ellipsoid pair only if shorter by this (m).", **_NONNEG),
-    Param("plan_match_tol_m", 0.3, "A shifted previous plan is reused as fallback only within this of the state (m).",
-          **_NONNEG),
+          "A fresh ellipsoid route replaces the current ellipsoid pair only if shorter by this (m).",
+          min=0.0),
+    Param("plan_match_tol_m", 0.3,
+          "A shifted previous plan is reused as fallback only within this of the state (m).",
+          min=0.0),
     Param("second_target", True,
           "After h_t (the predicted visit) steer for the second target of the visit order (paper's l^2)."),
-    Param("weight_control_a", 0.1, "q(u): weight of a^2.", **_NONNEG),
-    Param("weight_control_alpha", 0.1, "q(u): weight of alpha^2.", **_NONNEG),
-    Param("weight_waypoint", 1.0, "Weight of the distance to the waypoint.", **_NONNEG),
-    Param("weight_view_direction", 1.0, "Weight of -x~^T eta / ||x~|| in the viewpoint cost.", **_NONNEG),
-    Param("weight_view_distance", 1.0, "Weight of (||x~||^2 - r^2)^2 in the viewpoint cost.", **_NONNEG),
-    Param("weight_brake", 10.0, "Weight of v^2 + omega^2 when holding or braking.", **_NONNEG),
-    Param("weight_omega", 0.05, "Small weight of omega^2 (removes the free spin-in-place direction).", **_NONNEG),
-    Param("v_max_mps", 3.0, "Speed bound (v in [0, v_max]).", **_POS),
-    Param("omega_max_radps", 3.0, "Turn-rate bound |omega|.", **_POS),
-    Param("a_max_mps2", 1.0, "Acceleration bound |a|.", **_POS),
-    Param("alpha_max_radps2", 2.0, "Angular acceleration bound |alpha|.", **_POS),
+    Param("weight_control_a", 0.1, "q(u): weight of a^2.", min=0.0),
+    Param("weight_control_alpha", 0.1, "q(u): weight of alpha^2.", min=0.0),
+    Param("weight_waypoint", 1.0, "Weight of the distance to the waypoint.", min=0.0),
+    Param("weight_view_direction", 1.0, "Weight of -x~^T eta / ||x~|| in the viewpoint cost.", min=0.0),
+    Param("weight_view_distance", 1.0, "Weight of (||x~||^2 - r^2)^2 in the viewpoint cost.", min=0.0),
+    Param("weight_brake", 10.0, "Weight of v^2 + omega^2 when holding or braking.", min=0.0),
+    Param("weight_omega", 0.05, "Small weight of omega^2 (removes the free spin-in-place direction).",
+          min=0.0),
+    Param("v_max_mps", 3.0, "Speed bound (v in [0, v_max]).", min=0.0, min_open=True),
+    Param("omega_max_radps", 3.0, "Turn-rate bound |omega|.", min=0.0, min_open=True),
+    Param("a_max_mps2", 1.0, "Acceleration bound |a|.", min=0.0, min_open=True),
+    Param("alpha_max_radps2", 2.0, "Angular acceleration bound |alpha|.", min=0.0, min_open=True),
     Param("assignment_grace_s", 1.0,
           "Wall seconds to wait for the assignment of tick k once its state is in; then use the newest one.",
-          **_NONNEG),
+          min=0.0),
     Param("target_speed_mps", 0.3,
-          "Target speed assumed until two poses of a target give an estimate (m/s).", **_NONNEG),
+          "Target speed assumed until two poses of a target give an estimate (m/s).", min=0.0),
 )
 PARAM_DEFAULTS: dict[str, Any] = defaults(PARAMS)
 

@@ -1,6 +1,7 @@
-# Default parameters of the `coordinator` node (python -m coordinator.node --ros-args --params-file
-# <this>), generated from coordinator/node.py PARAMS by scripts/gen_params.py (a test keeps it current).
-# The launcher's run YAML sets the shared ones (method, seed, num_trackers, num_targets) under /**.
+# Default parameters of the `coordinator` node (python -m coordinator.node --ros-args
+# --params-file <this>), generated from coordinator/node.py PARAMS by scripts/gen_params.py (a test
+# keeps it current). The launcher's run YAML sets the shared ones (method, seed, num_trackers,
+# num_targets) under /**.
 coordinator:
   ros__parameters:
     # Assignment method. [dynamic-ellipsoid | static-ellipsoid | dynamic-voronoi | static-voronoi]

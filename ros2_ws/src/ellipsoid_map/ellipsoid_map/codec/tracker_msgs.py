@@ -120,7 +120,8 @@ def stats_columns(causes: list[str]) -> list[str]:
 def encode_mpc_stats(stats: MpcStats) -> Float64MultiArray:
     causes = list(stats.fallbacks_by_cause)
     if stats.cost_mode not in COST_MODES:
-        raise MessageError(f"mpc_stats: unknown cost_mode '{stats.cost_mode}' (one of {', '.join(COST_MODES)})")
+        modes = ", ".join(COST_MODES)
+        raise MessageError(f"mpc_stats: unknown cost_mode '{stats.cost_mode}' (one of {modes})")
     cols = stats_columns(causes)
     values = [
         float(stats.tick),

@@ -1,6 +1,7 @@
-# Default parameters of the tracker_mpc node (one process per tracker, namespace /tracker_<i>),
-# generated from tracker_mpc/params.py PARAMS by scripts/gen_params.py (a test keeps it current).
-# Use: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 --params-file <this file> -p tracker_index:=0
+# Default parameters of the tracker_mpc node (one process per tracker, namespace
+# /tracker_<i>), generated from tracker_mpc/params.py PARAMS by scripts/gen_params.py (a test keeps
+# it current). Use: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 --params-file <this file>
+# -p tracker_index:=0
 /**/tracker_mpc:
   ros__parameters:
     # Index i of this tracker: topics live under /tracker_<i>/. [>= 0]
@@ -19,7 +20,7 @@
     max_iter: 100
     # FATROP initial barrier parameter.
     mu_init: 0.1
-    # Wall-clock cap per solve, 0 = off (keeps lockstep runs deterministic); exceeding it is a fallback. [>= 0]
+    # Wall-clock cap per solve, 0 = off (keeps lockstep runs deterministic); exceeding it: a fallback. [>= 0]
     max_solve_time_s: 0.0
     # Ellipsoid constraint bound on the level (x-m)^T M (x-m) (1 = boundary). [(0, 1]]
     level_max: 0.995
