@@ -9,13 +9,14 @@ import numpy as np
 
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.viewing_cone import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
+from monitoring_common.ros_params import VISIT_RULE, VISIT_RULES
 
 # Which cone entries count as a visit (paper Sec. V-C: a tracker's current target, the first of its
 # visit order). `current`: only that one; `assigned`: any target assigned to the tracker; `any`: any
 # tracker in any target's cone (the geometry alone). The coordinator marks t_seen and publishes
 # /coordinator/visits under the rule; the scorer rescores a bag under each (docs/coordinator.md).
-VISIT_RULES = ("current", "assigned", "any")
-DEFAULT_VISIT_RULE = "any"  # single runs; the experiment runner uses EXPERIMENT_VISIT_RULE
+# VISIT_RULES is defined with the shared visit_rule parameter (monitoring_common.ros_params).
+DEFAULT_VISIT_RULE: str = VISIT_RULE.default  # single runs; the experiment runner uses EXPERIMENT_VISIT_RULE
 EXPERIMENT_VISIT_RULE = "current"
 
 

@@ -18,7 +18,8 @@ import math
 import numpy as np
 
 DEFAULT_R_MAX_M = 2.0
-DEFAULT_HALF_ANGLE_RAD = math.pi / 6
+DEFAULT_HALF_ANGLE_DEG = 30.0
+DEFAULT_HALF_ANGLE_RAD = math.radians(DEFAULT_HALF_ANGLE_DEG)  # == math.pi / 6 exactly
 
 # Rounding slack for the closed boundary: ~1e3 ulps, far below anything physical.
 _REL_TOL = 1e-12

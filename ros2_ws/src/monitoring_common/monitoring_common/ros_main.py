@@ -1,10 +1,9 @@
 """The one `main()` pattern of every node executable (as in ros2/examples).
 
-Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as
-Ctrl-C) and external shutdown end it cleanly; user errors (EllipsoidGraphsError)
-print one line and exit 2.  A node started by the launcher also watches it and
-stops when it is gone (monitoring_common.supervision).
-"""
+Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as Ctrl-C) and external
+shutdown end it cleanly; user errors (EllipsoidGraphsError) print one line and exit 2. The executor
+is LeanExecutor unless MONITORING_EXECUTOR=rclpy (monitoring_common.lean_executor.make_executor). A node
+started by the launcher also watches it and stops when it is gone (monitoring_common.supervision)."""
 
 from __future__ import annotations
 
@@ -18,7 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ellipsoid_map.errors import EllipsoidGraphsError
-from .lean_executor import LeanExecutor
+from .lean_executor import make_executor
 from .supervision import forward_hangup_as_interrupt, watch_supervisor
 
 
@@ -37,8 +36,8 @@ def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = 
     node: Node | None = None
     code = 0
     try:
+        executor = make_executor(context)  # before the node: a bad MONITORING_EXECUTOR costs nothing
         node = make_node(context)
-        executor = LeanExecutor(context=context)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -31,12 +31,12 @@ from monitoring_common.codec.world_msgs import decode_odom, decode_target_poses,
 from ellipsoid_map.free_space import FreeSpace
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
-from monitoring_common.ros_params import declare_checked
+from monitoring_common.ros_params import declare_all
 
 from .controller import ControlResult, TrackerController
 from ellipsoid_map.unicycle import braking_command
 from .lockstep import TrackerLockstep
-from .params import PARAMS, controller_config
+from .params import NODE_LABEL, PARAMS, controller_config
 from .target_tracking import TargetSpeedEstimator
 
 NODE_NAME = "tracker_mpc"
@@ -45,7 +45,7 @@ NODE_NAME = "tracker_mpc"
 class TrackerMpcNode(Node):
     def __init__(self, context: Context):
         super().__init__(NODE_NAME, context=context)
-        values = {p.name: self._declare(p.name, p.default, p.description) for p in PARAMS}
+        values = declare_all(self, PARAMS, NODE_LABEL)
         self._index = int(values["tracker_index"])
         self._name = f"tracker_{self._index}"
         self._config = controller_config(values, sim_time.DT_S)
@@ -55,9 +55,6 @@ class TrackerMpcNode(Node):
         self._plan_msg: Path | None = None  # reused by encode_plan every tick
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{self._name} waiting for the map (solver {self._config.mpc.solver})")
-
-    def _declare(self, name: str, default: object, description: str) -> object:
-        return declare_checked(self, name, default, description, is_float=isinstance(default, float))
 
     # ------------------------------------------------------------------ start-up
     def _on_map(self, free_space: FreeSpace) -> None:
