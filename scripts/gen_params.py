@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from monitoring_bringup.param_files import ROOT, stale, write
+from monitoring_bringup.launch.param_files import ROOT, stale, write
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from monitoring_common.codec.sim_time import DT_S
 from ellipsoid_map.errors import ConfigError
 from monitoring_common.ros_params import SHARED, Param, checked, defaults
-from monitoring_bringup.param_files import stale, tables
+from monitoring_bringup.launch.param_files import stale, tables
 
 TABLES = tables()
 

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 import target_sim
-from monitoring_bringup.param_files import RUN_PARAMS
+from monitoring_bringup.launch.param_files import RUN_PARAMS
 from target_sim.node import PARAMS
 
 PARAMS_YAML = Path(target_sim.__file__).parent / "params" / "world.yaml"

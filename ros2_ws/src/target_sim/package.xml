@@ -9,7 +9,6 @@
   <exec_depend>ellipsoid_map</exec_depend>
   <exec_depend>monitoring_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

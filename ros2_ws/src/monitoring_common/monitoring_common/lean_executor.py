@@ -49,7 +49,7 @@ from rclpy.executors import Executor, ExternalShutdownException, ShutdownExcepti
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
-from .errors import ConfigError
+from ellipsoid_map.errors import ConfigError
 
 EVENT_POLL_S = 0.2  # wall seconds between waits that include the QoS-event handlers
 WRITTEN_FOR_RCLPY = "7.1."  # the rclpy release (Jazzy) whose Executor internals LeanExecutor uses

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from monitoring_common.ros_params import SHARED, Param, markdown_table, params_yaml
 
-ROOT = Path(__file__).resolve().parents[4]
+ROOT = Path(__file__).resolve().parents[5]
 RUN_PARAMS = ("map_file", "lattice_spacing", "num_trackers", "num_targets", "seed", "method", "duration_s")
 
 _WORLD_HEADER = """Defaults of the `world` node's own parameters (generated from target_sim/node.py PARAMS by
@@ -37,8 +37,8 @@ def tables() -> dict[str, tuple[Param, ...]]:
     from target_sim.node import PARAMS as WORLD
     from tracker_mpc.params import PARAMS as TRACKER
 
-    from .recorder_node import PARAMS as RECORDER
-    from .replay_node import PARAMS as REPLAY
+    from ..record.recorder_node import PARAMS as RECORDER
+    from ..record.replay_node import PARAMS as REPLAY
 
     return {"shared": SHARED, "map_node": MAP_NODE, "coordinator": COORDINATOR, "world": WORLD,
             "tracker_mpc": TRACKER, "recorder": RECORDER, "replay": REPLAY}
