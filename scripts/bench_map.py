@@ -50,10 +50,10 @@ def cvxpy_mvie(a: np.ndarray, b: np.ndarray, _start: Ellipsoid) -> Ellipsoid:
     d = cp.Variable(dim)
     cons = [cp.norm(c @ a[i]) + a[i] @ d <= b[i] for i in range(len(b))]
     cp.Problem(cp.Maximize(cp.log_det(c)), cons).solve(solver=cp.CLARABEL)
-    return Ellipsoid.from_affine(c.value, d.value)
+    return Ellipsoid.from_affine(c.value, d.value)  # type: ignore[arg-type]
 
 
-def coverage(obstacle_map, ellipsoids, samples: int) -> float:  # type: ignore[no-untyped-def]
+def coverage(obstacle_map, ellipsoids, samples: int) -> float:
     rng = np.random.default_rng(12345)
     pts = obstacle_map.sample_free(rng, samples)
     return float(covered(ellipsoids, pts).mean())

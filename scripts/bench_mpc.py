@@ -138,7 +138,7 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, casadi {casadi.__version__}"
+    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, casadi {casadi.__version__}"  # type: ignore[attr-defined]
 
 
 def load() -> str:

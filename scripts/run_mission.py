@@ -15,8 +15,8 @@ import os
 import sys
 from pathlib import Path
 
-from ellipsoid_map.cli import cli_main
 from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
+from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launcher import MissionConfig, MissionResult, run_mission
 from monitoring_bringup.run_params import METHODS, RunSettings
 

@@ -19,6 +19,16 @@ if os.environ.get("CI"):
     settings.load_profile("ci")
 _LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")
 
+# pytest-timeout bound for `slow` tests (the default one is `timeout` in pyproject.toml).
+SLOW_TIMEOUT_S = 1800
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Give `slow` tests the longer per-test timeout unless they set their own."""
+    for item in items:
+        if item.get_closest_marker("slow") is not None and item.get_closest_marker("timeout") is None:
+            item.add_marker(pytest.mark.timeout(SLOW_TIMEOUT_S))
+
 
 def _claim_domain_id() -> tuple[int, object]:
     """Lock a free ROS_DOMAIN_ID (1..100) machine-wide so parallel suites never share one."""

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 import subprocess
-import time
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -26,7 +26,6 @@ from visualization_msgs.msg import MarkerArray
 
 from coordinator import DEFAULT_PARAMS_FILE
 from coordinator.assignment import Method, build_static_regions
-from helpers.node_process import NodeProcess, spin_until
 from ellipsoid_map.codec import map_msgs, qos
 from ellipsoid_map.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
 from ellipsoid_map.codec.world_msgs import (
@@ -38,6 +37,7 @@ from ellipsoid_map.codec.world_msgs import (
 )
 from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.map_loading import load_map
+from helpers.node_process import NodeProcess, spin_until
 
 pytestmark = pytest.mark.ros
 

@@ -16,4 +16,4 @@ def test_default_params_file_matches_declared_defaults() -> None:
         assert params[name] == default, name
         assert type(params[name]) is type(default), name  # a YAML 8 for 8.0 would still load, but keep it exact
         assert description
-    assert FLOAT_PARAMETERS <= set(PARAMETERS)
+    assert set(PARAMETERS) >= FLOAT_PARAMETERS

@@ -18,8 +18,13 @@ from helpers.fake_runs import fake_metrics, fake_run
 from monitoring_bringup.experiments import store
 from monitoring_bringup.experiments.execute import execute_run
 from monitoring_bringup.experiments.executors import LocalExecutor, make_executor
-from monitoring_bringup.experiments.matrix import (RunSpec, build_matrix, parse_seeds, resolve_maps,
-                                                   resolve_methods)
+from monitoring_bringup.experiments.matrix import (
+    RunSpec,
+    build_matrix,
+    parse_seeds,
+    resolve_maps,
+    resolve_methods,
+)
 from monitoring_bringup.experiments.runner import run_matrix
 from monitoring_bringup.run_params import METHODS
 

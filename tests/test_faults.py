@@ -26,10 +26,10 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from ellipsoid_map.codec import qos, world_msgs
-from helpers.processes import processes_of
-from helpers.shm import participant_segments, remove_stale
 from ellipsoid_map.codec.sim_time import DT_NS
 from ellipsoid_map.errors import BagError, ConfigError
+from helpers.processes import processes_of
+from helpers.shm import participant_segments, remove_stale
 from monitoring_bringup import bag_writer
 from monitoring_bringup.bag_reading import open_bag
 from monitoring_bringup.bag_recovery import recover_bag
@@ -444,13 +444,13 @@ def _disk_full(fd: int, data: bytes) -> int:
     raise OSError(errno.ENOSPC, "No space left on device")
 
 
-def _writer(bag_dir: Path) -> "bag_writer.BagWriter":
+def _writer(bag_dir: Path) -> bag_writer.BagWriter:
     w = bag_writer.BagWriter(bag_dir, chunk_bytes=64 * 1024)
     w.add_topic("/noise", "std_msgs/msg/String", [profile_to_dict(qos.RELIABLE)])
     return w
 
 
-def _flushed(bag_dir: Path, count: int, size: int) -> "bag_writer.BagWriter":
+def _flushed(bag_dir: Path, count: int, size: int) -> bag_writer.BagWriter:
     """A writer with `count` messages of /noise (log times 0, 1, ...) flushed to disk."""
     w = _writer(bag_dir)
     for k in range(count):
@@ -588,7 +588,7 @@ _FILLER = textwrap.dedent(
 def test_disk_full_during_a_run_stops_it_cleanly(ros_env: dict, small_disk: Path, tmp_path: Path) -> None:
     """The real recorder records into a 2 MB tmpfs until it is full; stand-ins for the other nodes,
     the world floods /filler."""
-    from monitoring_bringup.launcher import MissionConfig, Mission, node_specs
+    from monitoring_bringup.launcher import Mission, MissionConfig, node_specs
     from monitoring_bringup.processes import ChildSpec, StopTimeouts
     from monitoring_bringup.run_params import RunSettings
 

@@ -12,17 +12,17 @@ from dataclasses import dataclass
 
 import pytest
 import rclpy
-from helpers.node_process import spin_until
 from rcl_interfaces.srv import GetParameters
 from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.task import Future
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from std_msgs.msg import Int32
 
 from ellipsoid_map.lean_executor import LeanExecutor
+from helpers.node_process import spin_until
 
 pytestmark = pytest.mark.ros
 

@@ -14,7 +14,6 @@ from rclpy.executors import SingleThreadedExecutor
 
 from ellipsoid_map.codec.map_msgs import (
     decode_ellipsoids,
-    decode_free_space,
     decode_graph,
     decode_obstacles,
     encode_ellipsoids,

@@ -7,7 +7,6 @@ import pytest
 
 from tracker_mpc import codegen
 
-
 QUIET = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}}
 
 

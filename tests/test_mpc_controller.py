@@ -19,7 +19,13 @@ from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.graph import build_graph
 from ellipsoid_map.map_loading import load_map
 from ellipsoid_map.planning import Planner
-from tracker_mpc.closed_loop import ClosedLoopLog, run_closed_loop, start_goal_pairs, static_target, straight_moving_target
+from tracker_mpc.closed_loop import (
+    ClosedLoopLog,
+    run_closed_loop,
+    start_goal_pairs,
+    static_target,
+    straight_moving_target,
+)
 from tracker_mpc.controller import (
     FALLBACK_CAUSES,
     STATUS_BRAKE,
@@ -263,7 +269,7 @@ def test_second_target_shapes_the_plan_after_the_visit(spaces, nlp, near: bool) 
         ctl = TrackerController(cfg, fs.planner, nlp)
         plans: list[np.ndarray] = []
         log = run_closed_loop(ctl, np.array([*start, 0.0, 0.0, 0.0]), both, 400, stop_on_visit=True,
-                              on_tick=lambda _k, r: plans.append(r.predicted_states))
+                              on_tick=lambda _k, r: plans.append(r.predicted_states))  # noqa: B023 (used in this iteration)
         assert log.visit_tick is not None, f"first target not reached (second_target={on})"
         assert_safe(log, fs)
         ends[on] = np.linalg.norm(plans[-1][-1, :2] - second)

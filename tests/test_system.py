@@ -22,7 +22,8 @@ from ellipsoid_map.codec.sim_time import DT_NS
 from monitoring_bringup.bag_reading import Bag, open_bag
 from monitoring_bringup.contract import contract_topics
 
-pytestmark = pytest.mark.ros
+# The first test also runs the module's two launches (fixture `runs`).
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(900)]
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = REPO / "scripts" / "run_mission.py"

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers.target_sim_worlds import blocks_free_space
 
+from helpers.target_sim_worlds import blocks_free_space
 from target_sim.config import WorldConfig
 from target_sim.world import World
 

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from helpers.target_sim_worlds import wall_free_space, wall_map
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ellipsoid_map.errors import PlanningError
+from helpers.target_sim_worlds import wall_free_space
 from target_sim.config import TargetMotionConfig
 from target_sim.targets import Route, TargetFleet, draw_destination, plan_route, reached, unicycle_step
 

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from helpers.target_sim_worlds import blocks_free_space, wall_free_space, wall_with_island_free_space
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ellipsoid_map.errors import ConfigError
+from helpers.target_sim_worlds import blocks_free_space, wall_free_space, wall_with_island_free_space
 from target_sim.config import WorldConfig, poses_from_flat
 from target_sim.plants import braking_command
 from target_sim.world import World

@@ -23,13 +23,13 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from helpers.node_process import NodeProcess, spin_until
 from ellipsoid_map.codec import map_msgs, qos
 from ellipsoid_map.codec.coordinator_msgs import encode_assignment
 from ellipsoid_map.codec.tracker_msgs import MpcStats, decode_mpc_stats, decode_plan
 from ellipsoid_map.codec.world_msgs import decode_cmd, encode_odom, encode_target_poses, encode_viewpoints
 from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.map_loading import load_map
+from helpers.node_process import NodeProcess, spin_until
 from tracker_mpc import DEFAULT_PARAMS_FILE
 from tracker_mpc.dynamics import integrate_unicycle
 
@@ -79,7 +79,7 @@ class Feeder:
             pub.publish(msg)
             self._map_pubs.append(pub)
 
-    def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str, proc: "TrackerProcess | None" = None) -> None:
+    def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str, proc: TrackerProcess | None = None) -> None:
         detail = (lambda: f"; tracker output:\n{proc.output()}") if proc is not None else None
         spin_until(self.executor, done, timeout_s, what, detail)
 

@@ -7,17 +7,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_coordinator_core import fix, make_core
+from test_scorer import write_run_bag
 
 from coordinator.visits import VISIT_RULES, check_visit_rule, counted_visits, counts_as_visit
 from ellipsoid_map.errors import BagError, ConfigError
+from helpers.target_sim_worlds import wall_free_space
 from monitoring_bringup.run_data import load_run
 from monitoring_bringup.scoring import score_run
 from monitoring_bringup.visit_rules import events_under_rule, visit_rule_of
 from target_sim.config import WorldConfig
 from target_sim.world import World
-from test_coordinator_core import fix, make_core
-from test_scorer import write_run_bag
-from helpers.target_sim_worlds import wall_free_space
 
 
 def test_rule_semantics() -> None:

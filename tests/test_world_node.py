@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers.node_process import spin_until
-from helpers.stub_controller import read_record, stub_command
 
 from ellipsoid_map.codec import qos, sim_time, world_msgs
+from helpers.node_process import spin_until
+from helpers.stub_controller import read_record, stub_command
 from target_sim.plants import braking_command, step_plant
 
 pytestmark = pytest.mark.ros

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -18,7 +18,7 @@ def wall_map() -> ObstacleMap:
     return ObstacleMap("wall", [[-6.0, 6.0], [-3.0, 3.0]], [wall])
 
 
-@lru_cache(maxsize=None)
+@cache
 def wall_free_space() -> FreeSpace:
     """Three hand-placed ellipsoids: left room, top passage, right room (graph 0 - 1 - 2)."""
     ellipsoids = [
@@ -40,13 +40,13 @@ def blocks_map() -> ObstacleMap:
     return ObstacleMap("blocks", [[-6.0, 6.0], [-6.0, 6.0]], obstacles)
 
 
-@lru_cache(maxsize=None)
+@cache
 def blocks_free_space() -> FreeSpace:
     """The real decomposition (paper Alg. 1) of `blocks_map`."""
     return build_free_space(blocks_map(), spacing=1.0)
 
 
-@lru_cache(maxsize=None)
+@cache
 def wall_with_island_free_space() -> FreeSpace:
     """`wall_free_space` plus a small ellipsoid in a corner touching no other: a cut-off component."""
     from ellipsoid_map.ellipsoid import Ellipsoid as E

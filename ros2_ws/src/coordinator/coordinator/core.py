@@ -22,8 +22,14 @@ from ellipsoid_map.errors import ConfigError
 from .assignment import Assigner, GraphLike, Method, PlannerLike, partition_for_drawing
 from .liveness import NEVER, live_mask, timeout_ticks
 from .visit_order import DEFAULT_W_STALENESS_MPS, SeenTimes, visit_order
-from .visits import (DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, DEFAULT_VISIT_RULE, check_visit_rule, counted_visits,
-                     detect_visits)
+from .visits import (
+    DEFAULT_HALF_ANGLE_RAD,
+    DEFAULT_R_MAX_M,
+    DEFAULT_VISIT_RULE,
+    check_visit_rule,
+    counted_visits,
+    detect_visits,
+)
 
 DEFAULT_ODOM_TIMEOUT_S = 0.5
 

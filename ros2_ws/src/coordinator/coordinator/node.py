@@ -153,7 +153,7 @@ class CoordinatorNode(Node):
     def _subscribe_lockstep(self) -> None:
         for i in range(self._config.num_trackers):
             self.create_subscription(
-                Odometry, f"/tracker_{i}/odom", lambda msg, i=i: self._on_odom(i, msg), qos.LOCKSTEP
+                Odometry, f"/tracker_{i}/odom", lambda msg, i=i: self._on_odom(i, msg), qos.LOCKSTEP  # type: ignore[misc]
             )
         self.create_subscription(PoseArray, "/targets/poses", self._on_poses, qos.LOCKSTEP)
         self.create_subscription(PoseArray, "/targets/viewpoints", self._on_viewpoints, qos.LOCKSTEP)

@@ -21,7 +21,7 @@ def cli_main(fn: F) -> F:
     `error: <message>` and exit 2."""
 
     @functools.wraps(fn)
-    def wrapper(*args, **kwargs):  # type: ignore[no-untyped-def]
+    def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs) or 0
         except EllipsoidGraphsError as exc:
@@ -46,7 +46,7 @@ def add_map_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--strict", action="store_true", help="reject messy polygons instead of repairing them")
 
 
-def load_map_arguments(args: argparse.Namespace) -> "ObstacleMap":
+def load_map_arguments(args: argparse.Namespace) -> ObstacleMap:
     """Check --spacing and load MAP (with --strict) as `add_map_arguments` declared them."""
     from .errors import ConfigError
     from .map_loading import load_map

@@ -124,8 +124,8 @@ def _draw_polygons_2d(ax: Any, obstacle_map: ObstacleMap, kw: dict, show_pieces:
     else:
         for piece in obstacle_map.convex_obstacles:
             ring = np.vstack([piece, piece[:1]])
-            codes = [MplPath.MOVETO] + [MplPath.LINETO] * (len(piece) - 1) + [MplPath.CLOSEPOLY]
-            patches.append(PathPatch(MplPath(ring, codes)))
+            ring_codes = [MplPath.MOVETO] + [MplPath.LINETO] * (len(piece) - 1) + [MplPath.CLOSEPOLY]
+            patches.append(PathPatch(MplPath(ring, ring_codes)))
     ax.add_collection(PatchCollection(patches, match_original=False, **{"zorder": 2, **kw}))
     if show_pieces:
         rings = [np.vstack([p, p[:1]]) for p in obstacle_map.convex_obstacles]
@@ -262,7 +262,7 @@ def save_map_figure(
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         if _is_3d(ax):
-            ax.set_zlabel("z [m]")
+            ax.set_zlabel("z [m]")  # type: ignore[attr-defined]
     heading = title if title is not None else obstacle_map.name
     fig.suptitle(heading)
     fig.tight_layout()

@@ -35,13 +35,13 @@ class Ellipsoid:
         return int(self.center.size)
 
     @classmethod
-    def from_affine(cls, c_matrix: ArrayLike, center: ArrayLike) -> "Ellipsoid":
+    def from_affine(cls, c_matrix: ArrayLike, center: ArrayLike) -> Ellipsoid:
         """From IRIS's {C u + d : ||u|| <= 1}: M = (C C^T)^-1."""
         c = np.asarray(c_matrix, dtype=np.float64)
-        return cls(np.asarray(center, dtype=np.float64), np.linalg.inv(c @ c.T))
+        return cls(np.asarray(center, dtype=np.float64), np.linalg.inv(c @ c.T))  # type: ignore[arg-type]
 
     @classmethod
-    def from_axes(cls, center: ArrayLike, semi_axes: ArrayLike, rotation: ArrayLike | None = None) -> "Ellipsoid":
+    def from_axes(cls, center: ArrayLike, semi_axes: ArrayLike, rotation: ArrayLike | None = None) -> Ellipsoid:
         """From semi-axis lengths and a rotation whose columns are the principal axes."""
         s = np.asarray(semi_axes, dtype=np.float64)
         r = np.eye(s.size) if rotation is None else np.asarray(rotation, dtype=np.float64)
@@ -92,4 +92,4 @@ def covered(ellipsoids: list[Ellipsoid], points: ArrayLike, tol: float = 1e-9) -
     levels = stack_levels(ellipsoids, points)
     if levels.size == 0:
         return np.zeros(np.atleast_2d(points).shape[0], dtype=bool)
-    return (levels <= 1.0 + tol).any(axis=0)
+    return (levels <= 1.0 + tol).any(axis=0)  # type: ignore[return-value]

@@ -25,7 +25,7 @@ class FreeSpace:
         return self.graph.ellipsoids
 
     @classmethod
-    def from_graph(cls, obstacle_map: ObstacleMap, graph: EllipsoidGraph) -> "FreeSpace":
+    def from_graph(cls, obstacle_map: ObstacleMap, graph: EllipsoidGraph) -> FreeSpace:
         return cls(obstacle_map, graph, Planner(graph))
 
 

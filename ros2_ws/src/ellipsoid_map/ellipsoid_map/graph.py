@@ -70,7 +70,7 @@ class EllipsoidGraph:
         self.dist, self._pred = shortest_path(matrix, method="D", directed=False, return_predecessors=True)
 
     @classmethod
-    def from_edges(cls, ellipsoids: list[Ellipsoid], edges: list[Edge]) -> "EllipsoidGraph":
+    def from_edges(cls, ellipsoids: list[Ellipsoid], edges: list[Edge]) -> EllipsoidGraph:
         return cls(list(ellipsoids), sorted(edges, key=lambda e: (e.i, e.j)))
 
     @property

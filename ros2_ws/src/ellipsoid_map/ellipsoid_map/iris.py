@@ -127,7 +127,7 @@ class ObstacleSet:
     counts: NDArray[np.int64]
 
     @classmethod
-    def from_pieces(cls, pieces: "list[FloatArray] | tuple[FloatArray, ...] | ObstacleSet") -> "ObstacleSet":
+    def from_pieces(cls, pieces: list[FloatArray] | tuple[FloatArray, ...] | ObstacleSet) -> ObstacleSet:
         if isinstance(pieces, ObstacleSet):
             return pieces
         pieces = tuple(np.asarray(p, dtype=np.float64) for p in pieces)
@@ -199,7 +199,7 @@ def _closest_in_metric(
 
 
 def separating_hyperplanes(
-    ellipsoid: Ellipsoid, obstacles: "ObstacleSet | list[FloatArray]"
+    ellipsoid: Ellipsoid, obstacles: ObstacleSet | list[FloatArray]
 ) -> tuple[FloatArray, FloatArray]:
     """IRIS step 1: planes a^T x <= b separating ``ellipsoid`` from every obstacle piece.
 
@@ -214,7 +214,7 @@ def separating_hyperplanes(
     c = ellipsoid.affine_matrix()
     c_inv = np.linalg.inv(c)
     d = ellipsoid.center
-    points, dists = _closest_in_metric(c_inv, d, obstacles)
+    points, dists = _closest_in_metric(c_inv, d, obstacles)  # type: ignore[arg-type]
     if np.any(dists < 1.0 - 1e-7):
         raise DecompositionError("ellipsoid overlaps an obstacle while inflating (numerical failure)")
     order = np.argsort(dists, kind="stable")
@@ -248,7 +248,7 @@ def bounds_halfspaces(bounds: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 def inflate_ellipsoid(
     seed: ArrayLike,
-    obstacles: "ObstacleSet | list[FloatArray]",
+    obstacles: ObstacleSet | list[FloatArray],
     bounds: FloatArray,
     options: IrisOptions = IrisOptions(),
 ) -> IrisRegion:

@@ -38,7 +38,6 @@ from rclpy.executors import Executor, ExternalShutdownException, ShutdownExcepti
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
-
 EVENT_POLL_S = 0.2  # wall seconds between waits that include the QoS-event handlers
 
 
@@ -135,7 +134,7 @@ class LeanExecutor(Executor):
         ents = self._refresh()
         ws = self._wait_set
         timeout_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
-        with self._context.handle:
+        with self._context.handle:  # type: ignore[union-attr]
             ws.clear_entities()
             for sub in ents.subscriptions:
                 ws.add_subscription(sub.handle)

@@ -38,9 +38,9 @@ class MapListener:
             self._msgs[topic] = msg
             if len(self._msgs) == 3:
                 self.free_space = decode_free_space(
-                    self._msgs[TOPIC_OBSTACLES],  # type: ignore[arg-type]
-                    self._msgs[TOPIC_ELLIPSOIDS],  # type: ignore[arg-type]
-                    self._msgs[TOPIC_GRAPH],  # type: ignore[arg-type]
+                    self._msgs[TOPIC_OBSTACLES],
+                    self._msgs[TOPIC_ELLIPSOIDS],
+                    self._msgs[TOPIC_GRAPH],
                 )
                 self._node.get_logger().info(
                     f"map received: {self.free_space.graph.size} ellipsoids, "

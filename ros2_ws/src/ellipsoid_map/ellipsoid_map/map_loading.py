@@ -655,7 +655,7 @@ def _block_any(occupied: NDArray[np.bool_], block: int) -> NDArray[np.bool_]:
     height, width = occupied.shape
     padded = np.zeros((-(-height // block) * block, -(-width // block) * block), dtype=bool)
     padded[:height, :width] = occupied
-    return padded.reshape(padded.shape[0] // block, block, padded.shape[1] // block, block).any(axis=(1, 3))
+    return padded.reshape(padded.shape[0] // block, block, padded.shape[1] // block, block).any(axis=(1, 3))  # type: ignore[return-value]
 
 
 def _grid_rectangles(
@@ -748,7 +748,7 @@ def _read_pgm(path: Path) -> FloatArray:
             raise MapFileError(f"{path}: truncated image: {needs}, found {len(raster)}")
         values = np.frombuffer(raster, dtype=np.uint8 if itemsize == 1 else ">u2").astype(np.float64)
     else:
-        items = []
+        items: list[int] = []
         for _ in range(count):
             tok = next_token()
             if not tok:

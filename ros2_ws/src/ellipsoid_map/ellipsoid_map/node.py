@@ -18,7 +18,6 @@ from .map_loading import CROP_MARGIN_M, load_map
 from .ros_main import run_node
 from .ros_params import declare_checked
 
-
 NODE_NAME = "map_node"
 # name -> (default, description); the launcher's preflight checks a run's params against these
 PARAMETERS: dict[str, tuple[object, str]] = {

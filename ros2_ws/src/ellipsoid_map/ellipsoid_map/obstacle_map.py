@@ -80,7 +80,7 @@ class ObstacleMap:
             inside |= np.all(p @ a.T < b - tol, axis=1)
         return inside
 
-    def _union_2d(self):  # type: ignore[no-untyped-def]
+    def _union_2d(self):
         union = self.__dict__.get("_union")
         if union is None:
             import shapely

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
@@ -9,7 +11,7 @@ from rclpy.node import Node
 from .errors import ConfigError
 
 
-def declare_checked(node: Node, name: str, default: object, description: str, is_float: bool) -> object:
+def declare_checked(node: Node, name: str, default: object, description: str, is_float: bool) -> Any:
     """Declare ``name`` (with a description) and return its value.
 
     Float parameters accept integers in the YAML (``2`` for ``2.0``) and come back

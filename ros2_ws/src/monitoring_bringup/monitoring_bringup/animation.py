@@ -71,7 +71,7 @@ def write_animation(run: RunData, path: Path, max_frames: int = 120, frame_s: fl
         links.set_segments(segs)
         title.set_text(f"{run.method}   t = {(tick - run.first_tick) * run.dt_s:.2f} s")
         fig.canvas.draw()
-        rgba = np.asarray(fig.canvas.buffer_rgba())
+        rgba = np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
         frames.append(Image.fromarray(rgba[..., :3]).convert("P", palette=Image.Palette.ADAPTIVE, colors=64))
     path.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(frame_s * 1000), loop=0,

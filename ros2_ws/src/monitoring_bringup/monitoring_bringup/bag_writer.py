@@ -111,7 +111,7 @@ class BagWriter:
             self._reserve.unlink(missing_ok=True)
             raise BagWriteError(f"{self.mcap_path}: cannot create ({exc.strerror}; {disk_of(self.bag_dir)})") from None
         self._writer = Writer(
-            self._stream,
+            self._stream,  # type: ignore[arg-type]  # a file-like object: write() and tell()
             chunk_size=chunk_bytes,
             compression=compression,
             enable_crcs=True,

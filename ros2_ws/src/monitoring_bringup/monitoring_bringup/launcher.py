@@ -388,9 +388,9 @@ class Mission:
         if "recorder" in self.children:
             stop_children([self.children["recorder"]], t)
         for c in self.children.values():
-            if c.signals_sent and c.poll() not in (0, None) and c.name not in self._reported:
-                if "SIGKILL" in c.signals_sent or "SIGTERM" in c.signals_sent:
-                    self.say(f"{c.name} did not stop on SIGINT ({', '.join(c.signals_sent)} sent)")
+            if (c.signals_sent and c.poll() not in (0, None) and c.name not in self._reported
+                    and ("SIGKILL" in c.signals_sent or "SIGTERM" in c.signals_sent)):
+                self.say(f"{c.name} did not stop on SIGINT ({', '.join(c.signals_sent)} sent)")
 
     def _finish_bag(self, result: MissionResult) -> None:
         from .bag_reading import open_bag

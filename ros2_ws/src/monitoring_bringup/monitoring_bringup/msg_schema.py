@@ -106,7 +106,7 @@ def ros2msg_schema(type_name: str) -> str:
     return "\n".join(parts) + "\n"
 
 
-def message_class(type_name: str) -> type:
+def message_class(type_name: str) -> Any:
     """The generated Python class of `pkg/msg/Type` (imports `pkg.msg`)."""
     pkg, kind, name = _split(type_name)
     try:

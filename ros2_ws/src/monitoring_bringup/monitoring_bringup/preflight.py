@@ -134,7 +134,8 @@ def run_nodes(num_trackers: int) -> list[NodeParams]:
 
     from .recorder_node import PARAMETERS as RECORDER_PARAMS
 
-    coordinator = {n: (float(d) if n in FLOAT_PARAMETERS else d) for n, (d, _) in COORDINATOR_PARAMS.items()}
+    coordinator = {n: (float(d) if n in FLOAT_PARAMETERS else d)  # type: ignore[arg-type]
+                   for n, (d, _) in COORDINATOR_PARAMS.items()}
     world = {p.name: _world_default(p) for p in WORLD_PARAMS}
     nodes = [
         NodeParams("/recorder", RECORDER_PARAMS, False),

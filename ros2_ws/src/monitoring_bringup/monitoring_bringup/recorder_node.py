@@ -22,18 +22,18 @@ import threading
 import time
 from pathlib import Path
 
+from rcl_interfaces.msg import Log, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
-from rcl_interfaces.msg import Log, ParameterDescriptor
 
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 from ellipsoid_map.ros_main import run_node
 
-from .bag_writer import BagWriter, BagWriteError
+from .bag_writer import BagWriteError, BagWriter
 from .contract import TopicSpec, contract_topics
 from .contract_qos import profile_of
 from .map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
@@ -63,7 +63,7 @@ class RecorderNode(Node):
         num_trackers = int(declare("num_trackers", "trackers in the run (their topics are subscribed at start)").value)
         bag_path = str(declare("bag_path", "bag directory to create (must not exist or be empty)").value)
         self._excluded = set(
-            declare("exclude_topics", "topics never recorded").value  # type: ignore[arg-type]
+            declare("exclude_topics", "topics never recorded").value
         )
         self._depth = int(declare("subscription_depth", "reader history per topic").value)
         flush_s = float(declare("flush_period_s", "wall seconds between flushes to disk").value)

@@ -8,6 +8,7 @@ message, so latched topics still reach late joiners), topics (subset; empty = al
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
@@ -34,7 +35,7 @@ class ReplayNode(Node):
     def __init__(self, context: Context) -> None:
         super().__init__("replay", context=context)
 
-        def declare(name: str, value: object, text: str) -> object:
+        def declare(name: str, value: object, text: str) -> Any:
             return self.declare_parameter(name, value, ParameterDescriptor(description=text)).value
 
         bag_path = str(declare("bag", "", "bag directory, run directory or .mcap"))
@@ -57,10 +58,10 @@ class ReplayNode(Node):
         self._start = time.monotonic() + delay_s
         self._done_at: float | None = None
         self.create_timer(0.002, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        rate = "max" if self._rate is None else f"{self._rate:g}x"
+        rate_text = "max" if self._rate is None else f"{self._rate:g}x"
         self.get_logger().info(
             f"replay ready: {len(self._plan.items)} messages on {len(self._plan.topics)} topics "
-            f"from {bag.mcap_path} at {rate}"
+            f"from {bag.mcap_path} at {rate_text}"
         )
 
     def _tick(self) -> None:

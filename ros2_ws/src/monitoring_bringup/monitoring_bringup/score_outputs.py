@@ -123,7 +123,7 @@ def score_paths(
 
     out = Path(out_dir) if out_dir is not None else Path("score_summary")
     scores: list[RunScore] = []
-    made: list[Path] = []
+    made = []
     with staged(out) as stage:
         for k, p in enumerate(paths):
             # Score into a temporary name first: the method and seed are known only after reading the bag.

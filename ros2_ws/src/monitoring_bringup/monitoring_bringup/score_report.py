@@ -25,6 +25,10 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serializable: {type(value).__name__}")
 
 
+def _ms(seconds: float | None) -> float | None:
+    return None if seconds is None else 1e3 * seconds
+
+
 def _finite(obj: Any) -> Any:
     """inf/nan -> None (JSON has neither)."""
     if isinstance(obj, float):
@@ -84,13 +88,12 @@ def run_table(score: RunScore) -> str:
         f"{'fallbacks':>11}  status",
     ]
     for q in score.mpc:
-        ms = (lambda x: None if x is None else 1e3 * x)
         name = "all" if q.tracker is None else str(q.tracker)
         status = ", ".join(f"{k} {n}" for k, n in q.status_counts.items()) or "-"
         lines.append(
-            f"  {name:>8}{q.solves:>8}{_f(ms(q.solve_time_mean_s), digits=1):>9}"
-            f"{_f(ms(q.solve_time_median_s), digits=1):>8}{_f(ms(q.solve_time_p95_s), digits=1):>8}"
-            f"{_f(ms(q.solve_time_max_s), digits=1):>8}{_f(q.iterations_mean, digits=1):>7}"
+            f"  {name:>8}{q.solves:>8}{_f(_ms(q.solve_time_mean_s), digits=1):>9}"
+            f"{_f(_ms(q.solve_time_median_s), digits=1):>8}{_f(_ms(q.solve_time_p95_s), digits=1):>8}"
+            f"{_f(_ms(q.solve_time_max_s), digits=1):>8}{_f(q.iterations_mean, digits=1):>7}"
             f"{q.fallbacks_total:>11}  {status}"
         )
     return "\n".join(lines) + "\n"

@@ -31,7 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.visits import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, DEFAULT_VISIT_RULE, VISIT_RULES, in_viewing_cone
+from coordinator.visits import (
+    DEFAULT_HALF_ANGLE_RAD,
+    DEFAULT_R_MAX_M,
+    DEFAULT_VISIT_RULE,
+    VISIT_RULES,
+    in_viewing_cone,
+)
 from ellipsoid_map.ellipsoid import covered
 
 from .run_data import RunData

@@ -21,6 +21,7 @@ from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int32MultiArray, String
 
@@ -168,7 +169,7 @@ class WorldNode(Node):
             self._p["cmd_timeout_s"], self._on_timeout, clock=steady, autostart=False
         )
         self._idle_timer = self.create_timer(1e-4, self._on_idle, clock=steady, autostart=False)
-        self._realtime_timer = None
+        self._realtime_timer: Timer | None = None
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(
             f"waiting for the map on /map/* ({n} trackers, {self._cfg.num_targets} targets)"
@@ -218,7 +219,7 @@ class WorldNode(Node):
                 self.create_subscription(
                     AccelStamped,
                     f"/tracker_{i}/cmd_accel",
-                    lambda msg, i=i: self._on_cmd(i, msg),
+                    lambda msg, i=i: self._on_cmd(i, msg),  # type: ignore[misc]
                     qos.LOCKSTEP,
                 )
             )

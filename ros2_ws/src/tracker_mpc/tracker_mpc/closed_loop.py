@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from coordinator.visits import in_viewing_cone
 from numpy.typing import NDArray
+
+from coordinator.visits import in_viewing_cone
 
 from .controller import ControlResult, StepStats, TargetObservation, TrackerController
 from .dynamics import integrate_unicycle_substeps, wrap_angle
@@ -131,7 +132,7 @@ def straight_moving_target(start: FloatArray, heading_rad: float, speed_mps: flo
 
 
 def start_goal_pairs(
-    free_space: "FreeSpace", seed: int, count: int, min_ellipsoids: int = 5
+    free_space: FreeSpace, seed: int, count: int, min_ellipsoids: int = 5
 ) -> list[tuple[FloatArray, FloatArray, float, float]]:
     """Free start/goal pairs whose planned route crosses at least ``min_ellipsoids`` ellipsoids,
     each with a random start heading and viewing direction (the closed-loop tests' and the

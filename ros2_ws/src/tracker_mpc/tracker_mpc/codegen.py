@@ -32,7 +32,7 @@ import casadi as ca
 log = logging.getLogger(__name__)
 
 CACHE_ENV = "TRACKER_MPC_CACHE_DIR"
-COMPILER_FLAGS = ("-O2", "-march=native", "-fPIC", "-shared")
+COMPILER_FLAGS: tuple[str, ...] = ("-O2", "-march=native", "-fPIC", "-shared")
 PORTABLE_FLAGS = ("-O2", "-fPIC", "-shared")
 
 

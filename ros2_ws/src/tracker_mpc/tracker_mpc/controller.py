@@ -33,9 +33,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from ellipsoid_map.errors import PlanningError
 from ellipsoid_map.planning import Planner
-from numpy.typing import ArrayLike, NDArray
 
 from .dynamics import STATE_DIM, braking_command, integrate_unicycle
 from .initial_guess import is_stationary, pursuit_rollout
@@ -357,7 +358,7 @@ class TrackerController:
             return pos + offsets[0]
         cands = pos + offsets[1:]
         levels = self.planner.levels(cands).T[mine]
-        hits = np.flatnonzero(levels.min(axis=0) <= lmax) if levels.size else []
+        hits: NDArray[np.intp] | list[int] = np.flatnonzero(levels.min(axis=0) <= lmax) if levels.size else []
         return cands[hits[0]] if len(hits) else pos
 
     def _cone_offsets(self, eta_rad: float) -> FloatArray:

@@ -62,7 +62,7 @@ class UnicycleLimits:
 
 def unicycle_rhs(state: Any, accel: Any) -> Any:
     """f(w, u) for numpy arrays (returns an array) or casadi SX/MX (returns a column vector)."""
-    if isinstance(state, np.ndarray) or isinstance(state, (list, tuple)):
+    if isinstance(state, (np.ndarray, list, tuple)):
         w = np.asarray(state, dtype=np.float64)
         u = np.asarray(accel, dtype=np.float64)
         return np.array([w[3] * np.cos(w[2]), w[3] * np.sin(w[2]), w[4], u[0], u[1]])

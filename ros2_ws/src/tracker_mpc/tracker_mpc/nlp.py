@@ -35,6 +35,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -198,9 +199,9 @@ class MpcNlp:
         us = [ca.SX.sym(f"u{k}", CONTROL_DIM) for k in range(n)]
         zs = [ca.SX.sym(f"z{k}", self.nz) for k in range(n)]
         g: list[ca.SX] = []
-        ell_rows: list[tuple[int, int, bool, float]] = []  # (ellipsoid, interval, is_end, time in intervals)
+        ell_rows: list[tuple[int, int, int, bool, float]] = []  # (row, ellipsoid, interval, is_end, time in intervals)
         n_rows = 0
-        cost = 0
+        cost: Any = 0  # becomes a casadi expression
         variables = []
         for k in range(n):
             variables += [xs[k], us[k], zs[k]]
@@ -347,7 +348,7 @@ class MpcNlp:
         return ub
 
     def flatten(self, states: FloatArray, controls: FloatArray, helpers: FloatArray) -> FloatArray:
-        sw, n = self.stage_width, self.n
+        n = self.n
         stages = np.hstack([states[:n], controls, np.asarray(helpers).reshape(n, self.nz)])
         return np.concatenate([stages.reshape(-1), states[n]])
 

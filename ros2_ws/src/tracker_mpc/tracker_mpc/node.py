@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseArray
@@ -34,7 +35,6 @@ from ellipsoid_map.codec import qos, sim_time
 from ellipsoid_map.codec.coordinator_msgs import decode_assignment
 from ellipsoid_map.codec.tracker_msgs import MpcStats, encode_mpc_stats, encode_plan
 from ellipsoid_map.codec.world_msgs import decode_odom, decode_target_poses, decode_viewpoints, encode_cmd
-from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.map_listener import MapListener
 from ellipsoid_map.ros_main import run_node
@@ -88,7 +88,7 @@ class TrackerMpcNode(Node):
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{self._name} waiting for the map (solver {self._config.mpc.solver})")
 
-    def _declare(self, name: str, default: object, description: str) -> object:
+    def _declare(self, name: str, default: object, description: str) -> Any:
         return declare_checked(self, name, default, description, is_float=isinstance(default, float))
 
     # ------------------------------------------------------------------ start-up

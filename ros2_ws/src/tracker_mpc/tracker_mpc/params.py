@@ -24,7 +24,6 @@ from .dynamics import UnicycleLimits
 from .nlp import SOLVERS, CostWeights, MpcConfig
 
 
-
 @dataclass(frozen=True)
 class ParamSpec:
     name: str

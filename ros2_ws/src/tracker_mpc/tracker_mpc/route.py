@@ -17,8 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ellipsoid_map.planning import Planner
 from numpy.typing import ArrayLike, NDArray
+
+from ellipsoid_map.planning import Planner
 
 FloatArray = NDArray[np.float64]
 

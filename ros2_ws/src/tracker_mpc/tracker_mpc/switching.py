@@ -15,9 +15,10 @@ means "never" (only the first cost / first ellipsoid over the whole horizon).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from coordinator.visits import in_viewing_cone
 from ellipsoid_map.ellipsoid import Ellipsoid
-from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 

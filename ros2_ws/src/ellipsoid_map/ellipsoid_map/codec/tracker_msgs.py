@@ -38,7 +38,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from ..errors import EllipsoidGraphsError
 from .sim_time import stamp_of_tick, tick_of_stamp
-from .world_msgs import FRAME_ID, quaternion_to_yaw, yaw_to_quaternion
+from .world_msgs import FRAME_ID, quaternion_to_yaw
 
 FloatArray = NDArray[np.float64]
 

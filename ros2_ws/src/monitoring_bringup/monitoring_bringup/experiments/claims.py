@@ -51,7 +51,7 @@ class Claim:
 
 def judge(diff: PairedDifference | None) -> str:
     """Verdict on "a beats b" from the paired difference a - b."""
-    if diff is None or diff.n < MIN_PAIRS or diff.p_value is None or diff.p_value >= ALPHA:
+    if diff is None or diff.n < MIN_PAIRS or diff.p_value is None or diff.p_value >= ALPHA or diff.median is None:
         return INCONCLUSIVE
     lower = diff.median < 0 or (diff.median == 0 and (diff.mean or 0.0) < 0)
     return HOLDS if lower else FAILS

@@ -40,7 +40,9 @@ def _ordered_methods(methods: Sequence[str]) -> list[str]:
     return [m for m in METHODS if m in methods] + sorted(m for m in methods if m not in METHODS)
 
 
-def _ci(e: Estimate) -> str:
+def _ci(e: Estimate | None) -> str:
+    if e is None:
+        return "-"
     return f"{e.value:.2f}" + ("" if e.lo is None else f" [{e.lo:.2f}, {e.hi:.2f}]")
 
 

@@ -44,7 +44,7 @@ class MatrixSummary:
 
 
 def _now() -> str:
-    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
 def _fmt_s(seconds: float) -> str:
@@ -79,8 +79,8 @@ class Manifest:
     def __init__(self, out: Path, parameters: dict[str, Any], session: dict[str, Any]) -> None:
         self.out = out
         old = store.read_manifest(out) or {}
-        self.data = {"parameters": parameters, "sessions": [*old.get("sessions", []), session],
-                     "runs": dict(old.get("runs", {}))}
+        self.data: dict[str, Any] = {"parameters": parameters, "sessions": [*old.get("sessions", []), session],
+                               "runs": dict(old.get("runs", {}))}
 
     def record(self, rec: dict[str, Any], attempt: int) -> None:
         entry = {k: rec.get(k) for k in ("status", "host", "wall_s", "exit_code", "log", "run_dir")}
