@@ -2,8 +2,8 @@
 """Benchmark decomposition + bridging + graph per map: shipped, Nav2 maps, generated SLAM arenas and mazes.
 
 Per map: lattice spacing (adaptive default), ellipsoids, Monte-Carlo coverage
-of free space by the union (fixed seed), graph components before (the pipeline
-before issue 10: whole image, spacing 1 m / 2 m in 3D, every touching pair an
+of free space by the union (fixed seed), graph components before (the original
+pipeline: whole image, spacing 1 m / 2 m in 3D, every touching pair an
 edge, no bridging) and
 after (bridged, MPC-usable edges only) against the free space's own regions,
 edges removed as unusable by the MPC, bridging seeds, and wall seconds (best
@@ -83,7 +83,7 @@ def measure(name: str, path: str, repeat: int, samples: int, baseline: bool) -> 
         t3 = time.perf_counter()
         for key, dt in (("dec", t1 - t0), ("bridge", t2 - t1), ("graph", t3 - t2)):
             best[key] = min(best[key], dt)
-    # before issue 10: the whole image, spacing 1 m (2 m in 3D), every touching pair an edge, no bridging
+    # the original pipeline: the whole image, spacing 1 m (2 m in 3D), every touching pair an edge, no bridging
     old_map = load_map(path, crop_margin_m=0)
     old = decompose(old_map, OLD_SPACING[obstacle_map.dim])
     before = build_graph(old, edge_level=1.0, warn=False)
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         lines = [
             f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
             f"best of {args.repeat}; coverage from {args.samples} uniform free samples (seed 12345); "
-            "'before' = the pipeline before issue 10: whole image, spacing 1 m (3D: 2 m), every touching pair "
+            "'before' = the original pipeline: whole image, spacing 1 m (3D: 2 m), every touching pair "
             "an edge, no bridging.",
             "",
             "| map | dim | spacing m | ellipsoids before -> after | components before -> after | free regions "

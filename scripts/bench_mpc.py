@@ -7,7 +7,7 @@ ellipsoids are drawn from a seed; every configuration drives the same pairs
 interleaved run by run so both see the same machine load.  Reported: per-solve
 wall time (median, p90, p99, max; a tick's solves summed), iterations, time to
 goal, constraint satisfaction (worst RK4-substep level in the tick's ellipsoid
-union, bound violations, obstacle hits) and fallbacks; then the bars of issue 3.
+union, bound violations, obstacle hits) and fallbacks; then the MPC bars (docs/benchmarks.md#2-mpc-solve-time-the-papers-ipopt-configuration-vs-the-fast-default).
 
     python scripts/bench_mpc.py                       # writes docs/benchmarks/tracker_mpc.md
     python scripts/bench_mpc.py --runs 2 --no-write   # quick look
@@ -195,7 +195,7 @@ def report(results: dict, configs: dict, args: argparse.Namespace, command: str,
         for name in configs:
             rows.append((f"{map_name} | {name}", summarize(per_config[name])))
     lines += table(rows)
-    lines += ["", "## Against the bars of issue 3", ""]
+    lines += ["", "## Against the MPC bars", ""]
     all_default = [r for pc in results.values() for r in pc["default"]]
     all_paper = [r for pc in results.values() for r in pc["ipopt-paper"]]
     d, p = summarize(all_default), summarize(all_paper)

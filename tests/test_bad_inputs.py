@@ -1,4 +1,4 @@
-"""Bad inputs to the run tools (issue 12 §4-§6): each is refused with one line before anything starts,
+"""Bad inputs to the run tools (docs/reliability.md#every-bad-input-caught-before-anything-starts): each is refused with one line before anything starts,
 writes nothing, and never shows a traceback.  docs/reliability.md "Data and inputs" lists them."""
 
 from __future__ import annotations

@@ -421,7 +421,7 @@ def test_two_runs_on_different_domains_both_complete(ros_env: dict[str, str], cl
 
 
 # ------------------------------------------------------------------ full disk
-# A full disk while recording (issue 12 §3): the recorder stops the run with one line naming the file
+# A full disk while recording (docs/reliability.md#data-is-never-destroyed): the recorder stops the run with one line naming the file
 # system, what was flushed stays a valid bag, recovery never destroys an original or leaves 0 bytes.
 # Real 2 MB tmpfs mounts where permitted (root), else skipped; plus a fake ENOSPC in the writer.
 

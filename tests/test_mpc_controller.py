@@ -105,7 +105,7 @@ def test_reaches_a_moving_targets_viewing_cone_and_stays(spaces, nlp) -> None:
     rng = np.random.default_rng(5)
     ticks, speed = 120, 0.3
     p0, heading = free_straight_line(fs, rng, speed * ticks * DT)
-    targets = straight_moving_target(p0, heading, speed, 0.0, DT)  # eta along the heading (DESIGN §5)
+    targets = straight_moving_target(p0, heading, speed, 0.0, DT)  # eta along the heading (docs/architecture.md#10-decisions-the-paper-leaves-open)
     # the tracker starts 5 m to the side of the target's start, at rest, facing away
     side = p0 + 5.0 * np.array([math.cos(heading + math.pi / 2), math.sin(heading + math.pi / 2)])
     if not fs.planner.containing(side).size:

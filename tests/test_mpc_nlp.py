@@ -106,7 +106,7 @@ def test_the_active_ellipsoid_binds_and_an_inactive_one_does_not(fatrop: MpcNlp)
 
 
 def test_viewpoint_cost_pulls_to_the_eta_side(fatrop: MpcNlp) -> None:
-    # DESIGN §5: minimising -x~^T eta/||x~|| + (||x~||^2 - r^2)^2 puts the tracker at target + r eta.
+    # docs/architecture.md#10-decisions-the-paper-leaves-open: minimising -x~^T eta/||x~|| + (||x~||^2 - r^2)^2 puts the tracker at target + r eta.
     x0 = [-3.0, -2.0, 0.0, 0.0, 0.0]
     for eta in (0.0, math.pi / 2, math.pi):
         sol = fatrop.solve(params(x0, BIG, view_target=(0.0, 0.0), eta=eta), rest_guess(fatrop, x0))

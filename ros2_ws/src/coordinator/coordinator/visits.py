@@ -1,4 +1,5 @@
-"""The one visit test (DESIGN §5), used online by the coordinator and offline by the scorer.
+"""The one visit test, used online by the coordinator and offline by the scorer
+(docs/architecture.md#10-decisions-the-paper-leaves-open).
 
 A tracker visits a target when it is inside the target's viewing cone: the
 vector x~ = tracker - target has length at most r_max and makes an angle of

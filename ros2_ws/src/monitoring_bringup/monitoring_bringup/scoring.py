@@ -1,4 +1,4 @@
-"""Offline score of a run, from the bag only (DESIGN §6).
+"""Offline score of a run, from the bag only (docs/architecture.md#10-decisions-the-paper-leaves-open).
 
 Monitoring metrics, per target and per run (all in simulated seconds):
   age       time since the target was last visited, sampled at every tick; the run

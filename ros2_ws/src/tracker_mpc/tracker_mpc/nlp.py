@@ -19,9 +19,10 @@ Cost, summed over the knots k = 1..N:
   + b w_brake (v_k^2 + omega_k^2) + w_omega omega_k^2
 plus w_a a_k^2 + w_alpha alpha_k^2 over k = 0..N-1 (the paper's q(u)), with
 x~_k = p_k - target_k and eta_k the unit vector from the target towards the
-desired viewpoint.  The minus sign on the direction term is DESIGN §5's
-decision: the paper's eq. (3) written with +x~^T eta would push the tracker
-to the opposite side of the target when minimised.  The per-knot values
+desired viewpoint.  The minus sign on the direction term is a decision the
+paper leaves open (docs/architecture.md#10-decisions-the-paper-leaves-open):
+the paper's eq. (3) written with +x~^T eta would push the tracker to the
+opposite side of the target when minimised.  The per-knot values
 (g_k, w_wp,k, target_k, eta_k, w_vp,k) carry the paper's cost switch: the
 controller fills knots k < h_t with cost l^1's values and the rest with
 l^2's, which equals sum sigma_k l^1 + (1 - sigma_k) l^2 with sigma_k in {0,1}
