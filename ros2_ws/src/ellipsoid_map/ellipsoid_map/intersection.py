@@ -11,9 +11,7 @@ so m_0 = b and m_1 = a.  Some m_l lies in both ellipsoids iff they intersect.
   concave on [0, 1] and max F <= 1 iff the ellipsoids overlap
   (Gilitschenski-Hanebeck's K(s) = 1 - F(s) >= 0).
 * `arc_length_many` integrates ||dm/dl|| with composite Gauss-Legendre
-  quadrature in the logit of lambda (128 panels x 8 nodes); against a dense
-  polyline reference the relative error is below 1e-6 on random pairs whose
-  sizes differ by up to 1e4 (tests/test_intersection.py).
+  quadrature in the logit of lambda (accuracy: docs/architecture.md#6-algorithms).
 """
 
 from __future__ import annotations

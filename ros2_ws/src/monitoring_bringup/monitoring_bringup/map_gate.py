@@ -1,18 +1,10 @@
 """The start gate of a recorded run: the world gets the map only once the recorder hears everyone.
 
-DDS discovery of a new process can take a second or more, and it is not symmetric: our
-reader may know a writer well before that writer knows our reader, and what a writer
-publishes before it knows a volatile reader (/clock, plans, visits) is lost to it.  The
-world starts its lockstep as soon as it has the map, so the launcher remaps the world's
-/map/* inputs to `<prefix>/map/*`, and the recorder republishes there (latched) the map
-messages it recorded once
-  1. every contract topic has a matched publisher (our readers know every writer), and
-  2. /rosout (transient-local, subscribed after every recording subscription) brought a
-     log line from every node of the run: that node's /rosout writer knows our /rosout
-     reader, so it has processed our earlier readers too (discovery announces a
-     participant's readers in order, reliably),
-plus a short settle time, or after `timeout_s` (some node never appeared, e.g. a crashed
-tracker; the log names what was missing).
+The launcher remaps the world's /map/* inputs to `<prefix>/map/*`; the recorder republishes there
+(latched) the map messages it recorded once every contract topic has a matched publisher and
+/rosout brought a log line from every node of the run (plus a short settle time), or after
+`timeout_s` (the log names what was missing). Why: docs/architecture.md#3-time-and-dataflow-lockstep
+("Start gate").
 """
 
 from __future__ import annotations

@@ -1,18 +1,8 @@
 """Compile an NLP's casadi oracle functions to C once and reuse the shared library (a disk cache).
 
-The solver evaluates the cost, constraints, Jacobian and Lagrangian Hessian
-every iteration; compiled C code does that several times faster than
-casadi's virtual machine.  Compilation takes tens of seconds, so the library
-is cached under a key that hashes the generated source (any change in the
-problem, the options or the casadi version changes the source or the key).
-Processes that start together (one per tracker) share one compile: the first
-takes a file lock, the others wait for it and load the result.
-
-The code is built for this machine's CPU (-march=native: about 9 % less CPU
-per solve than portable -O2 code, docs/benchmarks.md), so the key also
-hashes the CPU's feature flags: a cache shared between different machines
-never hands one a library it cannot run.  If the compiler rejects
--march=native, portable flags are used.
+The cache key hashes the generated source, the compiler flags and the CPU's feature flags; processes
+starting together share one compile through a file lock; portable flags are used if the compiler
+rejects -march=native. Why and what it saves: docs/tracker_mpc.md#solvers.
 """
 
 from __future__ import annotations

@@ -1,34 +1,10 @@
 """Third-order direct collocation of one MPC interval (paper eq. (2c), after Tedrake's Underactuated Robotics).
 
-Each interval [t_k, t_k + h] has the knot state x_k, a control u_k held over
-the interval (the plant applies it as a zero-order hold), and helper states
-z_k.  A scheme gives, symbolically:
-
-* ``end_state``   the state at t_k + h (the next knot must equal it: the
-  "gap-closing" constraint that structure-exploiting solvers need explicit),
-* ``defects``     the collocation equations (== 0),
-* ``inner_points``the positions inside the interval that the ellipsoid
-  constraints also bound, so the trajectory between knots stays inside.
-
-Schemes:
-  ``hermite_simpson``  cubic Hermite spline state, collocated at the midpoint
-                       (the "third order collocation" of Underactuated's
-                       DirectCollocation); z_k = x_{k+1} (5 helpers), the
-                       defects are NLP constraints.
-  ``hermite_simpson_explicit``  the same collocation equations, solved in
-                       closed form: no helpers, x_{k+1} = F(x_k, u_k).  The
-                       unicycle is triangular (omega, v are driven by u;
-                       theta by omega; x, y by theta and v; nothing feeds
-                       back), so the fixed-point map X -> x_k + h/6 (f_k +
-                       4 f_mid(X) + f(X)) started at x_k reaches the exact
-                       solution in three sweeps (v and omega exact after one,
-                       theta after two, x and y after three).  Same feasible
-                       set and optimum as ``hermite_simpson``, but the
-                       stage has 2 controls instead of 7, which is what makes
-                       the structure-exploiting solver fast.
-  ``radau3``/``legendre3``  degree-3 Lagrange polynomial through x_k and three
-                       Radau IIA / Gauss-Legendre points; z_k = the three
-                       collocation states (15 helpers).
+A scheme gives, symbolically, for interval k with knot state x_k, control u_k (held) and helpers z_k:
+``end_state`` (the next knot must equal it), ``defects`` (== 0) and ``inner_points`` (positions
+inside the interval that the ellipsoid constraints also bound). Schemes: ``hermite_simpson``,
+``hermite_simpson_explicit`` (the same equations solved in closed form; the default), ``radau3``,
+``legendre3``; docs/tracker_mpc.md#formulation-paper-eq-2 says how they differ.
 """
 
 from __future__ import annotations

@@ -1,28 +1,8 @@
 """One tracker's receding-horizon controller (paper Sec. IV and V-C): route, switch, solve, fall back.
 
-Every tick `TrackerController.step`:
-1. routes through the ellipsoid graph from the tracker to its first assigned
-   target (ellipsoid_map's Planner, with hysteresis, see `route`), and takes
-   the two collision ellipsoids M_1 = E*[0] (contains the tracker and
-   waypoint 1) and M_2 = E*[1] (waypoints 1 and 2) and the next two
-   waypoints;
-2. picks the costs: the viewpoint cost when the target shares the tracker's
-   ellipsoid (a one-ellipsoid route) -- and from h_t on (the predicted visit)
-   the second target of the visit order, as the paper's l^2: its viewpoint
-   cost when its cone point is in the same ellipsoid and near, else the
-   first waypoint of its route (`second_target`, on by default) --
-   waypoint 1 then the viewpoint cost when it is in the adjacent one (two
-   ellipsoids), else waypoint 1 then waypoint 2; no assignment -> hold
-   (brake to rest inside the current ellipsoid);
-3. shifts the previous solution by one step (the warm start; a pursuit
-   rollout instead when that is at rest, see `initial_guess`), computes h_t
-   and h_e on it (`switching`), solves the parametric NLP;
-4. if that solve fails and the route had an alternative (the fresh plan vs
-   the previous ellipsoid pair) solves once more with it; then falls back to
-   the previous plan shifted (while it still has computed steps and still
-   matches the measured state), else brakes inside the current ellipsoid (a
-   braking solve of the same NLP, or the open-loop braking command if even
-   that fails).  Every fallback is counted by cause.
+`TrackerController.step` runs one tick: route to the first target, pick the two constraint
+ellipsoids and the costs, warm-start and solve the NLP, and fall back (shifted previous plan, then
+braking) when the solve fails. The steps and why: docs/tracker_mpc.md#per-tick-controller.
 """
 
 from __future__ import annotations

@@ -1,34 +1,9 @@
 """The paper's MPC (eq. (2)) as one parametric NLP, built once and solved every tick.
 
-Decision variables, stage by stage (the order FATROP's manual structure needs):
-  [x_0, u_0, z_0,  x_1, u_1, z_1,  ...,  x_{N-1}, u_{N-1}, z_{N-1},  x_N]
-with x_k the knot states, u_k = [a, alpha] held over interval k and z_k the
-collocation helpers (none for the default scheme, see `collocation`).
-
-Constraints of stage k, in order: the gap-closing rows x_{k+1} - end(x_k, u_k,
-z_k) = 0, then (stage 0 only) x_0 = x_init, the collocation defects, and the
-ellipsoid rows ||p - m_i||^2_{M_i} <= d_k^i for the inner point(s) of
-interval k and its end point x_{k+1}, for both ellipsoids i = 1, 2.  The
-paper's d_k^i (its h_e switch) is given per solve through the upper bounds
-ubg (a level bound or +inf), so switching never rebuilds anything.  Bounds on
-a, alpha, v and omega are variable bounds.
-
-Cost, summed over the knots k = 1..N:
-  w_wp,k sqrt(||p_k - g_k||^2 + eps^2)                                  (waypoint)
-  + w_vp,k (-w_dir x~_k^T eta_k / ||x~_k|| + w_dist (||x~_k||^2 - r^2)^2)  (viewpoint)
-  + b w_brake (v_k^2 + omega_k^2) + w_omega omega_k^2
-plus w_a a_k^2 + w_alpha alpha_k^2 over k = 0..N-1 (the paper's q(u)), with
-x~_k = p_k - target_k and eta_k the unit vector from the target towards the
-desired viewpoint.  The minus sign on the direction term is a decision the
-paper leaves open (docs/architecture.md#10-decisions-the-paper-leaves-open):
-the paper's eq. (3) written with +x~^T eta would push the tracker to the
-opposite side of the target when minimised.  The per-knot values
-(g_k, w_wp,k, target_k, eta_k, w_vp,k) carry the paper's cost switch: the
-controller fills knots k < h_t with cost l^1's values and the rest with
-l^2's, which equals sum sigma_k l^1 + (1 - sigma_k) l^2 with sigma_k in {0,1}
-at half the evaluation cost.  w_omega is a small regularisation the paper
-does not have: without it spinning in place costs nothing at a viewpoint
-(v = 0), which leaves the NLP degenerate.
+Variables are ordered stage by stage ([x_0, u_0, z_0, x_1, ...], the structure FATROP needs); the
+h_e switch is passed per solve as the ellipsoid rows' upper bounds and the h_t switch as per-knot
+cost parameters, so nothing is rebuilt. Formulation, cost and solvers:
+docs/tracker_mpc.md#formulation-paper-eq-2 and docs/tracker_mpc.md#solvers.
 """
 
 from __future__ import annotations
