@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import faulthandler
 import fcntl
 import os
+import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,6 +24,9 @@ _LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")
 
 # pytest-timeout bound for `slow` tests (the default one is `timeout` in pyproject.toml).
 SLOW_TIMEOUT_S = 1800
+# pytest-timeout's signal only interrupts Python code; a test still running this long after its
+# timeout is blocked in C (e.g. rclpy's own executor waiting with no timeout): stop the run.
+HARD_STOP_GRACE_S = 60
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -28,6 +34,42 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if item.get_closest_marker("slow") is not None and item.get_closest_marker("timeout") is None:
             item.add_marker(pytest.mark.timeout(SLOW_TIMEOUT_S))
+
+
+def _timeout_of(item: pytest.Item) -> float:
+    marker = item.get_closest_marker("timeout")
+    if marker is not None and (marker.args or "timeout" in marker.kwargs):
+        return float(marker.args[0] if marker.args else marker.kwargs["timeout"])
+    value = item.config.getoption("timeout", None)
+    return float(value if value is not None else item.config.getini("timeout") or 0)
+
+
+def _hard_stop(item: pytest.Item, after_s: float) -> None:
+    """Print every thread's stack and end the whole run (exit 1)."""
+    capman = item.config.pluginmanager.getplugin("capturemanager")
+    if capman is not None:
+        capman.suspend_global_capture(in_=True)
+    sys.stderr.write(f"\n+++ {item.nodeid} still running {after_s:.0f} s after it started: "
+                     "blocked outside Python, the timeout could not interrupt it; stopping the run +++\n")
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    sys.stderr.flush()
+    os._exit(1)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
+    """Backstop for pytest-timeout: a test that outlives its timeout by HARD_STOP_GRACE_S ends the run."""
+    limit = _timeout_of(item)
+    timer = None
+    if limit > 0:
+        timer = threading.Timer(limit + HARD_STOP_GRACE_S, _hard_stop, (item, limit + HARD_STOP_GRACE_S))
+        timer.daemon = True
+        timer.start()
+    try:
+        yield
+    finally:
+        if timer is not None:
+            timer.cancel()
 
 
 def _claim_domain_id() -> tuple[int, object]:
