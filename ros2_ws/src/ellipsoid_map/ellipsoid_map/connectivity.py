@@ -1,20 +1,8 @@
 """Free-space components on a raster, and bridging seeds until the graph has one component per region.
 
-`free_raster` samples the map on a grid of cells (``cell_m``, coarsened so at
-most ``MAX_RASTER_CELLS``), takes each free cell's clearance from a Euclidean
-distance transform (the bounds count as walls) and labels the connected
-components of the cells with clearance >= MIN_PASSAGE_WIDTH_M / 2: passages
-narrower than that do not join regions, and a region must hold a disc of
-radius MIN_REGION_RADIUS_M (smaller pockets are ignored).  `connect` then compares the graph's
-components with those regions (an ellipsoid is free space too, so the cells
-one ellipsoid covers belong to one region) and adds IRIS seeds where they
-differ: at the contact point of two ellipsoids whose overlap does not survive
-the MPC tightening, on the frontier between two components of one region, and
-in the uncovered cells of a region, until every region is one component and
-(2D) the union covers COVERAGE_TARGET of the free cells.  Graph components that
-cover no cell of any region (inside passages too narrow for a tracker) and
-slivers (a semi-axis below MIN_SEMI_AXIS_M, which the MPC cannot stay in)
-are dropped.  No ROS imports.
+`free_raster` labels the free regions of a map (raster cells with enough clearance); `connect` adds
+IRIS seeds where the graph's components differ from those regions and drops slivers and components
+that cover no region. The rules and their constants: docs/architecture.md#6-algorithms. No ROS imports.
 """
 
 from __future__ import annotations
