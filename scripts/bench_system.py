@@ -27,9 +27,9 @@ from collections import defaultdict
 from pathlib import Path
 
 from ellipsoid_map.cli import cli_main
-from monitoring_common.codec.tracker_msgs import MpcStats
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
 from monitoring_bringup.launch.run_params import RunSettings
+from monitoring_common.codec.tracker_msgs import MpcStats
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 BAR_RTF = 5.0

@@ -8,6 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from std_msgs.msg import Int32MultiArray
 
+from ellipsoid_map.errors import EllipsoidGraphsError
 from monitoring_common.codec.coordinator_msgs import (
     VisitEvent,
     decode_assignment,
@@ -17,7 +18,6 @@ from monitoring_common.codec.coordinator_msgs import (
     encode_partition,
     encode_visit,
 )
-from ellipsoid_map.errors import EllipsoidGraphsError
 
 int32 = st.integers(min_value=-(2**31), max_value=2**31 - 1)
 ticks = st.integers(min_value=0, max_value=2**31 - 1)

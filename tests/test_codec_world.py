@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ellipsoid_map.errors import MessageError
 from monitoring_common.codec import world_msgs as wm
 from monitoring_common.codec.sim_time import stamp_of_tick
-from ellipsoid_map.errors import MessageError
 
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)
 angle = st.floats(min_value=-math.pi + 1e-9, max_value=math.pi, allow_nan=False)

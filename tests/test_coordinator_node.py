@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 import subprocess
-import time
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -26,18 +26,23 @@ from visualization_msgs.msg import MarkerArray
 
 from coordinator import DEFAULT_PARAMS_FILE
 from coordinator.assignment import Method, build_static_regions
+from ellipsoid_map.free_space import FreeSpace, build_free_space
+from ellipsoid_map.map_loading import load_map
 from helpers.node_process import NodeProcess, spin_until
 from monitoring_common.codec import map_msgs, qos
-from monitoring_common.codec.coordinator_msgs import VisitEvent, decode_assignment, decode_partition, decode_visit
+from monitoring_common.codec.coordinator_msgs import (
+    VisitEvent,
+    decode_assignment,
+    decode_partition,
+    decode_visit,
+)
 from monitoring_common.codec.world_msgs import (
     encode_live_trackers,
     encode_odom,
     encode_target_poses,
     encode_viewpoints,
 )
-from ellipsoid_map.free_space import FreeSpace, build_free_space
 from monitoring_common.contract import LIVE_TRACKERS
-from ellipsoid_map.map_loading import load_map
 
 pytestmark = pytest.mark.ros
 

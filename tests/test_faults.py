@@ -25,17 +25,17 @@ import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from monitoring_common.codec import qos, world_msgs
+from ellipsoid_map.errors import BagError, ConfigError
 from helpers.processes import processes_of
 from helpers.shm import participant_segments, remove_stale
-from monitoring_common.codec.sim_time import DT_NS
-from ellipsoid_map.errors import BagError, ConfigError
 from monitoring_bringup.bag import writer as bag_writer
+from monitoring_bringup.bag.qos_yaml import profile_to_dict
 from monitoring_bringup.bag.reader import open_bag
 from monitoring_bringup.bag.recovery import recover_bag
-from monitoring_common.contract import LIVE_TRACKERS
 from monitoring_bringup.launch.launcher import DomainLock
-from monitoring_bringup.bag.qos_yaml import profile_to_dict
+from monitoring_common.codec import qos, world_msgs
+from monitoring_common.codec.sim_time import DT_NS
+from monitoring_common.contract import LIVE_TRACKERS
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = REPO / "scripts" / "run_mission.py"
@@ -421,7 +421,7 @@ def test_two_runs_on_different_domains_both_complete(ros_env: dict[str, str], cl
 
 
 # ------------------------------------------------------------------ full disk
-# A full disk while recording (issue 12 §3): the recorder stops the run with one line naming the file
+# A full disk while recording (docs/reliability.md#data-is-never-destroyed): the recorder stops the run with one line naming the file
 # system, what was flushed stays a valid bag, recovery never destroys an original or leaves 0 bytes.
 # Real 2 MB tmpfs mounts where permitted (root), else skipped; plus a fake ENOSPC in the writer.
 
@@ -444,13 +444,13 @@ def _disk_full(fd: int, data: bytes) -> int:
     raise OSError(errno.ENOSPC, "No space left on device")
 
 
-def _writer(bag_dir: Path) -> "bag_writer.BagWriter":
+def _writer(bag_dir: Path) -> bag_writer.BagWriter:
     w = bag_writer.BagWriter(bag_dir, chunk_bytes=64 * 1024)
     w.add_topic("/noise", "std_msgs/msg/String", [profile_to_dict(qos.RELIABLE)])
     return w
 
 
-def _flushed(bag_dir: Path, count: int, size: int) -> "bag_writer.BagWriter":
+def _flushed(bag_dir: Path, count: int, size: int) -> bag_writer.BagWriter:
     """A writer with `count` messages of /noise (log times 0, 1, ...) flushed to disk."""
     w = _writer(bag_dir)
     for k in range(count):
@@ -588,7 +588,7 @@ _FILLER = textwrap.dedent(
 def test_disk_full_during_a_run_stops_it_cleanly(ros_env: dict, small_disk: Path, tmp_path: Path) -> None:
     """The real recorder records into a 2 MB tmpfs until it is full; stand-ins for the other nodes,
     the world floods /filler."""
-    from monitoring_bringup.launch.launcher import MissionConfig, Mission, node_specs
+    from monitoring_bringup.launch.launcher import Mission, MissionConfig, node_specs
     from monitoring_bringup.launch.processes import ChildSpec, StopTimeouts
     from monitoring_bringup.launch.run_params import RunSettings
 

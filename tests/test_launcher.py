@@ -20,7 +20,13 @@ from helpers.processes import processes_of
 from helpers.shm import participant_segments, remove_stale
 from monitoring_bringup.bag.reader import open_bag
 from monitoring_bringup.launch.launcher import DomainLock, MissionConfig, node_specs, run_mission
-from monitoring_bringup.launch.processes import ChildSpec, StopTimeouts, group_alive, start_child, stop_children
+from monitoring_bringup.launch.processes import (
+    ChildSpec,
+    StopTimeouts,
+    group_alive,
+    start_child,
+    stop_children,
+)
 from monitoring_bringup.launch.run_params import (
     LOCKSTEP_GRACE_S,
     RunSettings,

@@ -12,19 +12,18 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
+from ellipsoid_map.free_space import FreeSpace, build_free_space
+from ellipsoid_map.map_loading import load_map
 from monitoring_common.codec.map_msgs import (
     decode_ellipsoids,
-    decode_free_space,
     decode_graph,
     decode_obstacles,
     encode_ellipsoids,
     encode_graph,
     encode_obstacles,
 )
-from ellipsoid_map.free_space import FreeSpace, build_free_space
 from monitoring_common.lean_executor import EXECUTOR_ENV, EXECUTORS
 from monitoring_common.map_listener import MapListener
-from ellipsoid_map.map_loading import load_map
 
 
 @pytest.fixture(scope="module", params=["jagged", "box3d"])

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ellipsoid_map.errors import MessageError
 from monitoring_common.codec.sim_time import tick_of_stamp
 from monitoring_common.codec.tracker_msgs import (
     MpcStats,
@@ -17,7 +18,6 @@ from monitoring_common.codec.tracker_msgs import (
     encode_mpc_stats,
     encode_plan,
 )
-from ellipsoid_map.errors import MessageError
 
 
 @settings(max_examples=30, deadline=None)

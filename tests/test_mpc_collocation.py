@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tracker_mpc.collocation import SCHEMES, CollocationScheme
 from ellipsoid_map.unicycle import integrate_unicycle
+from tracker_mpc.collocation import SCHEMES, CollocationScheme
 
 H = 0.125
 states = st.tuples(

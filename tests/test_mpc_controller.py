@@ -13,13 +13,19 @@ import math
 import numpy as np
 import pytest
 
-from ellipsoid_map.viewing_cone import in_viewing_cone
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.free_space import FreeSpace, build_free_space
 from ellipsoid_map.graph import build_graph
 from ellipsoid_map.map_loading import load_map
 from ellipsoid_map.planning import Planner
-from tracker_mpc.closed_loop import ClosedLoopLog, run_closed_loop, start_goal_pairs, static_target, straight_moving_target
+from ellipsoid_map.viewing_cone import in_viewing_cone
+from tracker_mpc.closed_loop import (
+    ClosedLoopLog,
+    run_closed_loop,
+    start_goal_pairs,
+    static_target,
+    straight_moving_target,
+)
 from tracker_mpc.controller import (
     FALLBACK_CAUSES,
     STATUS_BRAKE,
@@ -99,7 +105,7 @@ def test_reaches_a_moving_targets_viewing_cone_and_stays(spaces, nlp) -> None:
     rng = np.random.default_rng(5)
     ticks, speed = 120, 0.3
     p0, heading = free_straight_line(fs, rng, speed * ticks * DT)
-    targets = straight_moving_target(p0, heading, speed, 0.0, DT)  # eta along the heading (DESIGN §5)
+    targets = straight_moving_target(p0, heading, speed, 0.0, DT)  # eta along the heading (docs/architecture.md#10-decisions-the-paper-leaves-open)
     # the tracker starts 5 m to the side of the target's start, at rest, facing away
     side = p0 + 5.0 * np.array([math.cos(heading + math.pi / 2), math.sin(heading + math.pi / 2)])
     if not fs.planner.containing(side).size:
@@ -263,7 +269,7 @@ def test_second_target_shapes_the_plan_after_the_visit(spaces, nlp, near: bool) 
         ctl = TrackerController(cfg, fs.planner, nlp)
         plans: list[np.ndarray] = []
         log = run_closed_loop(ctl, np.array([*start, 0.0, 0.0, 0.0]), both, 400, stop_on_visit=True,
-                              on_tick=lambda _k, r: plans.append(r.predicted_states))
+                              on_tick=lambda _k, r: plans.append(r.predicted_states))  # noqa: B023 (used in this iteration)
         assert log.visit_tick is not None, f"first target not reached (second_target={on})"
         assert_safe(log, fs)
         ends[on] = np.linalg.norm(plans[-1][-1, :2] - second)

@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ellipsoid_map.viewing_cone import in_viewing_cone
 from ellipsoid_map.ellipsoid import Ellipsoid
+from ellipsoid_map.viewing_cone import in_viewing_cone
 from tracker_mpc.switching import (
     constraint_switch_index,
     cost_selector,

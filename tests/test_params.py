@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from monitoring_common.codec.sim_time import DT_S
 from ellipsoid_map.errors import ConfigError
-from monitoring_common.ros_params import SHARED, Param, checked, defaults
 from monitoring_bringup.launch.param_files import stale, tables
+from monitoring_common.codec.sim_time import DT_S
+from monitoring_common.ros_params import SHARED, Param, checked, defaults
 
 TABLES = tables()
 

@@ -27,19 +27,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from std_msgs.msg import Header, String
 
-from monitoring_common.codec import qos
-from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visit
-from monitoring_common.codec.sim_time import DT_NS, clock_of_tick, stamp_of_tick
-from monitoring_common.codec.world_msgs import encode_odom
 from ellipsoid_map.errors import BagError
-from monitoring_bringup.bag.reader import open_bag
-from monitoring_bringup.bag.recovery import recover_bag
-from monitoring_bringup.bag.writer import BagWriter
 from monitoring_bringup.bag.cdr_stamp import leading_stamp_ns
-from monitoring_common.contract import contract_topics
 from monitoring_bringup.bag.log_time import LogClock
-from monitoring_bringup.record.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
-from monitoring_bringup.bag.schemas import SEPARATOR, ros2msg_schema, type_hash
 from monitoring_bringup.bag.qos_yaml import (
     dict_to_profile,
     dump_profiles,
@@ -48,7 +38,17 @@ from monitoring_bringup.bag.qos_yaml import (
     recording_profile,
     replay_profile,
 )
+from monitoring_bringup.bag.reader import open_bag
+from monitoring_bringup.bag.recovery import recover_bag
+from monitoring_bringup.bag.schemas import SEPARATOR, ros2msg_schema, type_hash
+from monitoring_bringup.bag.writer import BagWriter
+from monitoring_bringup.record.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
 from monitoring_bringup.record.recording import read_status
+from monitoring_common.codec import qos
+from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visit
+from monitoring_common.codec.sim_time import DT_NS, clock_of_tick, stamp_of_tick
+from monitoring_common.codec.world_msgs import encode_odom
+from monitoring_common.contract import contract_topics
 
 REPO = Path(__file__).resolve().parents[1]
 RECOVER = REPO / "scripts" / "recover_bag.py"

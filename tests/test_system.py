@@ -17,12 +17,13 @@ from pathlib import Path
 
 import pytest
 
+from monitoring_bringup.bag.reader import Bag, open_bag
 from monitoring_common.codec import coordinator_msgs
 from monitoring_common.codec.sim_time import DT_NS
-from monitoring_bringup.bag.reader import Bag, open_bag
 from monitoring_common.contract import contract_topics
 
-pytestmark = pytest.mark.ros
+# The first test also runs the module's two launches (fixture `runs`).
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(900)]
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = REPO / "scripts" / "run_mission.py"

@@ -12,9 +12,7 @@ viewing cone, logs liveness changes, and runs the one-shot odometry grace timer.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,6 +23,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Int32MultiArray
 
+from ellipsoid_map.free_space import FreeSpace
 from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
 from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_partition, encode_visit
@@ -34,15 +33,19 @@ from monitoring_common.codec.world_msgs import (
     decode_target_poses,
     decode_viewpoints,
 )
-from ellipsoid_map.free_space import FreeSpace
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked, declare_all
 
 from .assignment import METHODS, Method
-from .core import (DEFAULT_ODOM_TIMEOUT_S, DEFAULT_W_STALENESS_MPS, CoordinatorConfig, CoordinatorCore, TickResult,
-                   TrackerFix)
-from .liveness import NEVER, awaited_odometry
+from .core import (
+    DEFAULT_ODOM_TIMEOUT_S,
+    DEFAULT_W_STALENESS_MPS,
+    CoordinatorConfig,
+    CoordinatorCore,
+    TickResult,
+    TrackerFix,
+)
 from .lockstep import TickAssembly
 
 NODE_NAME = "coordinator"
@@ -121,7 +124,7 @@ class CoordinatorNode(Node):
     def _subscribe_lockstep(self) -> None:
         for i in range(self._config.num_trackers):
             self.create_subscription(
-                Odometry, c.tracker_topic(i, c.ODOM), lambda msg, i=i: self._on_odom(i, msg), qos.LOCKSTEP
+                Odometry, c.tracker_topic(i, c.ODOM), lambda msg, i=i: self._on_odom(i, msg), qos.LOCKSTEP  # type: ignore[misc]
             )
         self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP)
         self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP)

@@ -1,4 +1,4 @@
-"""The viewing cone: the one visit test (DESIGN §5), shared by the coordinator, the trackers and the scorer.
+"""The viewing cone: the one visit test (docs/architecture.md, section 10), shared by the coordinator, the trackers and the scorer.
 
 A tracker visits a target when it is inside the target's viewing cone: the
 vector x~ = tracker - target has length at most r_max and makes an angle of

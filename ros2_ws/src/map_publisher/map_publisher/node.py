@@ -9,15 +9,14 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from monitoring_common.codec import qos
-from monitoring_common.codec.map_msgs import encode_ellipsoids, encode_graph, encode_obstacles
-from monitoring_common.contract import MAP_ELLIPSOIDS, MAP_GRAPH, MAP_OBSTACLES
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import build_free_space, summary_line
 from ellipsoid_map.map_loading import CROP_MARGIN_M, load_map
+from monitoring_common.codec import qos
+from monitoring_common.codec.map_msgs import encode_ellipsoids, encode_graph, encode_obstacles
+from monitoring_common.contract import MAP_ELLIPSOIDS, MAP_GRAPH, MAP_OBSTACLES
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import Param, declare_all
-
 
 NODE_NAME = "map_node"
 # The launcher's preflight checks a run's params against this table.

@@ -36,9 +36,9 @@ class MapListener:
             self._msgs[topic] = msg
             if len(self._msgs) == 3:
                 self.free_space = decode_free_space(
-                    self._msgs[MAP_OBSTACLES],  # type: ignore[arg-type]
-                    self._msgs[MAP_ELLIPSOIDS],  # type: ignore[arg-type]
-                    self._msgs[MAP_GRAPH],  # type: ignore[arg-type]
+                    self._msgs[MAP_OBSTACLES],
+                    self._msgs[MAP_ELLIPSOIDS],
+                    self._msgs[MAP_GRAPH],
                 )
                 self._node.get_logger().info(
                     f"map received: {self.free_space.graph.size} ellipsoids, "

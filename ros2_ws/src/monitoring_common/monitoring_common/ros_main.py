@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ellipsoid_map.errors import EllipsoidGraphsError
+
 from .lean_executor import make_executor
 from .supervision import forward_hangup_as_interrupt, watch_supervisor
 

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from monitoring_common.codec.sim_time import DT_S
 from ellipsoid_map.errors import ConfigError
+from monitoring_common.codec.sim_time import DT_S
 from monitoring_common.ros_params import VIEW_DISTANCE_M
 
 FloatArray = NDArray[np.float64]

@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int32MultiArray, String
 
@@ -25,8 +26,15 @@ from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time, world_msgs
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
-from monitoring_common.ros_params import (R_MAX_M, VIEW_DISTANCE_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked,
-                                          declare_all)
+from monitoring_common.ros_params import (
+    R_MAX_M,
+    VIEW_DISTANCE_M,
+    VIEW_HALF_ANGLE_DEG,
+    VISIT_RULE,
+    Param,
+    checked,
+    declare_all,
+)
 
 from .config import TargetMotionConfig, WorldConfig, poses_from_flat
 from .lockstep import EventKind, LockstepGate, RealtimeHold, TrackerEvent
@@ -164,7 +172,7 @@ class WorldNode(Node):
             self._p["cmd_timeout_s"], self._on_timeout, clock=steady, autostart=False
         )
         self._idle_timer = self.create_timer(1e-4, self._on_idle, clock=steady, autostart=False)
-        self._realtime_timer = None
+        self._realtime_timer: Timer | None = None
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(
             f"waiting for the map on /map/* ({n} trackers, {self._cfg.num_targets} targets)"
@@ -202,7 +210,7 @@ class WorldNode(Node):
                 self.create_subscription(
                     AccelStamped,
                     c.tracker_topic(i, c.CMD_ACCEL),
-                    lambda msg, i=i: self._on_cmd(i, msg),
+                    lambda msg, i=i: self._on_cmd(i, msg),  # type: ignore[misc]
                     qos.LOCKSTEP,
                 )
             )

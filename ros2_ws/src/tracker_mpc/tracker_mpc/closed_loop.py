@@ -13,11 +13,12 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from ellipsoid_map.viewing_cone import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
 from numpy.typing import NDArray
 
-from .controller import ControlResult, StepStats, TargetObservation, TrackerController
 from ellipsoid_map.unicycle import integrate_unicycle_substeps, wrap_angle
+from ellipsoid_map.viewing_cone import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
+
+from .controller import ControlResult, StepStats, TargetObservation, TrackerController
 
 if TYPE_CHECKING:
     from ellipsoid_map.free_space import FreeSpace
@@ -131,7 +132,7 @@ def straight_moving_target(start: FloatArray, heading_rad: float, speed_mps: flo
 
 
 def start_goal_pairs(
-    free_space: "FreeSpace", seed: int, count: int, min_ellipsoids: int = 5
+    free_space: FreeSpace, seed: int, count: int, min_ellipsoids: int = 5
 ) -> list[tuple[FloatArray, FloatArray, float, float]]:
     """Free start/goal pairs whose planned route crosses at least ``min_ellipsoids`` ellipsoids,
     each with a random start heading and viewing direction (the closed-loop tests' and the

@@ -23,18 +23,18 @@ from rclpy.context import Context
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
+from ellipsoid_map.free_space import FreeSpace
+from ellipsoid_map.unicycle import braking_command
 from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
 from monitoring_common.codec.coordinator_msgs import decode_assignment
 from monitoring_common.codec.tracker_msgs import MpcStats, encode_mpc_stats, encode_plan
 from monitoring_common.codec.world_msgs import decode_odom, decode_target_poses, decode_viewpoints, encode_cmd
-from ellipsoid_map.free_space import FreeSpace
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import declare_all
 
 from .controller import ControlResult, TrackerController
-from ellipsoid_map.unicycle import braking_command
 from .lockstep import TrackerLockstep
 from .params import NODE_LABEL, PARAMS, controller_config
 from .target_tracking import TargetSpeedEstimator

@@ -14,13 +14,20 @@ from typing import Any
 
 from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.mpc_levels import MPC_LEVEL_MAX
-from monitoring_common.ros_params import (R_MAX_M, VIEW_DISTANCE_M, VIEW_HALF_ANGLE_DEG, Param, checked, defaults,
-                                      shared)
+from ellipsoid_map.unicycle import UnicycleLimits
+from monitoring_common.ros_params import (
+    R_MAX_M,
+    VIEW_DISTANCE_M,
+    VIEW_HALF_ANGLE_DEG,
+    Param,
+    checked,
+    defaults,
+    shared,
+)
 
 from . import DEFAULT_PARAMS_FILE  # noqa: F401  (re-exported: the package's default params YAML)
 from .collocation import SCHEMES
 from .controller import ControllerConfig
-from ellipsoid_map.unicycle import UnicycleLimits
 from .nlp import SOLVERS, CostWeights, MpcConfig
 
 NODE_LABEL = "tracker_mpc"

@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from monitoring_common.codec import coordinator_msgs, map_msgs, world_msgs
-from monitoring_common.codec.sim_time import DT_S
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.errors import BagError, EllipsoidGraphsError
 from ellipsoid_map.obstacle_map import ObstacleMap
-
 from monitoring_common import contract as c
+from monitoring_common.codec import coordinator_msgs, map_msgs, world_msgs
+from monitoring_common.codec.sim_time import DT_S
+
 from ..bag.reader import Bag, open_bag
 
 _TRACKER_ODOM = re.compile(r"^/tracker_(\d+)/odom$")

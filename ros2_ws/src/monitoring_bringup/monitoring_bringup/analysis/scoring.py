@@ -1,4 +1,4 @@
-"""Offline score of a run, from the bag only (DESIGN §6).
+"""Offline score of a run, from the bag only (docs/architecture.md#10-decisions-the-paper-leaves-open).
 
 Monitoring metrics, per target and per run (all in simulated seconds):
   age       time since the target was last visited, sampled at every tick; the run
@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
-from ellipsoid_map.viewing_cone import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
 from ellipsoid_map.ellipsoid import covered
+from ellipsoid_map.viewing_cone import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M, in_viewing_cone
 
 from .run_data import RunData
 from .visit_rules import events_under_rule, visit_rule_of

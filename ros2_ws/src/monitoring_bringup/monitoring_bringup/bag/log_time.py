@@ -14,11 +14,11 @@ from collections.abc import Callable
 
 from rclpy.serialization import deserialize_message
 
-from monitoring_common.codec.sim_time import DT_NS
 from ellipsoid_map.errors import EllipsoidGraphsError
+from monitoring_common.codec.sim_time import DT_NS
+from monitoring_common.contract import CLOCK, LIVE_TRACKERS, VISITS
 
 from .cdr_stamp import leading_stamp_ns
-from monitoring_common.contract import CLOCK, LIVE_TRACKERS, VISITS
 from .schemas import first_field_is_stamp, message_class
 
 TickOf = Callable[[bytes], int]

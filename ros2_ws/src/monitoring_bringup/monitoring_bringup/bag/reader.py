@@ -20,8 +20,8 @@ from mcap.stream_reader import StreamReader
 from ellipsoid_map.errors import BagError
 
 from .metadata import METADATA_FILE, VERSION
-from .schemas import message_class
 from .qos_yaml import QosDict, parse_profiles
+from .schemas import message_class
 
 RECOVER_HINT = "recover it with: python scripts/recover_bag.py {bag_dir}"
 

@@ -24,9 +24,9 @@ from mcap.writer import CompressionType, Writer
 from ellipsoid_map.errors import BagError
 
 from .metadata import BagInfo, TopicRecord, dump_inner, write_metadata
+from .qos_yaml import parse_profiles
 from .reader import check_not_empty, is_truncation, open_bag, resolve_bag_dir
 from .writer import LIBRARY, PROFILE, RESERVE_NAME, disk_of
-from .qos_yaml import parse_profiles
 
 DAMAGED_SUFFIX = ".damaged"
 

@@ -28,8 +28,8 @@ from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 from ellipsoid_map.errors import BagError
 
 from .metadata import BagInfo, TopicRecord, dump_inner, write_metadata
-from .schemas import ros2msg_schema, type_hash
 from .qos_yaml import QosDict, dump_profiles
+from .schemas import ros2msg_schema, type_hash
 
 PROFILE = "ros2"
 LIBRARY = "monitoring_bringup"
@@ -111,7 +111,7 @@ class BagWriter:
             self._reserve.unlink(missing_ok=True)
             raise BagWriteError(f"{self.mcap_path}: cannot create ({exc.strerror}; {disk_of(self.bag_dir)})") from None
         self._writer = Writer(
-            self._stream,
+            self._stream,  # type: ignore[arg-type]  # a file-like object: write() and tell()
             chunk_size=chunk_bytes,
             compression=compression,
             enable_crcs=True,

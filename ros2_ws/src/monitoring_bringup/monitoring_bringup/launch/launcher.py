@@ -28,12 +28,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from monitoring_common.codec.sim_time import DT_S
 from ellipsoid_map.errors import BagError, ConfigError, EllipsoidGraphsError
+from monitoring_common.codec.sim_time import DT_S
 
 from ..record.map_gate import MAP_TOPICS, gated_name
-from .processes import Child, ChildSpec, StopTimeouts, start_child, stop_children
 from ..record.recording import read_status
+from .processes import Child, ChildSpec, StopTimeouts, start_child, stop_children
 from .run_params import RunSettings, base_params, merge_params, read_user_params, write_params
 
 DOMAIN_LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")  # shared with tests/conftest.py
@@ -388,9 +388,9 @@ class Mission:
         if "recorder" in self.children:
             stop_children([self.children["recorder"]], t)
         for c in self.children.values():
-            if c.signals_sent and c.poll() not in (0, None) and c.name not in self._reported:
-                if "SIGKILL" in c.signals_sent or "SIGTERM" in c.signals_sent:
-                    self.say(f"{c.name} did not stop on SIGINT ({', '.join(c.signals_sent)} sent)")
+            if (c.signals_sent and c.poll() not in (0, None) and c.name not in self._reported
+                    and ("SIGKILL" in c.signals_sent or "SIGTERM" in c.signals_sent)):
+                self.say(f"{c.name} did not stop on SIGINT ({', '.join(c.signals_sent)} sent)")
 
     def _finish_bag(self, result: MissionResult) -> None:
         from ..bag.reader import open_bag
@@ -422,9 +422,9 @@ class Mission:
 
     def _report_lost(self, result: MissionResult, running_at_stop: set[str]) -> None:
         """Name every tracker the world lost (from the bag) and what its process did; crashed trackers too."""
-        from ..bag.reader import open_bag
         from ..analysis.run_data import cmd_ticks_of, live_trackers_of
         from ..analysis.scoring import tracker_outages
+        from ..bag.reader import open_bag
 
         outages = []
         try:

@@ -22,23 +22,23 @@ import threading
 import time
 from pathlib import Path
 
+from rcl_interfaces.msg import Log
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
-from rcl_interfaces.msg import Log
 
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
+from monitoring_common.contract import TopicSpec, contract_topics
+from monitoring_common.contract_qos import profile_of
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import Param, declare_all
 
-from ..bag.writer import BagWriter, BagWriteError
-from monitoring_common.contract import TopicSpec, contract_topics
-from monitoring_common.contract_qos import profile_of
-from .map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
-from ..bag.schemas import message_class
 from ..bag.qos_yaml import QosDict, profile_to_dict, recording_profile
+from ..bag.schemas import message_class
+from ..bag.writer import BagWriteError, BagWriter
+from .map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
 from .recording import RecordingSession, write_status
 
 DEFAULT_EXCLUDED = ["/rosout", "/parameter_events"]  # wall-clock logs; not part of a run's data

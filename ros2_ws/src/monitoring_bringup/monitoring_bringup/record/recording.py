@@ -11,11 +11,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from ..bag.metadata import BagInfo
-from ..bag.writer import BagWriter
 from monitoring_common.contract import CLOCK, VISITS
+
 from ..bag.log_time import LogClock
+from ..bag.metadata import BagInfo
 from ..bag.qos_yaml import QosDict
+from ..bag.writer import BagWriter
 
 ProfilesOf = Callable[[], Sequence[QosDict]]
 

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 from ellipsoid_map.errors import ConfigError
 
-from ..bag.reader import Bag
 from ..bag.qos_yaml import QosDict
+from ..bag.reader import Bag
 
 
 def parse_rate(text: str | float) -> float | None:

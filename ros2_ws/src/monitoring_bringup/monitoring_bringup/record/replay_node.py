@@ -17,9 +17,9 @@ from ellipsoid_map.errors import ConfigError
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import Param, declare_all
 
+from ..bag.qos_yaml import replay_profile
 from ..bag.reader import open_bag
 from ..bag.schemas import message_class
-from ..bag.qos_yaml import replay_profile
 from .replay import parse_rate, plan_replay
 
 MAX_RATE_BATCH = 20  # messages per callback at rate 'max' (lets the middleware drain in between)
@@ -58,10 +58,10 @@ class ReplayNode(Node):
         self._start = time.monotonic() + delay_s
         self._done_at: float | None = None
         self.create_timer(0.002, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        rate = "max" if self._rate is None else f"{self._rate:g}x"
+        rate_text = "max" if self._rate is None else f"{self._rate:g}x"
         self.get_logger().info(
             f"replay ready: {len(self._plan.items)} messages on {len(self._plan.topics)} topics "
-            f"from {bag.mcap_path} at {rate}"
+            f"from {bag.mcap_path} at {rate_text}"
         )
 
     def _tick(self) -> None:

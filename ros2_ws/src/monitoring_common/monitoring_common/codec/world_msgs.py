@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from std_msgs.msg import Int32MultiArray, String
 
 from ellipsoid_map.errors import MessageError
+
 from .coordinator_msgs import decode_tick_ids, encode_tick_ids
 from .sim_time import stamp_of_tick, tick_of_stamp
 
