@@ -20,6 +20,7 @@ are dropped.  No ROS imports.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -44,10 +45,14 @@ MIN_REGION_RADIUS_M = 0.25  # a region must hold a disc (ball) of this radius; s
 RASTER_CELL_M = 0.1  # raster cell edge (coarsened on large maps to stay below MAX_RASTER_CELLS)
 MAX_RASTER_CELLS = 400_000
 COVERAGE_TARGET = 0.94  # 2D: bridging also seeds uncovered cells until this fraction of free cells is covered
+COVERAGE_TARGET_3D = 0.91  # 3D: coverage seeding (`_fill_deep`) stops at this fraction of free cells
+MAX_DEEP_BATCHES = 40  # 3D coverage seeding: batches of up to MAX_SEEDS_PER_ROUND seeds
 MAX_ROUNDS = 12  # bridging rounds (each: rebuild the graph, add a batch of seeds)
 MAX_SEEDS_PER_ROUND = 25  # coverage seeds per round
 SEEDS_PER_COMPONENT = 3  # frontier seeds per cut-off component per round
 MIN_SEMI_AXIS_M = MIN_PASSAGE_WIDTH_M / 4  # thinner ellipsoids (slivers in notches) are dropped: no use to a tracker
+CORE_SCALE = 0.6  # 3D coverage seeds keep out of the ellipsoids near them scaled by this (`_core`)
+NEAR_LEVEL = 9.0  # near: the seed at level <= this
 BRIDGE_SEED_LEVEL = 0.5  # bridging seeds end this deep inside their ellipsoid (so both overlaps survive)
 
 
@@ -88,9 +93,7 @@ def free_raster(obstacle_map: ObstacleMap, cell_m: float = RASTER_CELL_M,
     centers = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
     centers = np.minimum(centers, b[:, 1])
     free = ~_blocked(obstacle_map, b[:, 0], cell, shape, centers)
-    grid = np.pad(free.reshape(shape), 1, constant_values=False)  # the bounds are walls
-    edt = ndimage.distance_transform_edt(grid)[tuple(slice(1, -1) for _ in shape)] * cell
-    clearance = np.where(free, np.maximum(edt.ravel() - 0.5 * cell, 0.0), 0.0)
+    clearance = _depth(free, shape, cell)
     wide = (clearance >= 0.5 * min_width_m).reshape(shape)
     labels, regions = ndimage.label(wide, structure=np.ones((3,) * obstacle_map.dim))
     labels = labels.ravel().astype(np.int64)
@@ -100,6 +103,14 @@ def free_raster(obstacle_map: ObstacleMap, cell_m: float = RASTER_CELL_M,
         labels, regions = renumber[labels], int(roomy.sum())
     labels = labels - 1
     return FreeRaster(b[:, 0].copy(), cell, shape, centers, free, clearance, labels, int(regions))
+
+
+def _depth(mask: NDArray[np.bool_], shape: tuple[int, ...], cell: float) -> FloatArray:
+    """Per cell (flat), distance (m) from a ``mask`` cell's edge to the nearest cell outside ``mask``
+    (the bounds count as outside); 0 outside ``mask``."""
+    grid = np.pad(mask.reshape(shape), 1, constant_values=False)  # the bounds are walls
+    edt = ndimage.distance_transform_edt(grid)[tuple(slice(1, -1) for _ in shape)] * cell
+    return np.where(mask, np.maximum(edt.ravel() - 0.5 * cell, 0.0), 0.0)
 
 
 def _blocked(obstacle_map: ObstacleMap, lower: FloatArray, cell: float, shape: tuple[int, ...],
@@ -163,11 +174,14 @@ def _regions_of(raster: FreeRaster, graph: EllipsoidGraph, covers: list[NDArray[
     return out
 
 
-def _pick(raster: FreeRaster, candidates: NDArray[np.int64], limit: int) -> list[int]:
-    """Up to ``limit`` candidate cells, largest clearance first, none within another's clearance."""
+def _pick(raster: FreeRaster, candidates: NDArray[np.int64], limit: int,
+          depth: FloatArray | None = None) -> list[int]:
+    """Up to ``limit`` candidate cells, deepest first, none within another's depth (``depth``: per
+    cell, default the clearance)."""
     if candidates.size == 0:
         return []
-    order = candidates[np.argsort(-raster.clearance[candidates], kind="stable")]
+    depth = raster.clearance if depth is None else depth
+    order = candidates[np.argsort(-depth[candidates], kind="stable")]
     chosen: list[int] = []
     pts = raster.centers
     for c in order:
@@ -175,7 +189,7 @@ def _pick(raster: FreeRaster, candidates: NDArray[np.int64], limit: int) -> list
             break
         if chosen:
             d = np.linalg.norm(pts[chosen] - pts[c], axis=1)
-            radius = np.maximum(raster.clearance[chosen], 2.0 * raster.cell_m)
+            radius = np.maximum(depth[chosen], 2.0 * raster.cell_m)
             if np.any(d < radius):
                 continue
         chosen.append(int(c))
@@ -232,7 +246,8 @@ def connect(
     """Add bridging seeds until graph components match free regions (module docstring); the graph
     (edges usable at ``edge_level``) and a report."""
     raster = raster if raster is not None else free_raster(obstacle_map)
-    iris = replace(iris or IrisOptions(), seed_level=BRIDGE_SEED_LEVEL)
+    cover_iris = iris or IrisOptions()
+    iris = replace(cover_iris, seed_level=BRIDGE_SEED_LEVEL)
     obstacles = ObstacleSet.from_pieces(obstacle_map.convex_obstacles)
     label = f"map '{obstacle_map.name}' bridging"
     ells = [e for e in ellipsoids if _thick(e)]
@@ -241,6 +256,15 @@ def connect(
     added = 0
     pair_a, pair_b = _neighbour_pairs(raster)
     free_cells = np.flatnonzero(raster.free)
+    filled = False
+
+    def inflate(c: int, avoid: list[FloatArray] | None = None) -> Ellipsoid | None:
+        """IRIS from cell ``c``: a bridging seed, or (``avoid``: extra convex pieces) a coverage seed."""
+        pieces = obstacles if avoid is None else ObstacleSet.from_pieces(list(obstacle_map.convex_obstacles) + avoid)
+        ell = inflate_or_skip(raster.centers[c], pieces, obstacle_map.bounds, iris if avoid is None else cover_iris,
+                              label)
+        return ell if ell is not None and _thick(ell) else None
+
     for round_no in range(MAX_ROUNDS + 1):
         graph = build_graph(ells, edge_level, warn=False)
         covers = [raster.cells_in(e, edge_level) for e in ells]
@@ -270,15 +294,21 @@ def connect(
         if coverage < COVERAGE_TARGET and obstacle_map.dim == 2:
             gaps = free_cells[~loose[free_cells] & (raster.clearance[free_cells] > raster.cell_m)]
             seeds.extend(_pick(raster, np.setdiff1d(gaps, list(tried)), MAX_SEEDS_PER_ROUND))
+        deep = obstacle_map.dim != 2 and coverage < COVERAGE_TARGET_3D and not filled
         seeds = [c for c in dict.fromkeys(seeds) if c not in tried]
-        if not seeds or round_no == MAX_ROUNDS:
+        if (not seeds and not deep) or round_no == MAX_ROUNDS:
             break
         for c in seeds:
             tried.add(c)
-            ell = inflate_or_skip(raster.centers[c], obstacles, obstacle_map.bounds, iris, label)
-            if ell is not None and _thick(ell):
+            ell = inflate(c)
+            if ell is not None:
                 ells.append(ell)
                 added += 1
+        if deep:  # 3D coverage: seeds at the deepest uncovered cells, once (later rounds connect them)
+            new = _fill_deep(raster, loose, tried, inflate, ells)
+            ells.extend(new)
+            added += len(new)
+            filled = True
     keep = [j for j in range(len(ells)) if region_of[j] >= 0]
     dropped = len(ells) - len(keep) + slivers
     if not keep:
@@ -311,6 +341,48 @@ def connect(
     for w in report.warnings:
         log.warning(w)
     return graph, report
+
+
+def _core(ellipsoid: Ellipsoid) -> FloatArray:
+    """Vertices of a polytope inscribed in ``ellipsoid`` scaled by CORE_SCALE: the images of the
+    directions {-1, 0, 1}^dim (normalised, zero left out)."""
+    dirs = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * ellipsoid.dim, indexing="ij")).reshape(ellipsoid.dim, -1).T
+    dirs = dirs[np.any(dirs != 0, axis=1)]
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    return ellipsoid.center + CORE_SCALE * dirs @ ellipsoid.affine_matrix()
+
+
+def _fill_deep(raster: FreeRaster, loose: NDArray[np.bool_], tried: set[int],
+               inflate: Callable[..., Ellipsoid | None], ells: list[Ellipsoid]) -> list[Ellipsoid]:
+    """Coverage seeding (3D), in batches: the deepest uncovered free cells (local maxima, deeper than a
+    cell, of the distance to obstacles, bounds and covered cells; spread by `_pick`), each inflated
+    clear of the cores of the ellipsoids near it so it grows into the uncovered space, until the union
+    covers COVERAGE_TARGET_3D of the free cells.  ``loose`` (covered cells) is kept up to date."""
+    out: list[Ellipsoid] = []
+    free_cells = np.flatnonzero(raster.free)
+    centers = np.array([e.center for e in ells]).reshape(-1, raster.centers.shape[1])
+    shapes = np.array([e.shape for e in ells]).reshape(-1, *[raster.centers.shape[1]] * 2)
+    for _ in range(MAX_DEEP_BATCHES):
+        if free_cells.size == 0 or loose[free_cells].mean() >= COVERAGE_TARGET_3D:
+            break
+        depth = _depth(raster.free & ~loose, raster.shape, raster.cell_m)
+        peak = (depth > raster.cell_m) & (depth == ndimage.maximum_filter(depth.reshape(raster.shape), 3).ravel())
+        picked = _pick(raster, np.setdiff1d(np.flatnonzero(peak), list(tried)), MAX_SEEDS_PER_ROUND, depth)
+        if not picked:
+            break
+        for c in picked:
+            if loose[c]:  # covered by an ellipsoid of this batch
+                continue
+            tried.add(c)
+            d = raster.centers[c] - centers
+            near = np.flatnonzero(np.einsum("ni,nij,nj->n", d, shapes, d) <= NEAR_LEVEL)
+            ell = inflate(c, [_core(ells[j] if j < len(ells) else out[j - len(ells)]) for j in near])
+            if ell is not None:
+                out.append(ell)
+                loose[raster.cells_in(ell, 1.0)] = True
+                centers = np.vstack([centers, ell.center])
+                shapes = np.concatenate([shapes, ell.shape[None]])
+    return out
 
 
 def _unreached(raster: FreeRaster, covers: list[NDArray[np.int64]]) -> NDArray[np.int64]:
