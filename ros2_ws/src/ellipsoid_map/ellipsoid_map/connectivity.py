@@ -11,7 +11,9 @@ one ellipsoid covers belong to one region) and adds IRIS seeds where they
 differ: at the contact point of two ellipsoids whose overlap does not survive
 the MPC tightening, on the frontier between two components of one region, and
 in the uncovered cells of a region, until every region is one component and
-(2D) the union covers COVERAGE_TARGET of the free cells.  Graph components that
+the union covers COVERAGE_TARGET of the free cells (2D; in 3D `_fill_deep`
+seeds the deepest uncovered cells, clear of the cores of nearby ellipsoids,
+until COVERAGE_TARGET_3D; docs/architecture.md §6).  Graph components that
 cover no cell of any region (inside passages too narrow for a tracker) and
 slivers (a semi-axis below MIN_SEMI_AXIS_M, which the MPC cannot stay in)
 are dropped.  No ROS imports.
