@@ -296,7 +296,7 @@ def connect(
         if coverage < COVERAGE_TARGET and obstacle_map.dim == 2:
             gaps = free_cells[~loose[free_cells] & (raster.clearance[free_cells] > raster.cell_m)]
             seeds.extend(_pick(raster, np.setdiff1d(gaps, list(tried)), MAX_SEEDS_PER_ROUND))
-        deep = False and coverage < COVERAGE_TARGET_3D and not filled
+        deep = obstacle_map.dim != 2 and coverage < COVERAGE_TARGET_3D and not filled
         seeds = [c for c in dict.fromkeys(seeds) if c not in tried]
         if (not seeds and not deep) or round_no == MAX_ROUNDS:
             break
