@@ -233,10 +233,10 @@ def test_static_partition_matches_the_core(ros_env: dict[str, str]) -> None:
 @pytest.mark.parametrize(
     "param, message",
     [
-        ("method:=voronoi", "error: parameter method: 'voronoi' is not one of dynamic-ellipsoid"),
-        ("w_staleness_mps:=fast", "error: parameter w_staleness_mps: 'fast' is not a number"),
-        ("r_max_m:=-1.0", "error: parameter r_max_m: -1.0 must be positive"),
-        ("num_trackers:=two", "error: parameter num_trackers: expected int"),
+        ("method:=voronoi", "error: coordinator parameter 'method' = 'voronoi': expected one of dynamic-ellipsoid"),
+        ("w_staleness_mps:=fast", "error: coordinator parameter 'w_staleness_mps' = 'fast': expected a finite number"),
+        ("r_max_m:=-1.0", "error: coordinator parameter 'r_max_m' = -1.0: must be > 0"),
+        ("num_trackers:=two", "error: coordinator parameter 'num_trackers': expected an integer"),
     ],
 )
 def test_bad_parameter_is_one_line_and_exit_2(ros_env: dict[str, str], param: str, message: str) -> None:

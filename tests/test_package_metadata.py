@@ -32,7 +32,9 @@ ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "ge
 # import name -> requirements.in entry (the PyPI distribution)
 PYPI_NAME = {"yaml": "pyyaml", "PIL": "pillow", "mpl_toolkits": "matplotlib", "distributed": "dask[distributed]"}
 # requirements.in entries that are not imported by name: the ROS 2 wheels and the RMW the nodes load
-NOT_IMPORTED = {"ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"}
+# Installed but never imported: the ROS wheels (imported as rclpy, std_msgs, ...) and the gate tools scripts/test.sh runs.
+NOT_IMPORTED = {"ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp",
+                "ruff", "mypy", "pytest-timeout", "types-pyyaml"}
 
 
 def rosdep_key(name: str) -> str:

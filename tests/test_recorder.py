@@ -300,6 +300,14 @@ class Publisher:
         rclpy.shutdown(context=self.context)
 
 
+def _wait_matched(*publishers: object, timeout_s: float = 20.0) -> None:
+    """Block until each publisher sees a subscription (DDS discovery), instead of a fixed sleep."""
+    deadline = time.monotonic() + timeout_s
+    while any(p.get_subscription_count() == 0 for p in publishers):  # type: ignore[attr-defined]
+        assert time.monotonic() < deadline, "the recorder's subscriptions were never discovered"
+        time.sleep(0.02)
+
+
 def _start_recorder(env: dict[str, str], bag_dir: Path, *params: str) -> tuple[subprocess.Popen, list[str]]:
     extra = [arg for p in params for arg in ("-p", p)]
     proc = subprocess.Popen(
@@ -335,7 +343,7 @@ def test_recorder_records_contract_discovered_and_latched_topics(ros_env: dict[s
         proc, _ = _start_recorder(ros_env, bag_dir, f"status_file:={status}", "expected_nodes:=['/recorder']")
         clock = pub.node.create_publisher(Clock, "/clock", 10)
         odom = pub.node.create_publisher(Odometry, "/tracker_0/odom", qos.LOCKSTEP)
-        time.sleep(1.0)  # discovery of the recorder's subscriptions
+        _wait_matched(clock, odom)
         for k in range(30):
             clock.publish(clock_of_tick(k))
             odom.publish(encode_odom(0, k, [0.1 * k, 0, 0, 0, 0]))
@@ -370,7 +378,7 @@ def test_sigkill_mid_run_then_recover_bag_script(ros_env: dict[str, str], tmp_pa
     try:
         proc, _ = _start_recorder(ros_env, bag_dir)
         clock = pub.node.create_publisher(Clock, "/clock", 10)
-        time.sleep(1.0)
+        _wait_matched(clock)
         for k in range(150):
             clock.publish(clock_of_tick(k))
             time.sleep(0.01)

@@ -175,7 +175,7 @@ def _replay_and_listen(ros_env: dict[str, str], bag_dir: Path, topics: list[str]
             profile = qos.LATCHED if name == "/run/config" else QoSProfile(depth=1000)  # volatile: any writer
             node.create_subscription(message_class(topic.type_name), name, lambda m, n=name: got[n].append(m),
                                      profile)
-        args = [str(bag_dir), "--rate", "max", "--delay", "1.5", "--linger", "1", "--topics", *topics]
+        args = [str(bag_dir), "--rate", "max", "--delay", "4", "--linger", "1", "--topics", *topics]
         with _replay(args, ros_env) as proc:
             deadline = time.monotonic() + 60
             while proc.poll() is None and time.monotonic() < deadline:
