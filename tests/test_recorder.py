@@ -306,6 +306,7 @@ def _wait_matched(*publishers: object, timeout_s: float = 20.0) -> None:
     while any(p.get_subscription_count() == 0 for p in publishers):  # type: ignore[attr-defined]
         assert time.monotonic() < deadline, "the recorder's subscriptions were never discovered"
         time.sleep(0.02)
+    time.sleep(0.5)  # the reader side matches the writers on its own schedule
 
 
 def _start_recorder(env: dict[str, str], bag_dir: Path, *params: str) -> tuple[subprocess.Popen, list[str]]:

@@ -135,7 +135,7 @@ def test_replay_bag_into_a_subscriber(ros_env: dict[str, str], tmp_path: Path) -
         listen("/targets/poses", PoseArray, QoSProfile(depth=1000, durability=qos.LOCKSTEP.durability))
         listen("/coordinator/visits", Int32MultiArray, deep)
         listen("/run/config", String, qos.LATCHED)
-        with _replay([str(bag_dir), "--rate", str(rate), "--linger", "3"], ros_env) as proc:
+        with _replay([str(bag_dir), "--rate", str(rate), "--delay", "4", "--linger", "3"], ros_env) as proc:
             deadline = time.monotonic() + 60
             while len(got["/clock"]) < TICKS and time.monotonic() < deadline and proc.poll() is None:
                 executor.spin_once(timeout_sec=0.05)
