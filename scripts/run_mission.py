@@ -2,7 +2,7 @@
 """Run the whole system (map, world, coordinator, trackers, recorder), record it, score it.
 
   python scripts/run_mission.py --map jagged --method dynamic-ellipsoid --trackers 4 --targets 15 \\
-      --duration 625 --seed 1 --out runs/demo [--realtime] [--params FILE]
+      --duration 625 --seed 1 --out runs/demo [--realtime] [--params FILE] [--trackers-per-process K]
 
 OUT gets params.yaml, logs/<node>.log, bag/ (rosbag2 MCAP), score/ (score.json, score.txt, figures,
 animation.gif).  Ctrl-C stops every node and leaves a closed bag.
@@ -18,7 +18,12 @@ from pathlib import Path
 from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import MissionConfig, MissionResult, run_mission
-from monitoring_bringup.launch.run_params import METHODS, RunSettings
+from monitoring_bringup.launch.run_params import (
+    AUTO_HOST_ABOVE,
+    AUTO_TRACKERS_PER_PROCESS,
+    METHODS,
+    RunSettings,
+)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -45,6 +50,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="exit 0 even if a tracker was lost (crashed or hung); the summary still names it")
     parser.add_argument("--allow-unknown-params", action="store_true",
                         help="warn about unknown --params keys instead of refusing the run")
+    parser.add_argument("--trackers-per-process", type=int, default=None, metavar="K",
+                        help="K tracker nodes per process on one executor (default: 1 up to "
+                             f"{AUTO_HOST_ABOVE} trackers, else at least one process per core, at most "
+                             f"{AUTO_TRACKERS_PER_PROCESS} trackers each); bags are the same for any K")
     return parser.parse_args(argv)
 
 
@@ -56,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
                            visit_rule=a.visit_rule, fixed_tracker_starts=a.fixed_tracker_starts)
     cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
                         score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite,
-                        tolerate_lost=a.tolerate_lost, allow_unknown_params=a.allow_unknown_params)
+                        tolerate_lost=a.tolerate_lost, allow_unknown_params=a.allow_unknown_params,
+                        trackers_per_process=a.trackers_per_process)
     result = run_mission(cfg)
     try:
         _print_summary(result)

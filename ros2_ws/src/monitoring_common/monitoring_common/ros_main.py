@@ -24,6 +24,12 @@ from .supervision import forward_hangup_as_interrupt, watch_supervisor
 
 def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
     """Create the node with its own Context, spin until shutdown, always clean up."""
+    return run_nodes(lambda context: [make_node(context)], args)
+
+
+def run_nodes(make_nodes: Callable[[Context], list[Node]], args: Sequence[str] | None = None) -> int:
+    """`run_node` for several nodes in one process: one Context, one executor spinning them all
+    (a component container; `tracker_mpc.host`)."""
     forward_hangup_as_interrupt()
     watch_supervisor()
     context = Context()
@@ -34,12 +40,13 @@ def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = 
         context=context,
         signal_handler_options=SignalHandlerOptions.ALL,
     )
-    node: Node | None = None
+    nodes: list[Node] = []
     code = 0
     try:
-        executor = make_executor(context)  # before the node: a bad MONITORING_EXECUTOR costs nothing
-        node = make_node(context)
-        executor.add_node(node)
+        executor = make_executor(context)  # before the nodes: a bad MONITORING_EXECUTOR costs nothing
+        nodes = make_nodes(context)
+        for node in nodes:
+            executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -47,7 +54,7 @@ def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = 
         print(f"error: {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)

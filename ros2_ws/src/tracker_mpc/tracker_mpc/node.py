@@ -1,4 +1,5 @@
-"""`tracker_mpc` node: one process per tracker (namespace /tracker_<i>), lockstep MPC.
+"""`tracker_mpc` node: one tracker (namespace /tracker_<i>), lockstep MPC; its own process, or
+several in one `tracker_mpc.host` process.
 
 Waits for the map (MapListener), builds the controller (the NLP, compiled on
 first use), logs "tracker_<i> ready", then subscribes to its odom and
@@ -43,8 +44,9 @@ NODE_NAME = "tracker_mpc"
 
 
 class TrackerMpcNode(Node):
-    def __init__(self, context: Context):
-        super().__init__(NODE_NAME, context=context)
+    def __init__(self, context: Context, cli_args: list[str] | None = None):
+        """`cli_args`: this node's own ROS arguments (namespace, tracker_index) when it shares a process."""
+        super().__init__(NODE_NAME, context=context, cli_args=cli_args)
         values = declare_all(self, PARAMS, NODE_LABEL)
         self._index = int(values["tracker_index"])
         self._name = f"tracker_{self._index}"

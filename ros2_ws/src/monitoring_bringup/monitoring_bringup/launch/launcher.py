@@ -31,10 +31,20 @@ from typing import IO, Any
 from ellipsoid_map.errors import BagError, ConfigError, EllipsoidGraphsError
 from monitoring_common.codec.sim_time import DT_S
 
+from tracker_mpc.host import tracker_args
+
 from ..record.map_gate import MAP_TOPICS, gated_name
 from ..record.recording import read_status
 from .processes import Child, ChildSpec, StopTimeouts, start_child, stop_children
-from .run_params import RunSettings, base_params, merge_params, read_user_params, write_params
+from .run_params import (
+    RunSettings,
+    base_params,
+    merge_params,
+    read_user_params,
+    tracker_groups,
+    trackers_per_process,
+    write_params,
+)
 
 DOMAIN_LOCK_DIR = Path("/tmp/ellipsoid_graphs_domains")  # shared with tests/conftest.py
 QUIET_S = 1.0  # after the world finished: the bag is complete once nothing new arrived for this long
@@ -44,7 +54,7 @@ STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # handled like Ctrl-C (SIGINT)
 MAP_GATE_PREFIX = "/recorder_gate"
 RUN_DIRS = ("bag", "logs", "score")  # what a run writes into its directory (--overwrite removes these only)
 RUN_FILES = ("params.yaml", "recorder_status.json", "recorder_status.json.tmp")
-NODE_LOG = re.compile(r"(recorder|map|coordinator|world|tracker_\d+)\.log")  # logs/ files a run writes
+NODE_LOG = re.compile(r"(recorder|map|coordinator|world|tracker_\d+|trackers_\d+-\d+)\.log")  # logs/ files a run writes
 
 
 @dataclass
@@ -62,6 +72,7 @@ class MissionConfig:
     allow_unknown_params: bool = False  # unknown --params keys are a warning instead of an error
     stop_timeouts: StopTimeouts = field(default_factory=StopTimeouts)
     tolerate_lost: bool = False  # a tracker lost (crashed or hung) does not make the exit code non-zero
+    trackers_per_process: int | None = None  # K tracker nodes per process (None: run_params.trackers_per_process)
     # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
     spec_factory: Callable[..., list[ChildSpec]] | None = None
 
@@ -132,16 +143,27 @@ def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path
         ChildSpec("map", [py, "-m", "map_publisher.node", *ros]),
         ChildSpec("coordinator", [py, "-m", "coordinator.node", *ros]),
     ]
-    for i in range(cfg.settings.num_trackers):
-        # Node `tracker_mpc` in namespace /tracker_<i>: its relative topics become /tracker_<i>/...
-        specs.append(ChildSpec(f"tracker_{i}", [py, "-m", "tracker_mpc.node", *ros,
-                                                "-r", f"__ns:=/tracker_{i}", "-p", f"tracker_index:={i}"],
-                               essential=False))
+    per_process = trackers_per_process(cfg.settings.num_trackers, cfg.trackers_per_process)
+    for group in tracker_groups(cfg.settings.num_trackers, per_process):
+        if per_process == 1:
+            # Node `tracker_mpc` in namespace /tracker_<i>: its relative topics become /tracker_<i>/...
+            i = group[0]
+            specs.append(ChildSpec(f"tracker_{i}", [py, "-m", "tracker_mpc.node", *ros, *tracker_args(i)],
+                                   essential=False))
+        else:  # the same nodes, several in one process (tracker_mpc.host)
+            specs.append(ChildSpec(host_name(group), [py, "-m", "tracker_mpc.host", "--trackers",
+                                                      ",".join(map(str, group)), *ros],
+                                   essential=False, members=tuple(f"tracker_{i}" for i in group)))
     # The world reads the map from the recorder's gate: it starts ticking only once the recorder
     # has matched every publisher, so nothing of tick 0 is lost to discovery (see map_gate).
     remaps = [arg for t in MAP_TOPICS for arg in ("-r", f"{t}:={gated_name(MAP_GATE_PREFIX, t)}")]
     specs.append(ChildSpec("world", [py, "-m", "target_sim.node", *ros, *remaps]))
     return specs
+
+
+def host_name(group: list[int]) -> str:
+    """The process (and log file) name of a tracker host: `trackers_<first>-<last>`."""
+    return f"trackers_{group[0]}-{group[-1]}"
 
 
 def child_env(domain_id: int) -> dict[str, str]:
@@ -192,8 +214,9 @@ class Mission:
         self.log_dir = self.out / "logs"
         self.status_path = self.out / "recorder_status.json"
         self.children: dict[str, Child] = {}
-        self.crashed: list[str] = []
+        self.crashed: list[str] = []  # nodes whose process crashed (every tracker of a crashed host)
         self._reported: set[str] = set()
+        self._process_of: dict[str, str] = {}  # node name -> the name of the child process running it
 
     # -- reporting ---------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -203,9 +226,10 @@ class Mission:
         if child.name in self._reported:
             return
         self._reported.add(child.name)
-        self.crashed.append(child.name)
+        self.crashed.extend(child.spec.nodes)
         tail = "\n".join("    " + line for line in child.log_tail().splitlines())
-        self.say(f"{child.name} crashed (exit code {child.poll()}); last lines of {child.log_path}:\n{tail}")
+        hosted = f" (hosting {', '.join(child.spec.members)})" if child.spec.members else ""
+        self.say(f"{child.name}{hosted} crashed (exit code {child.poll()}); last lines of {child.log_path}:\n{tail}")
 
     # -- set-up ------------------------------------------------------------------------------
     def check(self) -> dict[str, Any]:
@@ -219,7 +243,8 @@ class Mission:
             params = merge_params(params, read_user_params(self.cfg.params_file), source)
         for note in check_run(self.cfg.settings, params, source, out_dir=self.out, overwrite=self.cfg.overwrite,
                               run_entries=(*RUN_DIRS, *RUN_FILES), domain_id=self.cfg.domain_id,
-                              allow_unknown=self.cfg.allow_unknown_params):
+                              allow_unknown=self.cfg.allow_unknown_params,
+                              trackers_per_process=self.cfg.trackers_per_process):
             self.say(note)
         return params
 
@@ -279,9 +304,10 @@ class Mission:
             if reason:
                 return reason
             pending = [n for n in pending if self.children[n].running and not self.children[n].is_ready()]
-            done = sum(self.children[n].is_ready() for n in names)
-            if len(names) > 1 and done != shown and (not pending or time.monotonic() - shown_at >= READY_EVERY_S):
-                self.say(f"ready {done}/{len(names)}")
+            done = sum(self.children[n].ready_count() for n in names)
+            total = sum(len(self.children[n].spec.nodes) for n in names)
+            if total > 1 and done != shown and (not pending or time.monotonic() - shown_at >= READY_EVERY_S):
+                self.say(f"ready {done}/{total}")
                 shown, shown_at = done, time.monotonic()
             if not pending:
                 return ""
@@ -318,8 +344,11 @@ class Mission:
         env = child_env(lock.domain_id)
         factory = self.cfg.spec_factory or node_specs
         specs = {s.name: s for s in factory(self.cfg, params_path, self.bag_dir, self.status_path)}
+        self._process_of = {node: spec.name for spec in specs.values() for node in spec.nodes}
         s = self.cfg.settings
-        self.say(f"{s.method} on {s.map_file}: {s.num_trackers} trackers, {s.num_targets} targets, "
+        hosts = [spec for spec in specs.values() if spec.members]
+        per = f" ({len(hosts)} processes of up to {max(len(h.members) for h in hosts)})" if hosts else ""
+        self.say(f"{s.method} on {s.map_file}: {s.num_trackers} trackers{per}, {s.num_targets} targets, "
                  f"{s.duration_s:g} s, seed {s.seed}, ROS domain {lock.domain_id}; logs in {self.log_dir}")
         progress = Progress(self.stream, s.duration_s)
         completed = interrupted = False
@@ -437,15 +466,17 @@ class Mission:
             self.say(f"lost trackers unknown: {exc}")
         for o in outages:
             name = f"tracker_{o.tracker}"
-            child = self.children.get(name)
+            process = self._process_of.get(name, name)
+            child = self.children.get(process)
+            its = "its process" if process == name else f"its process {process}"
             if child is None:
                 state = "not started"
             elif name in self.crashed:
-                state = f"its process crashed (exit code {child.poll()})"
-            elif name in running_at_stop and o.rejoined_tick is None:
-                state = "its process was still running: hung"
+                state = f"{its} crashed (exit code {child.poll()})"
+            elif process in running_at_stop and o.rejoined_tick is None:
+                state = f"{its} was still running: hung"
             else:
-                state = "its process was running"
+                state = f"{its} was running"
             result.lost.append(f"{o.describe()}; {state}")
         result.lost_trackers = sorted({f"tracker_{o.tracker}" for o in outages}
                                       | {n for n in self.crashed if n.startswith("tracker_")})

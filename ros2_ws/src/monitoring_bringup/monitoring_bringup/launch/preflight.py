@@ -27,6 +27,7 @@ from ellipsoid_map.errors import ConfigError
 from monitoring_common.ros_params import Param, checked, type_problem
 
 from .run_params import SHARED, TRACKER_SECTION, RunSettings
+from .run_params import trackers_per_process as resolve_per_process
 
 # Fast DDS maps domain d to UDP ports 7400 + 250 d + offsets (up to +11 per participant pair used
 # here), which must stay <= 65535: d <= 232.  ROS 2 documents 0..101 as safe next to the Linux
@@ -36,6 +37,9 @@ DOMAIN_ID_MAX = 232
 # docs/run_tools.md): tracker 182 MB, map 222, world 163, coordinator 158, recorder 81 MB.
 NODE_MEMORY_MB = 190
 OTHER_NODES = 4  # recorder, map, coordinator, world
+# A tracker host (--trackers-per-process K > 1): one process of about NODE_MEMORY_MB plus this much per
+# further tracker node in it (docs/benchmarks.md §5, peak RSS of 4-100 trackers on the warehouse map).
+HOSTED_TRACKER_MB = 40
 ROS_GENERIC = {"use_sim_time", "start_type_description_service"}  # declared by every rclpy node
 
 
@@ -109,16 +113,26 @@ def mem_available_mb() -> float:
     return math.inf
 
 
-def check_trackers(num_trackers: int, available_mb: float | None = None) -> None:
-    """One process per tracker: refuse a run whose processes would not fit in memory."""
+def memory_needed_mb(num_trackers: int, per_process: int = 1) -> float:
+    """Resident memory of a run: NODE_MEMORY_MB per process, HOSTED_TRACKER_MB per tracker beyond the
+    first of each tracker host."""
+    processes = OTHER_NODES + math.ceil(num_trackers / per_process)
+    return processes * NODE_MEMORY_MB + (num_trackers - math.ceil(num_trackers / per_process)) * HOSTED_TRACKER_MB
+
+
+def check_trackers(num_trackers: int, available_mb: float | None = None, per_process: int = 1) -> None:
+    """Refuse a run whose processes would not fit in memory (K = `per_process` trackers per process)."""
     available = mem_available_mb() if available_mb is None else available_mb
-    need = (num_trackers + OTHER_NODES) * NODE_MEMORY_MB
+    need = memory_needed_mb(num_trackers, per_process)
     if need > available:
-        most = max(0, int(available // NODE_MEMORY_MB) - OTHER_NODES)
+        most = max((n for n in range(num_trackers) if memory_needed_mb(n, min(per_process, max(n, 1))) <= available),
+                   default=0)
+        how = ("one process per tracker; --trackers-per-process K shares them" if per_process == 1
+               else f"{per_process} trackers per process")
         raise ConfigError(
-            f"--trackers {num_trackers}: needs about {need / 1024:.1f} GiB ({NODE_MEMORY_MB} MB per node process), "
-            f"{available / 1024:.1f} GiB available: at most {most} trackers here (one process per tracker; "
-            "a future --trackers-per-process would share processes)"
+            f"--trackers {num_trackers}: needs about {need / 1024:.1f} GiB ({NODE_MEMORY_MB} MB per node process"
+            f"{f', {HOSTED_TRACKER_MB} MB per further tracker in a process' if per_process > 1 else ''}), "
+            f"{available / 1024:.1f} GiB available: at most {most} trackers here ({how})"
         )
 
 
@@ -287,12 +301,13 @@ def collected_warnings(*loggers: str) -> Iterator[list[str]]:
 
 def check_run(settings: RunSettings, params: Mapping[str, Any], source: str, *, out_dir: Path,
               overwrite: bool, run_entries: Iterable[str], domain_id: int | None,
-              allow_unknown: bool = False) -> list[str]:
+              allow_unknown: bool = False, trackers_per_process: int | None = None) -> list[str]:
     """Every check above, cheapest first; returns the notes to show."""
     settings.validate()
+    per_process = resolve_per_process(settings.num_trackers, trackers_per_process)
     check_out_dir(out_dir, overwrite, run_entries)
     check_domain_id(domain_id)
-    check_trackers(settings.num_trackers)
+    check_trackers(settings.num_trackers, per_process=per_process)
     values, notes = check_params(params, settings.num_trackers, source, allow_unknown)
     spacing = values["/map_node"].get("lattice_spacing", settings.lattice_spacing)
     if not spacing >= 0:

@@ -25,6 +25,7 @@ from pathlib import Path
 from monitoring_common.supervision import SUPERVISOR_PID_ENV
 
 READY = re.compile(r"\bready\b")
+MEMBER_READY = re.compile(r"\b(\w+) ready\b")  # a hosted node's ready line names it (`tracker_3 ready: ...`)
 PARENT_DEATH_SIGNAL = signal.SIGTERM  # what a child gets when its launcher dies (handled like SIGINT)
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 _LIBC = ctypes.CDLL(None, use_errno=True)  # loaded before any fork: the child only calls prctl
@@ -32,12 +33,19 @@ _LIBC = ctypes.CDLL(None, use_errno=True)  # loaded before any fork: the child o
 
 @dataclass(frozen=True)
 class ChildSpec:
-    """How to start one node. `essential`: the run cannot go on without it."""
+    """How to start one node. `essential`: the run cannot go on without it. `members`: the nodes
+    a process hosting several holds (tracker names): it is ready once each logged `<member> ready`."""
 
     name: str
     argv: list[str]
     essential: bool = True
     env: Mapping[str, str] | None = None
+    members: tuple[str, ...] = ()
+
+    @property
+    def nodes(self) -> tuple[str, ...]:
+        """The names of the nodes this process runs (itself, or its members)."""
+        return self.members or (self.name,)
 
 
 @dataclass(frozen=True)
@@ -56,6 +64,7 @@ class Child:
     started_at: float
     _scanned: int = 0
     _ready: bool = False
+    _ready_members: set[str] = field(default_factory=set)
     signals_sent: list[str] = field(default_factory=list)
 
     @property
@@ -74,20 +83,33 @@ class Child:
         return self.proc.poll() is None
 
     def is_ready(self) -> bool:
-        """True once the log has a line with the word `ready` (scans only what is new)."""
+        """True once the log has a line with the word `ready`, or for a host a `<member> ready` line of
+        every member (scans only what is new)."""
+        return self.ready_count() == len(self.spec.nodes)
+
+    def ready_count(self) -> int:
+        """How many of this process's nodes are ready."""
         if self._ready:
-            return True
+            return len(self.spec.nodes)
         try:
             with open(self.log_path, "rb") as f:
                 f.seek(self._scanned)
                 chunk = f.read()
         except OSError:
-            return False
+            return len(self._ready_members)
         # Only complete lines: a line being written may not have its end yet.
         end = chunk.rfind(b"\n") + 1
         self._scanned += end
-        self._ready = any(READY.search(line) for line in chunk[:end].decode(errors="replace").splitlines())
-        return self._ready
+        lines = chunk[:end].decode(errors="replace").splitlines()
+        if not self.spec.members:
+            self._ready = any(READY.search(line) for line in lines)
+            return int(self._ready)
+        for line in lines:
+            found = MEMBER_READY.search(line)
+            if found and found.group(1) in self.spec.members:
+                self._ready_members.add(found.group(1))
+        self._ready = len(self._ready_members) == len(self.spec.members)
+        return len(self._ready_members)
 
     def log_tail(self, lines: int = 15) -> str:
         try:

@@ -4,6 +4,8 @@ and the user's `--params FILE` merged on top."""
 from __future__ import annotations
 
 import errno
+import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,6 +59,31 @@ TRACKER_SECTION = "/**/tracker_mpc"  # every tracker, whatever its /tracker_<i> 
 
 
 FIXED_TRACKER_START_SEED = 0
+
+# Trackers per process (--trackers-per-process K; docs/run_tools.md).  Unset: one process per tracker
+# up to AUTO_HOST_ABOVE trackers; above, the trackers share at least one process per core, each of
+# at most AUTO_TRACKERS_PER_PROCESS nodes, in even blocks (docs/benchmarks.md §5: memory and speed by K).
+AUTO_HOST_ABOVE = 8
+AUTO_TRACKERS_PER_PROCESS = 25
+
+
+def trackers_per_process(num_trackers: int, wanted: int | None) -> int:
+    """K for a run: `wanted` checked against the run's trackers (ConfigError, one line), or the automatic choice."""
+    if wanted is None:
+        if num_trackers <= AUTO_HOST_ABOVE:
+            return 1
+        hosts = max(os.cpu_count() or 1, math.ceil(num_trackers / AUTO_TRACKERS_PER_PROCESS))
+        return math.ceil(num_trackers / hosts)
+    if wanted < 1:
+        raise ConfigError(f"--trackers-per-process {wanted}: need at least 1")
+    if wanted > num_trackers:
+        raise ConfigError(f"--trackers-per-process {wanted}: more than the run's {num_trackers} trackers")
+    return wanted
+
+
+def tracker_groups(num_trackers: int, per_process: int) -> list[list[int]]:
+    """Tracker indices per process: consecutive blocks of `per_process` (the last may be smaller)."""
+    return [list(range(a, min(a + per_process, num_trackers))) for a in range(0, num_trackers, per_process)]
 
 
 def base_params(s: RunSettings) -> dict[str, Any]:
