@@ -144,3 +144,22 @@ def test_distance_matrix_matches_pairwise_distance(seed: int) -> None:
         for c in range(4):
             assert mat[r, c] == pytest.approx(planner.distance(a[r], b[c]))
             assert mat[r, c] >= np.linalg.norm(a[r] - b[c]) - 1e-9
+
+
+def _dense_distance_matrix(planner: Planner, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """D-hat minimised over every ellipsoid pair (inf where a point does not join): the reference."""
+    ca, cb = planner._anchor_costs(pa), planner._anchor_costs(pb)
+    via_a = np.min(ca[:, :, None] + planner.graph.dist[None, :, :], axis=1)
+    out = np.min(via_a[:, None, :] + cb[None, :, :], axis=2)
+    shared = np.isfinite(ca).astype(np.float64) @ np.isfinite(cb).T.astype(np.float64) > 0
+    return np.where(shared, np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2), out)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), na=st.integers(1, 12), nb=st.integers(1, 12))
+def test_distance_matrix_over_anchors_equals_the_dense_minimum(jagged: FreeSpace, seed: int, na: int, nb: int) -> None:
+    """Minimising over each point's own anchors gives exactly (bit for bit) the minimum over all
+    ellipsoids, for points inside and outside the ellipsoids (snapped)."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(-15, 15, (na, 2)), rng.uniform(-15, 15, (nb, 2))
+    assert np.array_equal(jagged.planner.distance_matrix(a, b), _dense_distance_matrix(jagged.planner, a, b))

@@ -7,12 +7,16 @@ subscribes to /tracker_<i>/odom, /targets/poses, /targets/viewpoints and
 /tracker_<i>/assignment [k, ids in visit order...] for every tracker (empty for
 trackers not live) and one /coordinator/visits event per (tracker, target) in the
 viewing cone, logs liveness changes, and runs the one-shot odometry grace timer.
+Every TICK_TIME_EVERY ticks it logs its tick time so far (`tick time over N ticks: median ...`): wall
+time of the callback that completed a tick, from the message's decoding to the last assignment
+published (scripts/bench_scale.py reads the last such line).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -85,6 +89,21 @@ def config_from_values(values: Mapping[str, Any]) -> tuple[CoordinatorConfig, fl
     return config, p["odom_grace_s"]
 
 
+TICK_TIME_EVERY = 80  # ticks (10 s of simulated time) between tick-time log lines
+
+
+def _measured(callback: Callable[..., None]) -> Callable[..., None]:
+    """An input callback whose wall time is recorded when it completed one or more ticks."""
+
+    def run(self: CoordinatorNode, *args: Any) -> None:
+        ticks, started = self._ticks_done, time.perf_counter()
+        callback(self, *args)
+        if self._ticks_done != ticks:
+            self._record_tick_time(time.perf_counter() - started)
+
+    return run
+
+
 class CoordinatorNode(Node):
     def __init__(self, context: Context):
         super().__init__(NODE_NAME, context=context)
@@ -92,6 +111,8 @@ class CoordinatorNode(Node):
         self._config, self._grace_s = config_from_values(values)
         self._was_live = np.zeros(self._config.num_trackers, dtype=bool)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._ticks_done = 0
+        self._tick_times: list[float] = []  # wall seconds per completing callback (see the module doc)
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{NODE_NAME} waiting for the map (method {self._config.method.value})")
 
@@ -132,18 +153,22 @@ class CoordinatorNode(Node):
 
     # -- inputs ----------------------------------------------------------------------------------
 
+    @_measured
     def _on_odom(self, tracker: int, msg: Odometry) -> None:
         tick, state = decode_odom(msg)
         self._waiting(self._assembly.on_odom(tracker, tick, np.asarray(state[:2], dtype=np.float64)))
 
+    @_measured
     def _on_poses(self, msg: PoseArray) -> None:
         tick, positions, _headings = decode_target_poses(msg)
         self._waiting(self._assembly.on_poses(tick, np.asarray(positions, dtype=np.float64)))
 
+    @_measured
     def _on_viewpoints(self, msg: PoseArray) -> None:
         tick, _viewpoints, eta = decode_viewpoints(msg)
         self._waiting(self._assembly.on_viewpoints(tick, np.asarray(eta, dtype=np.float64)))
 
+    @_measured
     def _on_live(self, msg: Int32MultiArray) -> None:
         tick, live = decode_live_trackers(msg)
         self._waiting(self._assembly.on_live(tick, live))
@@ -158,6 +183,7 @@ class CoordinatorNode(Node):
         self._grace_timer.timer_period_ns = max(int(left_s * 1e9), 1_000_000)
         self._grace_timer.reset()
 
+    @_measured
     def _on_grace(self) -> None:
         self._grace_timer.cancel()
         self._waiting(self._assembly.poll())
@@ -165,6 +191,16 @@ class CoordinatorNode(Node):
     def _on_tick(self, result: TickResult, fixes: list[TrackerFix | None]) -> None:
         self._publish(result)
         self._log_liveness(result, fixes)
+        self._ticks_done += 1
+
+    def _record_tick_time(self, seconds: float) -> None:
+        self._tick_times.append(seconds)
+        if len(self._tick_times) % TICK_TIME_EVERY == 0:
+            ms = 1e3 * np.asarray(self._tick_times)
+            self.get_logger().info(
+                f"tick time over {ms.size} ticks: median {np.median(ms):.2f} ms, "
+                f"p99 {np.percentile(ms, 99):.2f} ms, max {ms.max():.2f} ms"
+            )
 
     def _publish(self, result: TickResult) -> None:
         for pub, targets in zip(self._assignment_pubs, result.assignments):

@@ -105,8 +105,12 @@ class Planner:
         pb = np.atleast_2d(np.asarray(points_b, dtype=np.float64))
         ca = self._anchor_costs(pa)
         cb = self._anchor_costs(pb)
-        via_a = np.min(ca[:, :, None] + self.graph.dist[None, :, :], axis=1)  # (na, n): a -> each ellipsoid j
-        out = np.min(via_a[:, None, :] + cb[None, :, :], axis=2)
+        # A point joins only a few ellipsoids: take the minima over its anchors (every point has one),
+        # not over all n (the same sums, so the same values, without (na, n, n) temporaries).
+        a_pt, a_ell = np.nonzero(np.isfinite(ca))  # row-major: grouped by point, each group non-empty
+        via_a = np.minimum.reduceat(ca[a_pt, a_ell][:, None] + self.graph.dist[a_ell], _starts(a_pt), axis=0)
+        b_pt, b_ell = np.nonzero(np.isfinite(cb))
+        out = np.minimum.reduceat(via_a[:, b_ell] + cb[b_pt, b_ell][None, :], _starts(b_pt), axis=1)
         shared = np.isfinite(ca).astype(np.float64) @ np.isfinite(cb).T.astype(np.float64) > 0
         straight = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
         return np.where(shared, straight, out)
@@ -130,3 +134,8 @@ class Planner:
         points = [self.graph.edge_point(u, v) for u, v in zip(seq[:-1], seq[1:])]
         waypoints = np.vstack(points + [g]) if points else g[None].copy()
         return Plan(seq, waypoints, float(total[r, c]))
+
+
+def _starts(groups: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Index of the first element of each run of equal values in a sorted array (for reduceat)."""
+    return np.flatnonzero(np.r_[True, groups[1:] != groups[:-1]])

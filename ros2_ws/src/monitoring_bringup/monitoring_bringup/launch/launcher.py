@@ -30,7 +30,6 @@ from typing import IO, Any
 
 from ellipsoid_map.errors import BagError, ConfigError, EllipsoidGraphsError
 from monitoring_common.codec.sim_time import DT_S
-
 from tracker_mpc.host import tracker_args
 
 from ..record.map_gate import MAP_TOPICS, gated_name
