@@ -12,7 +12,11 @@ the launcher's automatic choice, run_params.trackers_per_process).  Reported per
   RSS           peak resident memory (VmHWM, sampled from /proc every 0.5 s) summed over every process
                 of the run, and the tracker processes' sum divided by N
   coordinator   its tick time (median / p99 / max, ms): its own log line `tick time over ...`
-                (coordinator.node: wall time of the callback that completed a tick)
+                (coordinator.node: wall time of the callback that completed a tick), and its CPU time
+                per tick while the world ran (all its callbacks: decoding every odometry and target
+                array too; /proc utime + stime)
+  tracker CPU   CPU time of the tracker processes per tracker and tick while the world ran (MPC
+                solves, message conversion, executor)
   bag           size of the bag directory
 Bars (issue 14): 100 trackers complete with total RSS < 6 GB; coordinator tick < 10 ms at 100 / 200.
 """
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import re
 import sys
 import threading
@@ -32,6 +37,7 @@ from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
 from monitoring_bringup.launch.run_params import RunSettings, trackers_per_process
 
+CLK_TCK = os.sysconf("SC_CLK_TCK")
 WAREHOUSE = Path("/work/shared/maps/warehouse.yaml")
 BAR_RSS_GB = 6.0
 BAR_TICK_MS = 10.0
@@ -47,6 +53,15 @@ def peak_rss_kb(pid: int) -> int:
     except (OSError, ValueError, IndexError):
         pass
     return 0
+
+
+def cpu_s(pid: int) -> float:
+    """utime + stime of one process in seconds, 0 if it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / CLK_TCK
+    except (OSError, ValueError, IndexError):
+        return 0.0
 
 
 def group_pids(pgid: int) -> list[int]:
@@ -69,6 +84,8 @@ class MemorySampler(threading.Thread):
         super().__init__(daemon=True)
         self.mission = mission
         self.peak_kb: dict[tuple[str, int], int] = {}  # (child name, pid) -> VmHWM
+        self.cpu_at_start: dict[str, float] = {}  # child -> CPU s when the world started
+        self.cpu_last: dict[str, float] = {}  # child -> newest CPU s while the world ran
         self.launched = time.monotonic()
         self.world_start = self.world_end = 0.0
         self.stop_flag = threading.Event()
@@ -81,11 +98,22 @@ class MemorySampler(threading.Thread):
                         kb = peak_rss_kb(pid)
                         self.peak_kb[(name, pid)] = max(kb, self.peak_kb.get((name, pid), 0))
             world = self.mission.children.get("world")
+            running = world is not None and world.poll() is None
             if world is not None and not self.world_start:
                 self.world_start = time.monotonic()
+                self.cpu_at_start = {n: cpu_s(c.pid) for n, c in self.mission.children.items()}
+            if running:
+                for name, child in list(self.mission.children.items()):
+                    if child.poll() is None:
+                        self.cpu_last[name] = cpu_s(child.pid)
             if world is not None and world.poll() is not None and not self.world_end:
                 self.world_end = time.monotonic()
             time.sleep(0.5)
+
+    def run_cpu(self, prefix: str) -> float:
+        """CPU seconds the children named `prefix...` used while the world ran."""
+        return sum(self.cpu_last.get(n, 0.0) - self.cpu_at_start.get(n, 0.0) for n in self.cpu_last
+                   if n.startswith(prefix))
 
     def by_child(self) -> dict[str, float]:
         """Peak RSS per child (MB), its processes summed."""
@@ -108,6 +136,8 @@ class Row:
     rss_per_tracker_mb: float
     rss_others_mb: float
     tick: tuple[int, float, float, float] | None
+    coordinator_cpu_ms: float  # per tick
+    tracker_cpu_ms: float  # per tracker and tick
     bag_mb: float
     note: str = ""
 
@@ -137,7 +167,9 @@ def run_one(n: int, per_process: int | None, args: argparse.Namespace) -> Row:
     bag_mb = sum(f.stat().st_size for f in (out / "bag").glob("*")) / 1e6 if (out / "bag").is_dir() else 0.0
     return Row(n, 2 * n, k, len(mission.children), result.completed,
                (sampler.world_start - sampler.launched) if sampler.world_start else float("nan"), rtf,
-               sum(rss.values()), tracker_mb / n, sum(rss.values()) - tracker_mb, tick, bag_mb,
+               sum(rss.values()), tracker_mb / n, sum(rss.values()) - tracker_mb, tick,
+               1e3 * sampler.run_cpu("coordinator") / max(ticks, 1), 1e3 * sampler.run_cpu("tracker") / max(ticks * n, 1),
+               bag_mb,
                "" if result.completed else result.stop_reason)
 
 
@@ -158,14 +190,15 @@ def _sim_ticks(out: Path) -> int:
 
 def table(rows: list[Row]) -> str:
     lines = ["| trackers | targets | K | processes | done | start-up s | RTF | RSS total GB | RSS per tracker MB "
-             "| RSS other nodes MB | coordinator tick median / p99 / max ms | bag MB |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| RSS other nodes MB | coordinator tick median / p99 / max ms | coordinator CPU ms / tick "
+             "| tracker CPU ms / tracker-tick | bag MB |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         tick = "-" if r.tick is None else f"{r.tick[1]:.2f} / {r.tick[2]:.2f} / {r.tick[3]:.2f} ({r.tick[0]} ticks)"
         lines.append(f"| {r.trackers} | {r.targets} | {r.per_process} | {r.processes} | "
                      f"{'yes' if r.completed else 'no: ' + r.note} | {r.startup_s:.0f} | {r.rtf:.2f} | "
                      f"{r.rss_total_mb / 1024:.2f} | {r.rss_per_tracker_mb:.0f} | {r.rss_others_mb:.0f} | {tick} | "
-                     f"{r.bag_mb:.1f} |")
+                     f"{r.coordinator_cpu_ms:.1f} | {r.tracker_cpu_ms:.1f} | {r.bag_mb:.1f} |")
     return "\n".join(lines)
 
 

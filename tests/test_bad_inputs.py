@@ -150,6 +150,13 @@ def test_run_settings_ranges(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"--trackers 1000: needs about .* at most \d+ trackers .*--trackers-per-process"):
         check_trackers(1000, available_mb=8 * 1024)
     check_trackers(4, available_mb=8 * 1024)
+    # Trackers sharing processes (--trackers-per-process): 100 fit in 8 GiB at 25 per process, not at 1.
+    check_trackers(100, available_mb=8 * 1024, per_process=25)
+    with pytest.raises(ConfigError, match=r"--trackers 100: needs about 19\.3 GiB .* \(one process per tracker"):
+        check_trackers(100, available_mb=8 * 1024)
+    with pytest.raises(ConfigError, match=r"--trackers 1000: .*MB per further tracker.* at most \d+ trackers here "
+                                          r"\(25 trackers per process\)"):
+        check_trackers(1000, available_mb=8 * 1024, per_process=25)
     with pytest.raises(ConfigError, match="ROS_DOMAIN_ID='abc': expected an integer"):
         domain_id_from_env({"ROS_DOMAIN_ID": "abc"})
     assert domain_id_from_env({"ROS_DOMAIN_ID": "7"}) == 7 and domain_id_from_env({}) is None

@@ -247,6 +247,16 @@ def test_sighup_stops_a_node_like_ctrl_c(ros_env: dict[str, str]) -> None:
              "waiting for the map")
 
 
+@pytest.mark.ros
+def test_sighup_stops_a_tracker_host_like_ctrl_c(ros_env: dict[str, str]) -> None:
+    """A tracker host (run_nodes, two tracker nodes) stops cleanly on SIGHUP too, both nodes destroyed."""
+    from tracker_mpc import DEFAULT_PARAMS_FILE
+
+    out = _hang_up(["tracker_mpc.host", "--trackers", "0,1", "--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE)],
+                   ros_env, "tracker_1 waiting for the map")
+    assert "tracker_0 waiting for the map" in out and "Traceback" not in out, out
+
+
 # ------------------------------------------------------------------ kill the launcher: the whole system (slow)
 
 
@@ -358,6 +368,35 @@ def test_one_failed_tracker_never_disturbs_the_others(ros_env: dict[str, str], c
     score = json.loads((out / "score" / "score.json").read_text())
     assert [(o["tracker"], o["lost_tick"], o["rejoined_tick"]) for o in score["trackers_lost"]] == [(1, lost_at, None)]
     assert f"tracker_1 lost at tick {lost_at}" in (out / "score" / "score.txt").read_text()
+    assert_no_process_left(out)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_a_killed_tracker_host_loses_each_of_its_trackers(ros_env: dict[str, str], cleanup: Path) -> None:
+    """4 trackers, 2 per process: the process of trackers 2 and 3 SIGKILLed; the world loses both (and
+    only them), the launcher names each with its process, tracker 0 and 1 answer every tick, exit 1."""
+    out = cleanup / "run"
+    run = Launcher(out, ros_env, "--trackers-per-process", "2", trackers=4, targets=4, duration=16.0)
+    run.wait_sim(3.0)
+    os.kill(pid_of(out, "--trackers 2,3"), signal.SIGKILL)
+    code = run.finish()
+    text = run.text()
+    assert code == 1, text
+    assert "trackers_2-3 (hosting tracker_2, tracker_3) crashed (exit code -9)" in text, text
+    lost = [ln for ln in text.splitlines() if ln.startswith("lost:")]
+    assert len(lost) == 2, text
+    for i, line in zip((2, 3), lost):
+        assert f"tracker_{i} lost at tick" in line and "its process trackers_2-3 crashed (exit code -9)" in line, line
+    assert "crashed:  tracker_2, tracker_3" in text, text
+    live = _live_sets(out)
+    ticks = sorted(live)
+    assert all(0 in live[k] and 1 in live[k] for k in ticks)
+    lost_at = min(k for k in ticks if 2 not in live[k] or 3 not in live[k])
+    assert all(2 not in live[k] and 3 not in live[k] for k in ticks if k > lost_at)
+    for i in (0, 1):
+        assert set(range(ticks[0], ticks[-1])) <= set(_cmd_ticks(out, i)), i
+    assert not re.search(r"tracker_[01] (missed|lost)", (out / "logs" / "world.log").read_text())
     assert_no_process_left(out)
 
 

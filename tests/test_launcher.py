@@ -130,12 +130,76 @@ def test_node_commands(tmp_path: Path) -> None:
     assert "__ns:=/tracker_1" in specs[4].argv and "tracker_index:=1" in specs[4].argv
 
 
+def test_node_commands_with_several_trackers_per_process(tmp_path: Path) -> None:
+    """K = 2 of 5 trackers: hosts of consecutive trackers (the last smaller), the same params file and
+    node names; K = 1 keeps one tracker_mpc.node process per tracker (test_node_commands)."""
+    cfg = MissionConfig(settings=settings(num_trackers=5), out_dir=tmp_path, trackers_per_process=2)
+    specs = node_specs(cfg, tmp_path / "params.yaml", tmp_path / "bag", tmp_path / "s.json")
+    assert [s.name for s in specs] == ["recorder", "map", "coordinator", "trackers_0-1", "trackers_2-3",
+                                       "trackers_4-4", "world"]
+    hosts = specs[3:6]
+    assert [h.members for h in hosts] == [("tracker_0", "tracker_1"), ("tracker_2", "tracker_3"), ("tracker_4",)]
+    assert all(not h.essential and h.argv[h.argv.index("-m") + 1] == "tracker_mpc.host" for h in hosts)
+    assert [h.argv[h.argv.index("--trackers") + 1] for h in hosts] == ["0,1", "2,3", "4"]
+    assert all(str(tmp_path / "params.yaml") in h.argv and not any("__ns" in a for a in h.argv) for h in hosts)
+    recorder = specs[0].argv
+    assert "'/tracker_4/tracker_mpc'" in next(a for a in recorder if a.startswith("expected_nodes"))
+
+
+def test_trackers_per_process_choice() -> None:
+    from monitoring_bringup.launch.run_params import AUTO_HOST_ABOVE, tracker_groups, trackers_per_process
+
+    assert trackers_per_process(4, None) == 1 and trackers_per_process(AUTO_HOST_ABOVE, None) == 1
+    for n in (AUTO_HOST_ABOVE + 1, 16, 64, 100, 1000):
+        k = trackers_per_process(n, None)
+        groups = tracker_groups(n, k)
+        assert len(groups) >= min(n, os.cpu_count() or 1) and k <= 25, (n, k)
+        assert [i for g in groups for i in g] == list(range(n))
+    assert trackers_per_process(4, 4) == 4
+    for bad, message in ((0, "need at least 1"), (-3, "need at least 1"), (5, "more than the run's 4 trackers")):
+        with pytest.raises(ConfigError, match=rf"--trackers-per-process {bad}: {message}"):
+            trackers_per_process(4, bad)
+
+
+def test_a_host_is_ready_once_each_of_its_trackers_is(tmp_path: Path) -> None:
+    from monitoring_bringup.launch.processes import Child
+
+    log = tmp_path / "trackers_0-1.log"
+    log.write_text("[INFO] [1.0] [tracker_0.tracker_mpc]: tracker_0 waiting for the map\n")
+    child = Child(ChildSpec("trackers_0-1", ["x"], members=("tracker_0", "tracker_1")), None, log, 0.0)  # type: ignore[arg-type]
+    assert child.ready_count() == 0 and not child.is_ready()
+    with open(log, "a") as f:
+        f.write("[INFO] [2.0] [tracker_1.tracker_mpc]: tracker_1 ready: fatrop (compiled)\n"
+                "[INFO] [2.1] [tracker_0.tracker_mpc]: tracker_7 ready: not a member\n[INFO] tracker_0 rea")
+    assert child.ready_count() == 1 and not child.is_ready()  # the unfinished line is not read yet
+    with open(log, "a") as f:
+        f.write("dy: fatrop\n")
+    assert child.ready_count() == 2 and child.is_ready()
+
+
+def test_the_tracker_host_refuses_bad_indices() -> None:
+    from tracker_mpc.host import parse_indices
+
+    assert parse_indices(["--trackers", "3,1", "--ros-args", "--trackers", "x"]) == [3, 1]
+    for argv, message in ((["--ros-args"], "--trackers I,J,... is required"), (["--trackers", "1,a"], "integers"),
+                          (["--trackers", "1,1"], "distinct"), (["--trackers", "-1"], "distinct and >= 0")):
+        with pytest.raises(ConfigError, match=message):
+            parse_indices(argv)
+    res = subprocess.run([sys.executable, "-m", "tracker_mpc.host", "--trackers", "0,0"], capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "distinct" in res.stderr, res.stderr
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
         (["--map", "jagged", "--duration", "-1"], "error: --duration -1.0: must be > 0 s"),
         (["--map", "/no/such/map.yaml"], "/no/such/map.yaml"),
         (["--map", "jagged", "--trackers", "0"], "error: --trackers 0: need at least 1"),
+        (["--map", "jagged", "--trackers-per-process", "0"], "error: --trackers-per-process 0: need at least 1"),
+        (["--map", "jagged", "--trackers-per-process", "-2"], "error: --trackers-per-process -2: need at least 1"),
+        (["--map", "jagged", "--trackers", "3", "--trackers-per-process", "4"],
+         "error: --trackers-per-process 4: more than the run's 3 trackers"),
     ],
 )
 def test_cli_errors_are_one_line(tmp_path: Path, args: list[str], message: str) -> None:

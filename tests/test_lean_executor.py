@@ -113,6 +113,57 @@ def test_one_shot_timer_fires_once_per_reset(pair: Pair) -> None:
     assert fired == [1]  # cancelled in its callback: no second call
 
 
+def test_several_nodes_on_one_executor_each_get_their_messages_and_timers(pair: Pair) -> None:
+    """Nodes hosted together (tracker_mpc.host): same name in different namespaces, each with its own
+    subscription and timer, on one executor.  A node busy with a burst of slow callbacks does not starve
+    another node's timer, and bursts to several nodes are taken in turns (one message per ready
+    subscription per wait), not one node's queue after the other."""
+    import time
+
+    context = pair.node.context
+    hosted = [Node("hosted", namespace=f"/n{i}", context=context) for i in range(3)]
+    got: list[list[int]] = [[] for _ in hosted]
+    order: list[int] = []
+    ticks = [0, 0, 0]
+
+    def on_msg(i: int, m: Int32) -> None:
+        got[i].append(m.data)
+        order.append(i)
+        if i == 0:
+            time.sleep(0.02)  # node 0 is slow (a tracker's solve)
+
+    def on_timer(i: int) -> None:
+        ticks[i] += 1
+
+    try:
+        for i, n in enumerate(hosted):
+            assert n.get_fully_qualified_name() == f"/n{i}/hosted"
+            n.create_subscription(Int32, "numbers", lambda m, i=i: on_msg(i, m), 100)
+            n.create_timer(0.05, lambda i=i: on_timer(i))
+            pair.executor.add_node(n)
+        pubs = [pair.peer.create_publisher(Int32, f"/n{i}/numbers", 100) for i in range(3)]
+        pair.spin_both_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), 20.0, "discovery")
+        time.sleep(0.5)  # let every writer match its reader before the burst
+        before = list(ticks)
+        for k in range(30):
+            for p in pubs:
+                p.publish(Int32(data=k))
+        started = time.monotonic()
+        pair.spin_both_until(lambda: all(len(g) == 30 for g in got), 30.0, "30 messages per node")
+        busy_s = time.monotonic() - started
+    finally:
+        for n in hosted:
+            pair.executor.remove_node(n)
+            n.destroy_node()
+    assert got == [list(range(30))] * 3
+    assert busy_s >= 0.5  # node 0's 30 slow callbacks
+    for i in (1, 2):  # the other nodes' timers kept firing meanwhile
+        assert ticks[i] - before[i] >= int(busy_s / 0.05) // 2, (ticks, before, busy_s)
+    # Turns: when node 0 (the slow one) has its 15th message, the others are at least that far as well.
+    at = [k for k, i in enumerate(order) if i == 0][14]
+    assert all(order[: at + 1].count(i) >= 14 for i in (1, 2)), order
+
+
 def test_parameter_service_answers(pair: Pair) -> None:
     pair.node.declare_parameter("answer", 42)
     client = pair.peer.create_client(GetParameters, "/lean_under_test/get_parameters")
