@@ -11,8 +11,9 @@ the launcher's automatic choice, run_params.trackers_per_process).  Reported per
   RTF           simulated seconds per wall second while the world ran
   RSS           peak resident memory (VmHWM, sampled from /proc every 0.5 s) summed over every process
                 of the run, and the tracker processes' sum divided by N
-  coordinator   its tick time (median / p99 / max, ms): its own log line `tick time over ...`
-                (coordinator.node: wall time of the callback that completed a tick), and its CPU time
+  coordinator   its tick time (median / p99 / max, ms; CPU and wall): its own log line `tick time over ...`
+                (coordinator.node: the callback that completed a tick; its wall time includes waiting
+                for a core, which the 2 cores shared by 4+ busy processes make long), and its CPU time
                 per tick while the world ran (all its callbacks: decoding every odometry and target
                 array too; /proc utime + stime)
   tracker CPU   CPU time of the tracker processes per tracker and tick while the world ran (MPC
@@ -41,7 +42,8 @@ CLK_TCK = os.sysconf("SC_CLK_TCK")
 WAREHOUSE = Path("/work/shared/maps/warehouse.yaml")
 BAR_RSS_GB = 6.0
 BAR_TICK_MS = 10.0
-TICK_LINE = re.compile(r"tick time over (\d+) ticks: median ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms")
+_STATS = r"median ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms"
+TICK_LINE = re.compile(rf"tick time over (\d+) ticks: {_STATS} \(wall\); CPU {_STATS}")
 
 
 def peak_rss_kb(pid: int) -> int:
@@ -135,7 +137,7 @@ class Row:
     rss_total_mb: float
     rss_per_tracker_mb: float
     rss_others_mb: float
-    tick: tuple[int, float, float, float] | None
+    tick: tuple[int, tuple[float, float, float], tuple[float, float, float]] | None  # ticks, wall, CPU (ms)
     coordinator_cpu_ms: float  # per tick
     tracker_cpu_ms: float  # per tracker and tick
     bag_mb: float
@@ -162,8 +164,9 @@ def run_one(n: int, per_process: int | None, args: argparse.Namespace) -> Row:
     found = TICK_LINE.findall(_read(out / "logs" / "coordinator.log"))
     tick = None
     if found:
-        count, median, p99, top = found[-1]
-        tick = (int(count), float(median), float(p99), float(top))
+        count, *ms = found[-1]
+        v = [float(x) for x in ms]
+        tick = (int(count), (v[0], v[1], v[2]), (v[3], v[4], v[5]))
     bag_mb = sum(f.stat().st_size for f in (out / "bag").glob("*")) / 1e6 if (out / "bag").is_dir() else 0.0
     return Row(n, 2 * n, k, len(mission.children), result.completed,
                (sampler.world_start - sampler.launched) if sampler.world_start else float("nan"), rtf,
@@ -190,11 +193,11 @@ def _sim_ticks(out: Path) -> int:
 
 def table(rows: list[Row]) -> str:
     lines = ["| trackers | targets | K | processes | done | start-up s | RTF | RSS total GB | RSS per tracker MB "
-             "| RSS other nodes MB | coordinator tick median / p99 / max ms | coordinator CPU ms / tick "
+             "| RSS other nodes MB | coordinator tick CPU median / p99 / max ms | tick wall ms | coordinator CPU ms / tick "
              "| tracker CPU ms / tracker-tick | bag MB |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        tick = "-" if r.tick is None else f"{r.tick[1]:.2f} / {r.tick[2]:.2f} / {r.tick[3]:.2f} ({r.tick[0]} ticks)"
+        tick = "- | -" if r.tick is None else " | ".join(" / ".join(f"{x:.1f}" for x in v) for v in (r.tick[2], r.tick[1]))
         lines.append(f"| {r.trackers} | {r.targets} | {r.per_process} | {r.processes} | "
                      f"{'yes' if r.completed else 'no: ' + r.note} | {r.startup_s:.0f} | {r.rtf:.2f} | "
                      f"{r.rss_total_mb / 1024:.2f} | {r.rss_per_tracker_mb:.0f} | {r.rss_others_mb:.0f} | {tick} | "
@@ -224,10 +227,10 @@ def main(argv: list[str] | None = None) -> int:
     ok = True
     for r in rows:
         if r.trackers >= 100:
-            tick_ok = r.tick is not None and r.tick[1] < BAR_TICK_MS  # the median tick; p99 and max shown
+            tick_ok = r.tick is not None and r.tick[2][1] < BAR_TICK_MS  # CPU p99 (wall and max shown)
             rss_ok = r.completed and r.rss_total_mb / 1024 < BAR_RSS_GB
             print(f"bar at {r.trackers} trackers: completed with RSS < {BAR_RSS_GB:g} GB: {'PASS' if rss_ok else 'FAIL'}; "
-                  f"coordinator tick < {BAR_TICK_MS:g} ms (median): {'PASS' if tick_ok else 'FAIL'}")
+                  f"coordinator tick < {BAR_TICK_MS:g} ms (CPU, p99): {'PASS' if tick_ok else 'FAIL'}")
             ok = ok and rss_ok and tick_ok
     return 0 if ok and all(r.completed for r in rows) else 1
 

@@ -14,11 +14,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_system import _run_data
 
 from monitoring_bringup.bag.reader import open_bag
 from monitoring_common.codec.sim_time import DT_NS
 from monitoring_common.contract import contract_topics
-from test_system import _run_data
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(600)]
 

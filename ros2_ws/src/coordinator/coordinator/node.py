@@ -8,8 +8,8 @@ subscribes to /tracker_<i>/odom, /targets/poses, /targets/viewpoints and
 trackers not live) and one /coordinator/visits event per (tracker, target) in the
 viewing cone, logs liveness changes, and runs the one-shot odometry grace timer.
 Every TICK_TIME_EVERY ticks it logs its tick time so far (`tick time over N ticks: median ...`): wall
-time of the callback that completed a tick, from the message's decoding to the last assignment
-published (scripts/bench_scale.py reads the last such line).
+and CPU time of the callback that completed a tick, from the message's decoding to the last assignment
+published (scripts/bench_scale.py reads the last such line; the wall time includes waiting for a core).
 """
 
 from __future__ import annotations
@@ -96,10 +96,10 @@ def _measured(callback: Callable[..., None]) -> Callable[..., None]:
     """An input callback whose wall time is recorded when it completed one or more ticks."""
 
     def run(self: CoordinatorNode, *args: Any) -> None:
-        ticks, started = self._ticks_done, time.perf_counter()
+        ticks, started, cpu = self._ticks_done, time.perf_counter(), time.thread_time()
         callback(self, *args)
         if self._ticks_done != ticks:
-            self._record_tick_time(time.perf_counter() - started)
+            self._record_tick_time(time.perf_counter() - started, time.thread_time() - cpu)
 
     return run
 
@@ -112,7 +112,7 @@ class CoordinatorNode(Node):
         self._was_live = np.zeros(self._config.num_trackers, dtype=bool)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks_done = 0
-        self._tick_times: list[float] = []  # wall seconds per completing callback (see the module doc)
+        self._tick_times: list[tuple[float, float]] = []  # (wall, CPU) s per completing callback (module doc)
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{NODE_NAME} waiting for the map (method {self._config.method.value})")
 
@@ -193,14 +193,13 @@ class CoordinatorNode(Node):
         self._log_liveness(result, fixes)
         self._ticks_done += 1
 
-    def _record_tick_time(self, seconds: float) -> None:
-        self._tick_times.append(seconds)
+    def _record_tick_time(self, wall_s: float, cpu_s: float) -> None:
+        self._tick_times.append((wall_s, cpu_s))
         if len(self._tick_times) % TICK_TIME_EVERY == 0:
             ms = 1e3 * np.asarray(self._tick_times)
-            self.get_logger().info(
-                f"tick time over {ms.size} ticks: median {np.median(ms):.2f} ms, "
-                f"p99 {np.percentile(ms, 99):.2f} ms, max {ms.max():.2f} ms"
-            )
+            wall, cpu = (f"median {np.median(x):.2f} ms, p99 {np.percentile(x, 99):.2f} ms, max {x.max():.2f} ms"
+                         for x in ms.T)
+            self.get_logger().info(f"tick time over {len(ms)} ticks: {wall} (wall); CPU {cpu}")
 
     def _publish(self, result: TickResult) -> None:
         for pub, targets in zip(self._assignment_pubs, result.assignments):
