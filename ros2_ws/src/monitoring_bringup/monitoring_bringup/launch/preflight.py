@@ -38,8 +38,9 @@ DOMAIN_ID_MAX = 232
 NODE_MEMORY_MB = 190
 OTHER_NODES = 4  # recorder, map, coordinator, world
 # A tracker host (--trackers-per-process K > 1): one process of about NODE_MEMORY_MB plus this much per
-# further tracker node in it (docs/benchmarks.md §5, peak RSS of 4-100 trackers on the warehouse map).
-HOSTED_TRACKER_MB = 40
+# further tracker node in it: about 8 MB measured (docs/benchmarks.md §5, peak RSS at 16 and 64 trackers on
+# the warehouse map), doubled for larger maps and longer runs.
+HOSTED_TRACKER_MB = 15
 ROS_GENERIC = {"use_sim_time", "start_type_description_service"}  # declared by every rclpy node
 
 
