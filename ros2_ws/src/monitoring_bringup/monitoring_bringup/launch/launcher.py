@@ -1,4 +1,5 @@
-"""Run a whole mission: every node its own process, recorded, stopped cleanly, scored.
+"""Run a whole mission: every node its own process (trackers K to a process with
+`trackers_per_process`: a `tracker_mpc.host` each), recorded, stopped cleanly, scored.
 
 Order: recorder (ready = subscribed to every contract topic), then map, coordinator
 and trackers together (ready = map received and solver built), then the world, which
