@@ -26,7 +26,9 @@ from typing import Protocol
 import numpy as np
 
 from ellipsoid_map.errors import ConfigError
+from ellipsoid_map.planning import Planner
 
+from .dhat import AnchoredPlanner, anchored
 from .kcenter import greedy_k_center, nearest_center
 
 NO_OWNER = -1
@@ -65,12 +67,8 @@ class GraphLike(Protocol):
     ellipsoids: list  # of ellipsoid_map.ellipsoid.Ellipsoid (.center)
 
 
-class PlannerLike(Protocol):
-    """The part of ellipsoid_map.planning.Planner the coordinator uses."""
-
-    def containing(self, x: np.ndarray) -> np.ndarray: ...
-
-    def distance_matrix(self, points_a: np.ndarray, points_b: np.ndarray) -> np.ndarray: ...
+# The planner the coordinator uses: ellipsoid_map.planning.Planner, wrapped in dhat.AnchoredPlanner.
+PlannerLike = Planner | AnchoredPlanner
 
 
 @dataclass(frozen=True)
@@ -152,7 +150,7 @@ class Assigner:
         self.method = method
         self.num_trackers = num_trackers
         self._graph = graph
-        self._planner = planner
+        self._planner = anchored(planner)
         self.regions = build_static_regions(graph, method, num_trackers, seed) if method.is_static else None
 
     def method_distance(self, tracker_xy: np.ndarray, target_xy: np.ndarray, dhat: np.ndarray) -> np.ndarray:
@@ -169,7 +167,9 @@ class Assigner:
         non-live trackers are ignored, may be inf).
         """
         live = np.asarray(live, dtype=bool)
-        target_xy = np.asarray(target_xy, dtype=np.float64).reshape(len(target_xy), -1)
+        target_xy = np.asarray(target_xy, dtype=np.float64)
+        if target_xy.ndim != 2:  # (M,) of 1-D points; (0, d) stays as it is (reshape(0, -1) fails)
+            target_xy = target_xy.reshape(len(target_xy), -1)
         m = target_xy.shape[0]
         if not live.any() or m == 0:
             return np.full(m, NO_OWNER, dtype=np.int64)
@@ -188,16 +188,26 @@ class Assigner:
         if self.method is Method.STATIC_VORONOI:
             return _nearest_row(_euclidean(self.regions.center_points, target_xy))
         owner = self.regions.owner_of_ellipsoid
-        to_centres = None  # D-hat target -> centre points, computed only if some target needs it
-        regions = np.empty(target_xy.shape[0], dtype=np.int64)
-        for j, x in enumerate(target_xy):
-            candidates = np.unique(owner[np.asarray(self._planner.containing(x), dtype=np.int64)])
-            if candidates.size == 1:
-                regions[j] = candidates[0]
-                continue
-            if to_centres is None:
-                to_centres = np.asarray(self._planner.distance_matrix(target_xy, self.regions.center_points))
-            if candidates.size == 0:
-                candidates = np.arange(self.num_trackers)
-            regions[j] = candidates[int(np.argmin(to_centres[j, candidates]))]
+        k = self.num_trackers
+        if target_xy.shape[0] == 0:
+            return np.empty(0, dtype=np.int64)
+        inside = self._planner.containing_mask(target_xy)  # (M, n): Planner.containing per target
+        rows, cols = np.nonzero(inside)
+        candidate = np.zeros((target_xy.shape[0], k), dtype=bool)  # (M, k): the regions holding target j
+        candidate[rows, owner[cols]] = True
+        count = candidate.sum(axis=1)
+        regions = np.argmax(candidate, axis=1).astype(np.int64)  # the one region where count == 1
+        ambiguous = np.flatnonzero(count != 1)
+        if ambiguous.size:
+            # Several regions, or none (then all): the one whose centre is nearest by D-hat, ties
+            # and all-unreachable to the lowest candidate.
+            to_centres = np.asarray(self._planner.distance_matrix(target_xy, self.regions.center_points))
+            cand = candidate[ambiguous]
+            cand[count[ambiguous] == 0] = True
+            cost = np.where(cand, to_centres[ambiguous], np.inf)
+            best = np.argmin(cost, axis=1)
+            unreachable = ~np.isfinite(cost[np.arange(best.size), best])
+            best[unreachable] = np.argmax(cand[unreachable], axis=1)
+            regions[ambiguous] = best
         return regions
+

@@ -21,8 +21,9 @@ from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.viewing_cone import DEFAULT_HALF_ANGLE_RAD, DEFAULT_R_MAX_M
 
 from .assignment import Assigner, GraphLike, Method, PlannerLike, partition_for_drawing
+from .dhat import anchored
 from .liveness import NEVER, live_mask, timeout_ticks
-from .visit_order import DEFAULT_W_STALENESS_MPS, SeenTimes, visit_order
+from .visit_order import DEFAULT_W_STALENESS_MPS, SeenTimes, visit_orders
 from .visits import DEFAULT_VISIT_RULE, check_visit_rule, counted_visits, detect_visits
 
 DEFAULT_ODOM_TIMEOUT_S = 0.5
@@ -88,8 +89,8 @@ class TickResult:
 class CoordinatorCore:
     def __init__(self, config: CoordinatorConfig, graph: GraphLike, planner: PlannerLike):
         self.config = config
-        self._planner = planner
-        self.assigner = Assigner(config.method, graph, planner, config.num_trackers, config.seed)
+        self._planner = anchored(planner)  # the same D-hat, over anchors only (dhat.py)
+        self.assigner = Assigner(config.method, graph, self._planner, config.num_trackers, config.seed)
         self.seen = SeenTimes(config.num_targets)
         self.partition = partition_for_drawing(self.assigner.regions, len(graph.ellipsoids))
         # the assignment each tracker follows while tick k is measured: the one computed at k-1
@@ -125,9 +126,6 @@ class CoordinatorCore:
             dhat[live] = np.asarray(self._planner.distance_matrix(tracker_xy[live], target_xy))
         owners = self.assigner.owners(tracker_xy, live, target_xy, dhat)
         ages = self.seen.ages_s(t_now)
-        assignments = []
-        for i in range(n):
-            mine = np.flatnonzero(owners == i)
-            assignments.append(visit_order(mine, dhat[i, mine], ages[mine], cfg.w_staleness_mps))
+        assignments = visit_orders(owners, dhat, ages, cfg.w_staleness_mps)
         self._following = [list(a) for a in assignments]
         return TickResult(tick=tick, live=live, owner_of_target=owners, assignments=assignments, visits=visits)

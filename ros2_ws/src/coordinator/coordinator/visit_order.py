@@ -45,3 +45,23 @@ def visit_order(
     ids = np.asarray(target_ids, dtype=np.int64)
     h = staleness_heuristic(dhat_m, ages_s, w_staleness_mps)
     return [int(ids[k]) for k in np.lexsort((ids, h))]
+
+
+def visit_orders(
+    owners: np.ndarray, dhat_m: np.ndarray, ages_s: np.ndarray, w_staleness_mps: float
+) -> list[list[int]]:
+    """Every tracker's targets in visit order, in one sort: entry i equals
+    ``visit_order(mine, dhat_m[i, mine], ages_s[mine], w)`` with mine = the targets owned by i.
+
+    owners (M,) tracker of each target (-1: none); dhat_m (N, M); ages_s (M,).
+    """
+    owners = np.asarray(owners, dtype=np.int64)
+    dhat = np.asarray(dhat_m, dtype=np.float64)
+    n = dhat.shape[0]
+    ids = np.flatnonzero(owners >= 0)
+    own = owners[ids]
+    h = staleness_heuristic(dhat[own, ids], np.asarray(ages_s, dtype=np.float64)[ids], w_staleness_mps)
+    order = np.lexsort((ids, h, own))
+    sorted_ids, sorted_owner = ids[order].tolist(), own[order]
+    bounds = np.searchsorted(sorted_owner, np.arange(n + 1)).tolist()
+    return [sorted_ids[bounds[i]:bounds[i + 1]] for i in range(n)]
