@@ -107,6 +107,7 @@ class CoordinatorNode(Node):
             self.create_publisher(Int32MultiArray, c.tracker_topic(i, c.ASSIGNMENT), qos.LOCKSTEP)
             for i in range(cfg.num_trackers)
         ]
+        self._assignment_msgs: list[Int32MultiArray | None] = [None] * cfg.num_trackers
         self._visits_pub = self.create_publisher(Int32MultiArray, c.VISITS, qos.RELIABLE)
         partition_pub = self.create_publisher(Int32MultiArray, c.PARTITION, qos.LATCHED)
         partition_pub.publish(encode_partition(core.partition))
@@ -167,8 +168,10 @@ class CoordinatorNode(Node):
         self._log_liveness(result, fixes)
 
     def _publish(self, result: TickResult) -> None:
-        for pub, targets in zip(self._assignment_pubs, result.assignments):
-            pub.publish(encode_assignment(result.tick, targets))
+        msgs = self._assignment_msgs
+        for i, (pub, targets) in enumerate(zip(self._assignment_pubs, result.assignments)):
+            msgs[i] = encode_assignment(result.tick, targets, msgs[i])  # filled in place after the first
+            pub.publish(msgs[i])
         for tracker, target in result.visits:
             self._visits_pub.publish(encode_visit(result.tick, tracker, target))
 

@@ -163,6 +163,11 @@ class WorldNode(Node):
             self.create_publisher(Odometry, c.tracker_topic(i, c.ODOM), qos.LOCKSTEP) for i in range(n)
         ]
         self._cmd_subs: list = []
+        # Messages filled in place every tick (rclpy serialises on publish).
+        self._poses_msg: PoseArray | None = None
+        self._view_msg: PoseArray | None = None
+        self._odom_msgs: list[Odometry | None] = [None] * n
+        self._live_msg: Int32MultiArray | None = None
         self._early_odom: set[int] = set()  # lockstep: trackers whose odometry of tick k+1 is out
         self._early_targets_tick = -1  # lockstep: the tick whose targets were already published
         self._gate = LockstepGate(n, self._p["lost_after"])
@@ -295,10 +300,18 @@ class WorldNode(Node):
         assert world is not None
         k = world.tick + 1
         nxt = world.next_targets()
-        self._poses_pub.publish(world_msgs.encode_target_poses(k, nxt.positions, nxt.headings))
-        self._view_pub.publish(world_msgs.encode_viewpoints(k, nxt.positions, nxt.eta_angles,
-                                                            self._cfg.view_distance_m))
+        self._publish_targets(k, nxt.positions, nxt.headings, nxt.eta_angles)
         self._early_targets_tick = k
+
+    def _publish_targets(self, k: int, positions: np.ndarray, headings: np.ndarray, eta: np.ndarray) -> None:
+        self._poses_msg = world_msgs.encode_target_poses(k, positions, headings, self._poses_msg)
+        self._poses_pub.publish(self._poses_msg)
+        self._view_msg = world_msgs.encode_viewpoints(k, positions, eta, self._cfg.view_distance_m, self._view_msg)
+        self._view_pub.publish(self._view_msg)
+
+    def _publish_odom(self, tracker: int, k: int, state: np.ndarray) -> None:
+        msg = self._odom_msgs[tracker] = world_msgs.encode_odom(tracker, k, state, self._odom_msgs[tracker])
+        self._odom_pubs[tracker].publish(msg)
 
     def _publish_next_odom(self, tracker: int, accel: np.ndarray) -> None:
         """Tracker i's odometry of tick k+1 as soon as its command of tick k is in (its plant depends on
@@ -306,7 +319,7 @@ class WorldNode(Node):
         world = self._world
         assert world is not None
         state = world.next_tracker_state(tracker, accel)
-        self._odom_pubs[tracker].publish(world_msgs.encode_odom(tracker, world.tick + 1, state))
+        self._publish_odom(tracker, world.tick + 1, state)
         self._early_odom.add(tracker)
 
     def _advance(self) -> None:
@@ -339,15 +352,12 @@ class WorldNode(Node):
         states = world.tracker_states
         for i in live:
             if i not in self._early_odom:
-                self._odom_pubs[i].publish(world_msgs.encode_odom(i, k, states[i]))
+                self._publish_odom(i, k, states[i])
         self._early_odom = set()
         if self._early_targets_tick != k:
-            positions = world.target_positions
-            self._poses_pub.publish(world_msgs.encode_target_poses(k, positions, world.target_headings))
-            self._view_pub.publish(
-                world_msgs.encode_viewpoints(k, positions, world.eta_angles, self._cfg.view_distance_m)
-            )
-        self._live_pub.publish(world_msgs.encode_live_trackers(k, live))
+            self._publish_targets(k, world.target_positions, world.target_headings, world.eta_angles)
+        self._live_msg = world_msgs.encode_live_trackers(k, live, self._live_msg)
+        self._live_pub.publish(self._live_msg)
         self._clock_pub.publish(sim_time.clock_of_tick(k))
         if k > 0 and k % self._progress_every == 0:
             self.get_logger().info(

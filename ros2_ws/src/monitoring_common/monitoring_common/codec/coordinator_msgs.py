@@ -8,6 +8,7 @@ All three are std_msgs/Int32MultiArray whose layout labels name the fields:
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,11 +37,25 @@ def _check_labels(msg: Int32MultiArray, expected: Sequence[str], what: str) -> N
         raise MessageError(f"{what} message: layout labels {labels}, expected {list(expected)}")
 
 
-def encode_tick_ids(tick: int, ids: Sequence[int], label: str) -> Int32MultiArray:
-    """[tick, ids...] with layout labels "tick" and `label` (assignments, the world's live trackers)."""
-    ids = [int(t) for t in ids]
-    layout = MultiArrayLayout(dim=[_dim("tick", 1, 1), _dim(label, len(ids), len(ids))], data_offset=0)
-    return Int32MultiArray(layout=layout, data=[int(tick), *ids])
+def encode_tick_ids(
+    tick: int, ids: Sequence[int], label: str, reuse: Int32MultiArray | None = None
+) -> Int32MultiArray:
+    """[tick, ids...] with layout labels "tick" and `label` (assignments, the world's live trackers).
+
+    ``reuse``: a message from an earlier call with the same label, filled in place (rclpy
+    serialises on publish, so a published message may be refilled).
+    """
+    data = array("i", [int(tick)])
+    data.extend(int(t) for t in ids)
+    count = len(data) - 1
+    if reuse is None:
+        layout = MultiArrayLayout(dim=[_dim("tick", 1, 1), _dim(label, count, count)], data_offset=0)
+        return Int32MultiArray(layout=layout, data=data)
+    dim = reuse.layout.dim[1]
+    dim.size = count
+    dim.stride = count
+    reuse.data = data
+    return reuse
 
 
 def decode_tick_ids(msg: Int32MultiArray, label: str, what: str) -> tuple[int, list[int]]:
@@ -51,8 +66,10 @@ def decode_tick_ids(msg: Int32MultiArray, label: str, what: str) -> tuple[int, l
     return int(data[0]), [int(t) for t in data[1:]]
 
 
-def encode_assignment(tick: int, target_ids: Sequence[int]) -> Int32MultiArray:
-    return encode_tick_ids(tick, target_ids, "targets")
+def encode_assignment(
+    tick: int, target_ids: Sequence[int], reuse: Int32MultiArray | None = None
+) -> Int32MultiArray:
+    return encode_tick_ids(tick, target_ids, "targets", reuse)
 
 
 def decode_assignment(msg: Int32MultiArray) -> tuple[int, list[int]]:
@@ -63,7 +80,7 @@ def encode_visit(tick: int, tracker: int, target: int) -> Int32MultiArray:
     layout = MultiArrayLayout(
         dim=[_dim("tick", 1, 3), _dim("tracker", 1, 2), _dim("target", 1, 1)], data_offset=0
     )
-    return Int32MultiArray(layout=layout, data=[int(tick), int(tracker), int(target)])
+    return Int32MultiArray(layout=layout, data=array("i", (int(tick), int(tracker), int(target))))
 
 
 def decode_visit(msg: Int32MultiArray) -> VisitEvent:

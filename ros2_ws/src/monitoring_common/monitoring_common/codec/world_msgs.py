@@ -30,8 +30,9 @@ FloatArray = NDArray[np.float64]
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:
     """Rotation by ``yaw`` about +z (REP 103)."""
-    half = 0.5 * float(yaw)
-    return Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
+    q = Quaternion(x=0.0, y=0.0)
+    _set_yaw(q, yaw)
+    return q
 
 
 def quaternion_to_yaw(q: Quaternion) -> float:
@@ -43,20 +44,34 @@ def tracker_frame(tracker_index: int) -> str:
     return f"tracker_{int(tracker_index)}/base_link"
 
 
-def encode_odom(tracker_index: int, tick: int, state: ArrayLike) -> Odometry:
-    """Tracker plant state [x, y, theta, v, omega] at ``tick``."""
+def encode_odom(tracker_index: int, tick: int, state: ArrayLike, reuse: Odometry | None = None) -> Odometry:
+    """Tracker plant state [x, y, theta, v, omega] at ``tick``.
+
+    ``reuse``: an Odometry from an earlier call for the same tracker, filled in place (the same
+    message as a fresh one; rclpy serialises on publish, so a published message may be refilled).
+    """
     x, y, theta, v, omega = (float(s) for s in np.asarray(state, dtype=np.float64).reshape(5))
-    msg = Odometry()
+    if reuse is None:
+        msg = Odometry()
+        msg.header.frame_id = FRAME_ID
+        msg.child_frame_id = tracker_frame(tracker_index)
+    else:
+        msg = reuse
     msg.header.stamp = stamp_of_tick(tick)
-    msg.header.frame_id = FRAME_ID
-    msg.child_frame_id = tracker_frame(tracker_index)
     msg.pose.pose.position.x = x
     msg.pose.pose.position.y = y
-    msg.pose.pose.orientation = yaw_to_quaternion(theta)
+    _set_yaw(msg.pose.pose.orientation, theta)
     # Twist is in the child (body) frame: forward speed and yaw rate.
     msg.twist.twist.linear.x = v
     msg.twist.twist.angular.z = omega
     return msg
+
+
+def _set_yaw(q: Quaternion, yaw: float) -> None:
+    """q = yaw_to_quaternion(yaw), in place (x and y stay 0)."""
+    half = 0.5 * float(yaw)
+    q.z = math.sin(half)
+    q.w = math.cos(half)
 
 
 def decode_odom(msg: Odometry) -> tuple[int, FloatArray]:
@@ -92,31 +107,45 @@ def decode_cmd(msg: AccelStamped) -> tuple[int, FloatArray]:
     return int(tick_of_stamp(msg.header.stamp)), accel
 
 
-def _pose_array(tick: int, positions: FloatArray, yaws: FloatArray) -> PoseArray:
-    msg = PoseArray()
+def _pose_array(tick: int, positions: FloatArray, yaws: FloatArray, reuse: PoseArray | None = None) -> PoseArray:
+    """``reuse``: a PoseArray from an earlier call with as many poses, filled in place."""
+    xs, ys = positions[:, 0].tolist(), positions[:, 1].tolist()
+    yaw_list = yaws.tolist()
+    if len(yaw_list) != len(xs):
+        raise ValueError(f"{len(xs)} positions but {len(yaw_list)} yaws")
+    if reuse is not None and len(reuse.poses) == len(xs):
+        msg = reuse
+    else:
+        msg = PoseArray()
+        msg.header.frame_id = FRAME_ID
+        msg.poses = [Pose() for _ in xs]
     msg.header.stamp = stamp_of_tick(tick)
-    msg.header.frame_id = FRAME_ID
-    poses = []
-    for (px, py), yaw in zip(positions, yaws, strict=True):
-        pose = Pose()
-        pose.position.x = float(px)
-        pose.position.y = float(py)
-        pose.orientation = yaw_to_quaternion(float(yaw))
-        poses.append(pose)
-    msg.poses = poses
+    for pose, px, py, yaw in zip(msg.poses, xs, ys, yaw_list):
+        position = pose.position
+        position.x = px
+        position.y = py
+        _set_yaw(pose.orientation, yaw)
     return msg
 
 
 def _decode_pose_array(msg: PoseArray) -> tuple[int, FloatArray, FloatArray]:
-    positions = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
-    yaws = np.array([quaternion_to_yaw(p.orientation) for p in msg.poses], dtype=np.float64)
-    return int(tick_of_stamp(msg.header.stamp)), positions, yaws
+    poses = msg.poses
+    xy = np.empty((len(poses), 2), dtype=np.float64)
+    yaws = np.empty(len(poses), dtype=np.float64)
+    for k, p in enumerate(poses):
+        position = p.position
+        xy[k, 0] = position.x
+        xy[k, 1] = position.y
+        yaws[k] = quaternion_to_yaw(p.orientation)
+    return int(tick_of_stamp(msg.header.stamp)), xy, yaws
 
 
-def encode_target_poses(tick: int, positions: ArrayLike, headings: ArrayLike) -> PoseArray:
-    """Target positions (M, 2) and headings (M,); pose index = target id."""
+def encode_target_poses(
+    tick: int, positions: ArrayLike, headings: ArrayLike, reuse: PoseArray | None = None
+) -> PoseArray:
+    """Target positions (M, 2) and headings (M,); pose index = target id (``reuse`` as in encode_odom)."""
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-    return _pose_array(tick, pos, np.asarray(headings, dtype=np.float64).reshape(pos.shape[0]))
+    return _pose_array(tick, pos, np.asarray(headings, dtype=np.float64).reshape(pos.shape[0]), reuse)
 
 
 def decode_target_poses(msg: PoseArray) -> tuple[int, FloatArray, FloatArray]:
@@ -125,13 +154,15 @@ def decode_target_poses(msg: PoseArray) -> tuple[int, FloatArray, FloatArray]:
 
 
 def encode_viewpoints(
-    tick: int, target_positions: ArrayLike, eta_angles: ArrayLike, view_distance_m: float
+    tick: int, target_positions: ArrayLike, eta_angles: ArrayLike, view_distance_m: float,
+    reuse: PoseArray | None = None,
 ) -> PoseArray:
-    """Desired viewpoints: pose i at target_i + view_distance_m * [cos eta_i, sin eta_i], yaw = eta_i."""
+    """Desired viewpoints: pose i at target_i + view_distance_m * [cos eta_i, sin eta_i], yaw = eta_i
+    (``reuse`` as in encode_odom)."""
     pos = np.asarray(target_positions, dtype=np.float64).reshape(-1, 2)
     eta = np.asarray(eta_angles, dtype=np.float64).reshape(pos.shape[0])
     view = pos + float(view_distance_m) * np.column_stack([np.cos(eta), np.sin(eta)])
-    return _pose_array(tick, view, eta)
+    return _pose_array(tick, view, eta, reuse)
 
 
 def decode_viewpoints(msg: PoseArray) -> tuple[int, FloatArray, FloatArray]:
@@ -170,9 +201,12 @@ def decode_run_config(msg: String) -> dict:
     return config
 
 
-def encode_live_trackers(tick: int, live: Sequence[int]) -> Int32MultiArray:
-    """The trackers the world publishes odometry for (and waits for) at ``tick``."""
-    return encode_tick_ids(tick, sorted(int(i) for i in live), "live_trackers")
+def encode_live_trackers(
+    tick: int, live: Sequence[int], reuse: Int32MultiArray | None = None
+) -> Int32MultiArray:
+    """The trackers the world publishes odometry for (and waits for) at ``tick`` (``reuse`` as in
+    encode_odom)."""
+    return encode_tick_ids(tick, sorted(int(i) for i in live), "live_trackers", reuse)
 
 
 def decode_live_trackers(msg: Int32MultiArray) -> tuple[int, list[int]]:
