@@ -9,22 +9,39 @@
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable
 
 from rclpy.serialization import deserialize_message
 
 from ellipsoid_map.errors import EllipsoidGraphsError
+from ellipsoid_map.mpc_levels import COST_MODES
 from monitoring_common.codec.sim_time import DT_NS
 from monitoring_common.contract import CLOCK, LIVE_TRACKERS, VISITS
 
+from .cdr_multiarray import multiarray
 from .cdr_stamp import leading_stamp_ns
 from .schemas import first_field_is_stamp, message_class
 
 TickOf = Callable[[bytes], int]
 
 
+def _fast_tick(data: bytes, labels: tuple[str, ...], exact_len: int | None = None) -> int | None:
+    """data[0] of an Int32MultiArray read from its CDR (cdr_multiarray) when its layout labels are
+    `labels` and it has data (exactly `exact_len` values if given); None: decode it the usual way."""
+    parsed = multiarray(data, float64=False)
+    if parsed is None or tuple(parsed[0]) != labels or not parsed[1]:
+        return None
+    if exact_len is not None and len(parsed[1]) != exact_len:
+        return None
+    return int(parsed[1][0])
+
+
 def _assignment_tick(data: bytes) -> int:
+    fast = _fast_tick(data, ("tick", "targets"))
+    if fast is not None:
+        return fast
     from std_msgs.msg import Int32MultiArray
 
     from monitoring_common.codec.coordinator_msgs import decode_assignment
@@ -33,6 +50,9 @@ def _assignment_tick(data: bytes) -> int:
 
 
 def _visit_tick(data: bytes) -> int:
+    fast = _fast_tick(data, ("tick", "tracker", "target"), exact_len=3)
+    if fast is not None:
+        return fast
     from std_msgs.msg import Int32MultiArray
 
     from monitoring_common.codec.coordinator_msgs import decode_visit
@@ -41,6 +61,9 @@ def _visit_tick(data: bytes) -> int:
 
 
 def _live_trackers_tick(data: bytes) -> int:
+    fast = _fast_tick(data, ("tick", "live_trackers"))
+    if fast is not None:
+        return fast
     from std_msgs.msg import Int32MultiArray
 
     from monitoring_common.codec.world_msgs import decode_live_trackers
@@ -48,7 +71,30 @@ def _live_trackers_tick(data: bytes) -> int:
     return decode_live_trackers(deserialize_message(data, Int32MultiArray))[0]
 
 
+def _fast_mpc_stats_tick(data: bytes) -> int | None:
+    """The tick column when decode_mpc_stats would accept the message (every column it converts to
+    int finite, cost_mode in range); None: decode it the usual way."""
+    from monitoring_common.codec.tracker_msgs import CAUSE_PREFIX, FIXED_COLUMNS
+
+    parsed = multiarray(data, float64=True)
+    if parsed is None or len(parsed[0]) != 2 or parsed[0][0] != "stats":
+        return None
+    cols, values = parsed[0][1].split(","), parsed[1]
+    if len(cols) != len(values):
+        return None
+    row = dict(zip(cols, values))
+    if any(c not in row for c in FIXED_COLUMNS):
+        return None
+    as_int = [v for c, v in row.items() if c in FIXED_COLUMNS or c.startswith(CAUSE_PREFIX)]
+    if not all(math.isfinite(v) for v in as_int) or not 0 <= int(row["cost_mode"]) < len(COST_MODES):
+        return None
+    return int(row["tick"])
+
+
 def _mpc_stats_tick(data: bytes) -> int:
+    fast = _fast_mpc_stats_tick(data)
+    if fast is not None:
+        return fast
     from std_msgs.msg import Float64MultiArray
 
     from monitoring_common.codec.tracker_msgs import decode_mpc_stats
