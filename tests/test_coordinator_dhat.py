@@ -82,6 +82,24 @@ def test_anchored_distance_matrix_is_the_planner_s_bit_for_bit(seed: int, na: in
     assert np.array_equal(fast.distance_matrix(a, b), expected)  # again, from the remembered anchors
 
 
+@settings(max_examples=40, deadline=None)
+@given(SEEDS, st.integers(1, 40), st.integers(0, 5), st.booleans())
+def test_fast_anchor_costs_are_the_planner_s_or_defer(seed: int, count: int, outside: int, rim: bool) -> None:
+    fs = jagged()
+    rng = np.random.default_rng(seed)
+    pts = _points(fs, rng, count, outside)
+    if rim:  # points on an ellipsoid boundary: the guard must hand them to the planner
+        e = fs.graph.ellipsoids[int(rng.integers(len(fs.graph.ellipsoids)))]
+        axes = np.linalg.cholesky(np.linalg.inv(e.shape))
+        angle = rng.uniform(0, 2 * np.pi, 2)
+        pts = np.vstack([pts, e.center + (axes @ np.stack([np.cos(angle), np.sin(angle)])).T])
+    fast = AnchoredPlanner(fs.planner)
+    fs.planner._anchor_costs(np.array([[1e3, 1e3]]))  # noqa: SLF001 - the planner has warned once
+    got = fast._fast_anchor_costs(pts)  # noqa: SLF001
+    if got is not None:
+        assert np.array_equal(got, fs.planner._anchor_costs(pts))  # noqa: SLF001
+
+
 @settings(max_examples=30, deadline=None)
 @given(SEEDS, st.integers(0, 30))
 def test_containing_mask_is_containing_per_point(seed: int, count: int) -> None:

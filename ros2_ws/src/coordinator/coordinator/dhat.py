@@ -22,17 +22,23 @@ FloatArray = NDArray[np.float64]
 # time, exactly as Planner.containing does (a batched einsum may round differently in the last bit).
 _LEVEL_GUARD = 1e-6
 _INSIDE = 1.0 + 1e-9  # Planner's containment threshold (levels <= 1 + 1e-9)
+# A point outside every ellipsoid joins the one of least level: when the two least levels are
+# closer than this (relative), the planner's own levels decide.
+_ARGMIN_GUARD = 1e-9
 
 
 def _padded_anchors(costs: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
     """Per row, the columns of the finite entries (padded with column 0 at cost inf) and their costs."""
-    finite = np.isfinite(costs)
-    k = max(int(finite.sum(axis=1).max(initial=0)), 1)
-    # Stable sort of "not finite" puts each row's anchors first, in column order.
-    order = np.argsort(~finite, axis=1, kind="stable")[:, :k]
-    picked = np.take_along_axis(costs, order, axis=1)
-    keep = np.take_along_axis(finite, order, axis=1)
-    return np.where(keep, order, 0), np.where(keep, picked, np.inf)
+    rows, cols = np.nonzero(np.isfinite(costs))  # row-major: each row's anchors in column order
+    counts = np.bincount(rows, minlength=costs.shape[0])
+    k = max(int(counts.max(initial=0)), 1)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    slot = np.arange(rows.size) - starts[rows]
+    idx = np.zeros((costs.shape[0], k), dtype=np.int64)
+    picked = np.full((costs.shape[0], k), np.inf)
+    idx[rows, slot] = cols
+    picked[rows, slot] = costs[rows, cols]
+    return idx, picked
 
 
 class AnchoredPlanner:
@@ -42,6 +48,13 @@ class AnchoredPlanner:
         self.planner = planner
         self._dist = np.asarray(planner.graph.dist, dtype=np.float64)
         self._costs: dict[bytes, FloatArray] = {}  # anchor costs of the point sets of the current tick
+        # 2D: centre coordinates and the quadratic form's coefficients (level = a dx^2 + b dx dy + c dy^2)
+        self._quad: tuple[FloatArray, ...] | None = None
+        if planner.graph.ellipsoids and np.asarray(planner.graph.ellipsoids[0].center).shape == (2,):
+            centers = np.stack([np.asarray(e.center, dtype=np.float64) for e in planner.graph.ellipsoids])
+            shapes = np.stack([np.asarray(e.shape, dtype=np.float64) for e in planner.graph.ellipsoids])
+            self._quad = (centers[None, :, 0], centers[None, :, 1], shapes[None, :, 0, 0],
+                          shapes[None, :, 0, 1] + shapes[None, :, 1, 0], shapes[None, :, 1, 1])
 
     def _anchor_costs(self, points: FloatArray) -> FloatArray:
         """Planner._anchor_costs, remembered for the last few point sets (a tick asks twice for its targets)."""
@@ -50,8 +63,51 @@ class AnchoredPlanner:
         if costs is None:
             if len(self._costs) >= 4:
                 self._costs.clear()
-            costs = self._costs[key] = self.planner._anchor_costs(points)  # noqa: SLF001 - its anchors, its warning
+            costs = self._fast_anchor_costs(points)
+            if costs is None:
+                costs = self.planner._anchor_costs(points)  # noqa: SLF001 - its anchors, its warning
+            self._costs[key] = costs
         return costs
+
+    def _quadratic(self, points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """dx, dy and the level of every 2D point in every ellipsoid (P, n), written out."""
+        assert self._quad is not None
+        cx, cy, a, b, c = self._quad
+        dx = points[:, 0:1] - cx
+        dy = points[:, 1:2] - cy
+        return dx, dy, (a * dx) * dx + (b * dx) * dy + (c * dy) * dy
+
+    def _levels(self, points: FloatArray) -> FloatArray:
+        """Levels up to rounding: the planner's where the quadratic form is not written out (3D)."""
+        if self._quad is None or points.shape[1] != 2:
+            return self.planner.levels(points)
+        return self._quadratic(points)[2]
+
+    def _fast_anchor_costs(self, points: FloatArray) -> FloatArray | None:
+        """Planner._anchor_costs for 2D points inside some ellipsoid each, or None (then ask the planner).
+
+        The levels come from the quadratic form written out (a few array operations instead of the
+        planner's einsum); they may differ from the planner's in the last bits, so any point with a
+        level within _LEVEL_GUARD of the threshold goes the planner's way, and so do points inside
+        no ellipsoid (joined to the one of least level) until the planner has logged its one
+        warning about them, or when two levels nearly tie for the least.  The costs
+        sqrt(dx^2 + dy^2) are computed as np.linalg.norm(..., axis=-1) computes them.
+        """
+        if self._quad is None or points.ndim != 2 or points.shape[1] != 2 or points.shape[0] == 0:
+            return None
+        dx, dy, levels = self._quadratic(points)
+        if (np.abs(levels - _INSIDE) <= _LEVEL_GUARD).any():
+            return None
+        inside = levels <= _INSIDE
+        orphans = np.flatnonzero(~inside.any(axis=1))
+        if orphans.size:
+            if not self.planner.snap_outside or not self.planner._warned:  # noqa: SLF001
+                return None  # the planner raises, or logs its one warning
+            two = np.partition(levels[orphans], 1, axis=1)[:, :2] if levels.shape[1] > 1 else None
+            if two is not None and (two[:, 1] - two[:, 0] <= _ARGMIN_GUARD * np.abs(two[:, 1])).any():
+                return None  # two ellipsoids nearly tie for the nearest: let the planner's levels decide
+            inside[orphans, np.argmin(levels[orphans], axis=1)] = True
+        return np.where(inside, np.sqrt(dx * dx + dy * dy), np.inf)
 
     def containing(self, x: ArrayLike) -> NDArray[np.int64]:
         return self.planner.containing(x)
@@ -59,7 +115,7 @@ class AnchoredPlanner:
     def containing_mask(self, points: ArrayLike) -> NDArray[np.bool_]:
         """(P, n) bool: row p = the ellipsoids `Planner.containing(points[p])` returns."""
         p = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        levels = self.planner.levels(p)
+        levels = self._levels(p)
         inside = levels <= _INSIDE
         close = np.flatnonzero((np.abs(levels - _INSIDE) <= _LEVEL_GUARD).any(axis=1))
         for row in close:
@@ -75,12 +131,19 @@ class AnchoredPlanner:
         cb = self._anchor_costs(pb)
         ia, wa = _padded_anchors(ca)  # (A, Ka)
         ib, wb = _padded_anchors(cb)  # (B, Kb)
-        via_a = np.min(wa[:, :, None] + self._dist[ia], axis=1)  # (A, n): a -> each ellipsoid j
-        out = np.min(via_a[:, ib] + wb[None, :, :], axis=2)  # (A, B)
-        # a and b share an ellipsoid (Planner: a 0/1 matrix product > 0; here without BLAS threads)
+        # min over anchors, one anchor slot at a time (the minimum of the same sums as the planner's)
+        via_a = wa[:, 0:1] + self._dist[ia[:, 0]]  # (A, n): a -> each ellipsoid j
+        for k in range(1, ia.shape[1]):
+            np.minimum(via_a, wa[:, k:k + 1] + self._dist[ia[:, k]], out=via_a)
+        out = via_a[:, ib[:, 0]] + wb[None, :, 0]  # (A, B)
+        for k in range(1, ib.shape[1]):
+            np.minimum(out, via_a[:, ib[:, k]] + wb[None, :, k], out=out)
+        # a and b share an ellipsoid (Planner: a 0/1 matrix product > 0; here without BLAS threads):
+        # there the straight line ||a - b||, as np.linalg.norm computes it
         shared = (np.isfinite(ca)[:, ib] & np.isfinite(wb)[None, :, :]).any(axis=2)
-        straight = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
-        return np.where(shared, straight, out)
+        ai, bi = np.nonzero(shared)
+        out[ai, bi] = np.linalg.norm(pa[ai] - pb[bi], axis=-1)
+        return out
 
 
 def anchored(planner: Planner | AnchoredPlanner) -> AnchoredPlanner:
