@@ -325,8 +325,11 @@ class WorldNode(Node):
     def _advance(self) -> None:
         assert self._world is not None
         self._waiting = False
+        # The live set of tick k+1 is final now: out first, so the coordinator's tick k+1 (which waits
+        # for it last) starts while the world steps.
+        self._publish_live(self._world.tick + 1, self._gate.live)
         self._world.step(self._gate.commands())
-        self._publish_tick(self._gate.live)
+        self._publish_tick(self._gate.live, live_sent=True)
         if not self._check_finished():
             self._await_commands()
 
@@ -343,9 +346,13 @@ class WorldNode(Node):
         self._check_finished()
 
     # -- output --------------------------------------------------------------------------------
-    def _publish_tick(self, live: list[int]) -> None:
+    def _publish_live(self, k: int, live: list[int]) -> None:
+        self._live_msg = world_msgs.encode_live_trackers(k, live, self._live_msg)
+        self._live_pub.publish(self._live_msg)
+
+    def _publish_tick(self, live: list[int], live_sent: bool = False) -> None:
         """Tick k: what was not published early (targets, odometry of trackers that answered k-1), the live
-        trackers, then /clock."""
+        trackers (unless `live_sent`), then /clock."""
         world = self._world
         assert world is not None
         k = world.tick
@@ -356,8 +363,8 @@ class WorldNode(Node):
         self._early_odom = set()
         if self._early_targets_tick != k:
             self._publish_targets(k, world.target_positions, world.target_headings, world.eta_angles)
-        self._live_msg = world_msgs.encode_live_trackers(k, live, self._live_msg)
-        self._live_pub.publish(self._live_msg)
+        if not live_sent:
+            self._publish_live(k, live)
         self._clock_pub.publish(sim_time.clock_of_tick(k))
         if k > 0 and k % self._progress_every == 0:
             self.get_logger().info(

@@ -52,7 +52,7 @@ PARAMS: tuple[Param, ...] = (
     Param("exclude_topics", DEFAULT_EXCLUDED, "Topics never recorded."),
     Param("subscription_depth", 1000, "Reader history per topic.", min=1),
     Param("flush_period_s", 0.25, "Wall seconds between flushes to disk.", min=0.0, min_open=True),
-    Param("drain_period_s", 0.02, "Wall seconds between takes of the received messages.",
+    Param("drain_period_s", 0.05, "Wall seconds between takes of the received messages.",
           min=0.0, min_open=True),
     Param("discovery_period_s", 0.5, "Wall seconds between topic polls.", min=0.0, min_open=True),
     Param("status_file", "", "JSON progress file (empty: none)."),
