@@ -1,13 +1,11 @@
-"""D-hat for the coordinator's per-tick matrices, computed over each point's anchor ellipsoids only.
+"""The coordinator's per-tick view of a Planner: anchor costs cached per tick and computed fast.
 
-`AnchoredPlanner(planner)` answers `distance_matrix` and `containing` with exactly the values of
-`ellipsoid_map.planning.Planner` (bit for bit: the same additions, minima taken over the same
-finite terms), but `Planner.distance_matrix` forms (A, n, n) and (A, B, n) arrays over all n
-ellipsoids, while a point is joined to only a few: here the work is (A, K, n) + (A, B, K) with K
-the most anchors of any point.  At 100 trackers and 200 targets on the warehouse map that is the
-difference between a 40 ms and a 2 ms coordinator tick (docs/coordinator.md, "Speed").
-The dense formula in `ellipsoid_map.planning` stays the definition; tests/test_coordinator_dhat.py
-checks equality on random instances.
+`AnchoredPlanner(planner)` answers `distance_matrix`, `containing` and `containing_mask` with exactly
+the values of `ellipsoid_map.planning.Planner` (D-hat itself is `planning.dhat_from_anchor_costs`);
+what it adds is the 2D quadratic form written out for the anchor costs, with the planner's own
+levels near the containment threshold, and a cache so a tick's point sets are anchored once.
+tests/test_coordinator_dhat.py checks equality with the planner on random instances; figures in
+docs/coordinator.md, "Speed".
 """
 
 from __future__ import annotations
@@ -15,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ellipsoid_map.planning import Planner
+from ellipsoid_map.planning import Planner, dhat_from_anchor_costs
 
 FloatArray = NDArray[np.float64]
 # Rows whose level is this close to the containment threshold are re-evaluated one point at a
@@ -25,20 +23,6 @@ _INSIDE = 1.0 + 1e-9  # Planner's containment threshold (levels <= 1 + 1e-9)
 # A point outside every ellipsoid joins the one of least level: when the two least levels are
 # closer than this (relative), the planner's own levels decide.
 _ARGMIN_GUARD = 1e-9
-
-
-def _padded_anchors(costs: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
-    """Per row, the columns of the finite entries (padded with column 0 at cost inf) and their costs."""
-    rows, cols = np.nonzero(np.isfinite(costs))  # row-major: each row's anchors in column order
-    counts = np.bincount(rows, minlength=costs.shape[0])
-    k = max(int(counts.max(initial=0)), 1)
-    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
-    slot = np.arange(rows.size) - starts[rows]
-    idx = np.zeros((costs.shape[0], k), dtype=np.int64)
-    picked = np.full((costs.shape[0], k), np.inf)
-    idx[rows, slot] = cols
-    picked[rows, slot] = costs[rows, cols]
-    return idx, picked
 
 
 class AnchoredPlanner:
@@ -129,21 +113,7 @@ class AnchoredPlanner:
         pb = np.atleast_2d(np.asarray(points_b, dtype=np.float64))
         ca = self._anchor_costs(pa)
         cb = self._anchor_costs(pb)
-        ia, wa = _padded_anchors(ca)  # (A, Ka)
-        ib, wb = _padded_anchors(cb)  # (B, Kb)
-        # min over anchors, one anchor slot at a time (the minimum of the same sums as the planner's)
-        via_a = wa[:, 0:1] + self._dist[ia[:, 0]]  # (A, n): a -> each ellipsoid j
-        for k in range(1, ia.shape[1]):
-            np.minimum(via_a, wa[:, k:k + 1] + self._dist[ia[:, k]], out=via_a)
-        out = via_a[:, ib[:, 0]] + wb[None, :, 0]  # (A, B)
-        for k in range(1, ib.shape[1]):
-            np.minimum(out, via_a[:, ib[:, k]] + wb[None, :, k], out=out)
-        # a and b share an ellipsoid (Planner: a 0/1 matrix product > 0; here without BLAS threads):
-        # there the straight line ||a - b||, as np.linalg.norm computes it
-        shared = (np.isfinite(ca)[:, ib] & np.isfinite(wb)[None, :, :]).any(axis=2)
-        ai, bi = np.nonzero(shared)
-        out[ai, bi] = np.linalg.norm(pa[ai] - pb[bi], axis=-1)
-        return out
+        return dhat_from_anchor_costs(self._dist, pa, pb, ca, cb)
 
 
 def anchored(planner: Planner | AnchoredPlanner) -> AnchoredPlanner:

@@ -105,15 +105,7 @@ class Planner:
         pb = np.atleast_2d(np.asarray(points_b, dtype=np.float64))
         ca = self._anchor_costs(pa)
         cb = self._anchor_costs(pb)
-        # A point joins only a few ellipsoids: take the minima over its anchors (every point has one),
-        # not over all n (the same sums, so the same values, without (na, n, n) temporaries).
-        a_pt, a_ell = np.nonzero(np.isfinite(ca))  # row-major: grouped by point, each group non-empty
-        via_a = np.minimum.reduceat(ca[a_pt, a_ell][:, None] + self.graph.dist[a_ell], _starts(a_pt), axis=0)
-        b_pt, b_ell = np.nonzero(np.isfinite(cb))
-        out = np.minimum.reduceat(via_a[:, b_ell] + cb[b_pt, b_ell][None, :], _starts(b_pt), axis=1)
-        shared = np.isfinite(ca).astype(np.float64) @ np.isfinite(cb).T.astype(np.float64) > 0
-        straight = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
-        return np.where(shared, straight, out)
+        return dhat_from_anchor_costs(self.graph.dist, pa, pb, ca, cb)
 
     def plan(self, start: ArrayLike, goal: ArrayLike) -> Plan:
         s = np.asarray(start, dtype=np.float64)
@@ -136,6 +128,37 @@ class Planner:
         return Plan(seq, waypoints, float(total[r, c]))
 
 
-def _starts(groups: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Index of the first element of each run of equal values in a sorted array (for reduceat)."""
-    return np.flatnonzero(np.r_[True, groups[1:] != groups[:-1]])
+def _padded_anchors(costs: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
+    """Per row, the columns of the finite entries (padded with column 0 at cost inf) and their costs."""
+    rows, cols = np.nonzero(np.isfinite(costs))  # row-major: each row's anchors in column order
+    counts = np.bincount(rows, minlength=costs.shape[0])
+    k = max(int(counts.max(initial=0)), 1)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    slot = np.arange(rows.size) - starts[rows]
+    idx = np.zeros((costs.shape[0], k), dtype=np.int64)
+    picked = np.full((costs.shape[0], k), np.inf)
+    idx[rows, slot] = cols
+    picked[rows, slot] = costs[rows, cols]
+    return idx, picked
+
+
+def dhat_from_anchor_costs(dist: FloatArray, pa: FloatArray, pb: FloatArray, ca: FloatArray,
+                           cb: FloatArray) -> FloatArray:
+    """D-hat (len(A), len(B)) from the graph's all-pairs distances and the points' anchor costs.
+
+    min over anchors i of a and j of b of ca[a, i] + dist[i, j] + cb[b, j], or ||a - b|| where a and
+    b share an ellipsoid.  A point joins only a few ellipsoids, so the minima run over anchor slots
+    (work (A, K, n) + (A, B, K)), not over all n ellipsoids.
+    """
+    ia, wa = _padded_anchors(ca)
+    ib, wb = _padded_anchors(cb)
+    via_a = wa[:, 0:1] + dist[ia[:, 0]]  # (A, n): a -> each ellipsoid j
+    for k in range(1, ia.shape[1]):
+        np.minimum(via_a, wa[:, k:k + 1] + dist[ia[:, k]], out=via_a)
+    out = via_a[:, ib[:, 0]] + wb[None, :, 0]  # (A, B)
+    for k in range(1, ib.shape[1]):
+        np.minimum(out, via_a[:, ib[:, k]] + wb[None, :, k], out=out)
+    shared = (np.isfinite(ca)[:, ib] & np.isfinite(wb)[None, :, :]).any(axis=2)
+    ai, bi = np.nonzero(shared)
+    out[ai, bi] = np.linalg.norm(pa[ai] - pb[bi], axis=-1)
+    return out
