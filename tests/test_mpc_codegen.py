@@ -44,3 +44,63 @@ def test_another_cpu_gets_its_own_library(cache, monkeypatch) -> None:  # type: 
 
 def test_cpu_signature_is_stable_and_not_empty() -> None:
     assert codegen.cpu_signature() == codegen.cpu_signature() != ""
+
+
+# ---------------------------------------------------------------------- the whole FATROP solver in C
+@pytest.fixture(scope="module")
+def fatrop_source() -> tuple[str, str]:
+    """casadi's generated C of the MPC's FATROP solver (generation only, no compile: ~1 s)."""
+    import os
+    import tempfile
+
+    from tracker_mpc.nlp import MpcConfig, MpcNlp
+
+    nlp = MpcNlp(MpcConfig(codegen=False))
+    plugin, opts = nlp._solver_options()
+    solver = ca.nlpsol("mpc_test_solver", plugin, nlp._nlp, opts)
+    with tempfile.TemporaryDirectory() as tmp:
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            solver.generate("mpc_test_solver.c", {"with_header": False})
+        finally:
+            os.chdir(cwd)
+        with open(os.path.join(tmp, "mpc_test_solver.c")) as fh:
+            return fh.read(), solver.name()
+
+
+def test_patch_sets_options_before_every_solve(fatrop_source) -> None:  # type: ignore[no-untyped-def]
+    source, prefix = fatrop_source
+    assert "int new_solver = (d->solver == 0);" in source  # what casadi 3.8 generates (the bug patched)
+    patched = codegen.patch_fatrop_source(source, prefix)
+    assert "new_solver" not in patched
+    assert f"casadi_fatrop_presolve(d);\n    {prefix}_apply_options(d->solver, mem);" in patched
+    for entry in ("_set_options(int mem", "_run(int mem", "_reset(int mem"):
+        assert f"CASADI_SYMBOL_EXPORT int {prefix}{entry}" in patched or f"CASADI_SYMBOL_EXPORT void {prefix}{entry}" in patched
+    assert "memset(w, 0, n_w * sizeof(casadi_real));" in patched  # a solve starts from zeroed work vectors
+
+
+def test_patch_refuses_an_unknown_driver(fatrop_source, cache, monkeypatch, caplog) -> None:  # type: ignore[no-untyped-def]
+    source, prefix = fatrop_source
+    with pytest.raises(codegen.SolverPatchError, match="expected option block"):
+        codegen.patch_fatrop_source(source.replace("int new_solver = (d->solver == 0);", ""), prefix)
+    extra = source.replace('"tol", ', '"bound_push", ')
+    with pytest.raises(codegen.SolverPatchError, match="unexpected FATROP options"):
+        codegen.patch_fatrop_source(extra, prefix)
+
+    def refuse(src: str, pre: str) -> str:
+        raise codegen.SolverPatchError("a driver from another casadi")
+
+    monkeypatch.setattr(codegen, "patch_fatrop_source", refuse)
+
+    class Fake:  # generates nothing the compiler would see: the patch refuses first
+        def name(self) -> str:
+            return "fake_solver"
+
+        def generate(self, path: str, _opts: dict) -> None:
+            with open(path, "w") as fh:
+                fh.write("int x;\n")
+
+    assert codegen.compiled_fatrop_solver(Fake(), "fake") is None  # type: ignore[arg-type]
+    assert "another casadi" in caplog.text
+    assert not list(cache.glob("*.so"))

@@ -173,3 +173,26 @@ def test_compiled_functions_give_the_same_solution(fatrop: MpcNlp, tmp_path, mon
     np.testing.assert_allclose(a.states, b.states, atol=1e-9)
     again = MpcNlp(MpcConfig(codegen=True))  # from the cache this time
     assert again.compiled and len(list(tmp_path.glob("*.so"))) == 1
+
+
+@pytest.mark.slow
+def test_compiled_fatrop_solver_matches_casadi_and_forgets_history(fatrop: MpcNlp) -> None:
+    """The ctypes FATROP solver (the default with codegen) gives casadi's fresh-instance solution with the
+    same iteration count, honours the options after the active rows change (casadi's own instance falls
+    back to FATROP's defaults then), and a solve does not depend on the solves before it."""
+    compiled = MpcNlp(MpcConfig(codegen=True))  # the user cache: compiled once (~1 min), then loaded
+    if compiled._direct is None:
+        pytest.skip("no C compiler or no FATROP headers: the casadi solver is used")
+    problems = [(params([-4.0, 0.0, 0.3, 0.0, 0.0], BIG), [-4.0, 0.0, 0.3, 0.0, 0.0]),
+                (params([-1.0, 0.0, 0.0, 1.0, 0.0], BIG, SMALL, he=12), [-1.0, 0.0, 0.0, 1.0, 0.0]),
+                (params([0.5, 0.2, 1.0, 0.5, 0.2], SMALL, goal=(1.5, 0.5)), [0.5, 0.2, 1.0, 0.5, 0.2])]
+    first = [compiled.solve(prm, rest_guess(compiled, x0)) for prm, x0 in problems]
+    for (prm, x0), got in zip(problems, first):
+        fresh = MpcNlp(MpcConfig(codegen=False))  # a new casadi instance: its first solve has the options
+        want = fresh.solve(prm, rest_guess(fresh, x0))
+        assert got.success and got.iterations == want.iterations
+        np.testing.assert_allclose(got.states, want.states, atol=1e-9)
+    again = [compiled.solve(prm, rest_guess(compiled, x0)) for prm, x0 in reversed(problems)][::-1]
+    for a, b in zip(first, again):
+        assert a.iterations == b.iterations
+        np.testing.assert_array_equal(a.states, b.states)

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -204,14 +205,17 @@ class TrackerController:
             if setup.mode != "hold" and (self._applied is None or (is_stationary(guess.states) and not at_aim)):
                 start = self._pursuit_guess(x, setup.aims)
             prm, h_t, h_e, kept = self._parameters(x, setup, start, True)
-            candidates = [(prm, h_t, h_e)]
+            # Retries, built only when needed (most ticks solve at the first try).
+            candidates: list[Callable[[], tuple[NlpParameters, int, int, bool]]] = [
+                partial(tuple, (prm, h_t, h_e, kept))]  # type: ignore[list-item]
             if kept:  # if holding the switch time fails, try the switch knot recomputed from positions
-                candidates.append(self._parameters(x, setup, start, False)[:3])
+                candidates.append(partial(self._parameters, x, setup, start, False))
             if setup.ellipsoids[0] != setup.ellipsoids[1] and h_e <= self.n:
                 # Last, keep the whole horizon in M_1 (feasible from inside it): a guess that sweeps through a
                 # small M_2 too fast to stop in it gives an h_e no plan can meet (knots h_e..N all in M_2).
-                candidates.append(self._parameters(x, setup, start, False, stay_in_first=True)[:3])
-            for prm, h_t, h_e in candidates:
+                candidates.append(partial(self._parameters, x, setup, start, False, stay_in_first=True))
+            for make in candidates:
+                prm, h_t, h_e, _ = make()
                 sol, why = self._solve(prm, start)
                 attempts += 1
                 if sol is not None:

@@ -21,8 +21,9 @@ from ellipsoid_map.mpc_levels import KNOT_LEVEL_OFFSET, MPC_LEVEL_MAX
 from ellipsoid_map.unicycle import CONTROL_DIM, STATE_DIM, UnicycleLimits
 from monitoring_common.ros_params import VIEW_DISTANCE_M
 
-from .codegen import compiled_library
+from .codegen import compiled_fatrop_solver, compiled_library
 from .collocation import CollocationScheme
+from .fatrop_c import CompiledFatrop
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -121,6 +122,7 @@ class MpcNlp:
         self.n_var = self.n * self.stage_width + STATE_DIM
         self.compiled = False
         self._spare: ca.Function | None = None
+        self._direct: CompiledFatrop | None = None  # the whole FATROP solver in C, called through ctypes
         self._build()
         self.replenish()
 
@@ -208,7 +210,6 @@ class MpcNlp:
         self._ell_index = rows[:, 1:3].astype(int)
         self._ell_is_end = rows[:, 3].astype(bool)
         self._ell_time = rows[:, 4]
-        self._solver = self._make_solver()
 
         lim = cfg.limits
         lbx, ubx = np.full(self.n_var, -INF), np.full(self.n_var, INF)
@@ -223,6 +224,7 @@ class MpcNlp:
         self._lbx, self._ubx = lbx, ubx
         self._lbg = np.zeros(self.n_g)
         self._lbg[self._ell_rows] = -INF
+        self._solver = self._make_solver()
 
     def stage_structure(self) -> dict:
         """FATROP's manual OCP structure: N stages, state/control/path-constraint counts per stage."""
@@ -250,12 +252,35 @@ class MpcNlp:
 
     def _make_solver(self) -> ca.Function:
         plugin, opts = self._solver_options()
-        solver = ca.nlpsol(f"mpc_{plugin}", plugin, self._nlp, opts)
+        if self.config.codegen and plugin == "fatrop" and self._direct is None:
+            name = f"mpc_fatrop_{self.config.collocation}_solver"  # also the C prefix of the compiled solver
+            solver = ca.nlpsol(name, plugin, self._nlp, {**opts, "calc_lam_p": False})
+            self._direct = self._compiled_fatrop(solver)
+            if self._direct is not None:
+                self.compiled = True
+                return solver  # kept for its metadata only: solve() goes through self._direct
+        else:
+            solver = ca.nlpsol(f"mpc_{plugin}", plugin, self._nlp, opts)
         self._library = None
         if self.config.codegen:
             self._library = compiled_library(solver, f"mpc_{plugin}_{self.config.collocation}")
         self.compiled = self._library is not None
         return self._load_compiled() if self.compiled else solver
+
+    def _compiled_fatrop(self, solver: ca.Function) -> CompiledFatrop | None:
+        """The whole FATROP ``solver`` compiled to C (None: not available, casadi's nlpsol is used)."""
+        library = compiled_fatrop_solver(solver, solver.name())
+        if library is None:
+            return None
+        cfg = self.config
+        try:
+            direct = CompiledFatrop(library, solver.name(), self.n_var, self.n_param, self.n_g, cfg.tol,
+                                    cfg.mu_init, cfg.max_iter)
+        except (OSError, AttributeError, RuntimeError) as exc:
+            log.warning("cannot load the compiled FATROP solver %s (%s); using casadi's", library, exc)
+            return None
+        direct.lbx[:], direct.ubx[:], direct.lbg[:] = self._lbx, self._ubx, self._lbg
+        return direct
 
     def _load_compiled(self) -> ca.Function:
         plugin, opts = self._solver_options()
@@ -269,14 +294,18 @@ class MpcNlp:
         """Switch to a solver with fresh memory.  FATROP keeps state between solves (its inertia-correction
         regularisation among it): after a hard solve the next ones start badly regularised and can take
         hundreds of iterations; a new instance starts clean.  The spare instance made by `replenish` makes
-        the switch free; without one a new instance is built now (a few ms compiled, ~0.3 s uncompiled)."""
+        the switch free; without one a new instance is built now (a few ms compiled, ~0.3 s uncompiled).
+        The ctypes solver drops its FATROP solver instead (a fresh one costs ~0.5 ms in the next solve)."""
+        if self._direct is not None:
+            self._direct.reset()
+            return
         self._solver = self._spare if self._spare is not None else self._new_instance()
         self._spare = None
 
     def replenish(self) -> None:
         """Build the spare FATROP instance if it was used up; call it off the critical path (after a command
         went out).  A no-op for IPOPT and when the spare is still there."""
-        if self.config.solver == "fatrop" and self._spare is None:
+        if self.config.solver == "fatrop" and self._spare is None and self._direct is None:
             self._spare = self._new_instance()
 
     # ------------------------------------------------------------------ per solve
@@ -339,6 +368,8 @@ class MpcNlp:
         """One solve from the primal ``guess`` (flattened, see `flatten`)."""
         p = self.pack(prm)
         ubg = self.ubg(prm)
+        if self._direct is not None:
+            return self._solve_direct(p, ubg, guess)
         t0, c0 = time.perf_counter(), time.thread_time()
         res = self._solver(x0=guess, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=ubg)
         elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0
@@ -367,3 +398,24 @@ class MpcNlp:
             objective=float(res["f"]),
             max_violation=viol if np.isfinite(viol) else INF,
         )
+
+    def _solve_direct(self, p: FloatArray, ubg: FloatArray, guess: FloatArray) -> NlpSolution:
+        """`solve` through the ctypes solver (same result fields)."""
+        d = self._direct
+        assert d is not None
+        d.x0[:], d.p[:], d.ubg[:] = guess, p, ubg
+        t0, c0 = time.perf_counter(), time.thread_time()
+        r = d.solve()
+        elapsed, cpu = time.perf_counter() - t0, time.thread_time() - c0
+        w, gval = r.x.copy(), r.g
+        viol = max(
+            float(np.max(np.maximum(self._lbg - gval, gval - ubg), initial=0.0)),
+            float(np.max(np.maximum(self._lbx - w, w - self._ubx), initial=0.0)),
+        )
+        states, controls, helpers = self.unflatten(w)
+        success = r.success and bool(np.all(np.isfinite(w)))
+        if not success or r.iterations > RENEW_AFTER_ITERATIONS:
+            d.reset()
+        return NlpSolution(success=success, status=str(r.return_status), iterations=r.iterations,
+                           solve_time_s=elapsed, cpu_time_s=cpu, states=states, controls=controls, helpers=helpers,
+                           objective=r.f, max_violation=viol if np.isfinite(viol) else INF)
