@@ -47,6 +47,11 @@ FALLBACK_CAUSES = (
 )
 
 
+def _close(a: FloatArray, b: FloatArray) -> bool:
+    """np.allclose(a, b) for finite arrays, without its overhead (called every tick)."""
+    return bool(np.all(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)))
+
+
 @dataclass(frozen=True)
 class TargetObservation:
     """What the tracker knows about one assigned target at this tick."""
@@ -322,7 +327,7 @@ class TrackerController:
                                            self.config.mpc.level_max, self.config.route_switch_margin_m)
         routes = [chosen] + ([alternative] if alternative is not None else [])
         pos = np.asarray(target.position, dtype=np.float64)
-        detour = not (np.allclose(goal, pos + self._cone_offsets(target.eta_rad)[0]) or np.allclose(goal, pos))
+        detour = not (_close(goal, pos + self._cone_offsets(target.eta_rad)[0]) or _close(goal, pos))
         return [self._route_setup(r, target, second, detour) for r in routes]
 
     def _route_goal(self, tracker_xy: FloatArray, target: TargetObservation) -> FloatArray:

@@ -84,7 +84,7 @@ class CompiledFatrop:
         """Solve from the current contents of x0, p, lbx, ubx, lbg, ubg (fill them in place)."""
         with _LOCK:
             self._run(*self._call)
-        it, ok, status = (int(v) for v in self._stats)
+        it, ok, status = self._stats.tolist()
         return FatropResult(self._x, float(self._f[0]), self._g, it, bool(ok), status)
 
     def reset(self) -> None:

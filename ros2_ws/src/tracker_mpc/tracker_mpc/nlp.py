@@ -210,6 +210,11 @@ class MpcNlp:
         self._ell_index = rows[:, 1:3].astype(int)
         self._ell_is_end = rows[:, 3].astype(bool)
         self._ell_time = rows[:, 4]
+        # Knots get a slightly tighter bound than the inner points: a tracker at rest on the boundary would
+        # otherwise have two identical active rows per interval (degenerate, slow interior-point solves).
+        self._ell_lmax = np.where(self._ell_is_end, cfg.level_max - KNOT_LEVEL_OFFSET, cfg.level_max)
+        u = np.clip(self._ell_time / max(cfg.recovery_knots, 1), 0.0, 1.0)
+        self._ell_smooth = u * u * (3.0 - 2.0 * u)  # flat start: a resting tracker leaves the edge quadratically
 
         lim = cfg.limits
         lbx, ubx = np.full(self.n_var, -INF), np.full(self.n_var, INF)
@@ -343,13 +348,9 @@ class MpcNlp:
         knot_on = np.asarray(prm.knot_active, dtype=bool)[i, k]
         inner_on = np.asarray(prm.inner_active, dtype=bool)[i, k]
         on = np.where(self._ell_is_end, knot_on, inner_on)
-        # Knots get a slightly tighter bound than the inner points: a tracker at rest on the boundary would
-        # otherwise have two identical active rows per interval (degenerate, slow interior-point solves).
-        lmax = np.where(self._ell_is_end, self.config.level_max - KNOT_LEVEL_OFFSET, self.config.level_max)
+        lmax, smooth = self._ell_lmax, self._ell_smooth
         level0 = np.asarray(prm.start_levels, dtype=np.float64)[i]
         start = np.where(level0 > lmax, level0 + FUNNEL_ALLOWANCE, lmax)
-        u = np.clip(self._ell_time / max(self.config.recovery_knots, 1), 0.0, 1.0)
-        smooth = u * u * (3.0 - 2.0 * u)  # starts flat: a tracker at rest can only leave the edge quadratically
         ub[self._ell_rows] = np.where(on, start - (start - lmax) * smooth, INF)
         return ub
 

@@ -37,7 +37,7 @@ PARAMS: tuple[Param, ...] = (
     Param("solver", "fatrop", "NLP solver (ipopt = the paper's configuration).", choices=SOLVERS),
     Param("collocation", "hermite_simpson_explicit", "Third-order collocation transcription.",
           choices=SCHEMES),
-    Param("codegen", True, "Compile the NLP functions to C once (cached on disk) for fast solves."),
+    Param("codegen", True, "Compile the NLP functions (with FATROP the whole solver) to C once (cached on disk)."),
     Param("horizon_steps", 40, "MPC horizon N in ticks (0.125 s each): 40 = 5 s as in the paper.", min=2),
     Param("tol", 1e-4, "FATROP convergence tolerance (IPOPT keeps its defaults).", min=0.0, min_open=True),
     Param("max_iter", 100, "Solver iteration cap; reaching it is a 'max_iter' fallback.", min=1),

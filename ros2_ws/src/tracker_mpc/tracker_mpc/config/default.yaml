@@ -10,7 +10,7 @@
     solver: fatrop
     # Third-order collocation transcription. [hermite_simpson | hermite_simpson_explicit | radau3 | legendre3]
     collocation: hermite_simpson_explicit
-    # Compile the NLP functions to C once (cached on disk) for fast solves.
+    # Compile the NLP functions (with FATROP the whole solver) to C once (cached on disk).
     codegen: true
     # MPC horizon N in ticks (0.125 s each): 40 = 5 s as in the paper. [>= 2]
     horizon_steps: 40
