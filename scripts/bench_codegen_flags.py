@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""MPC solve CPU time with the NLP functions built portably (-O2) vs for this CPU (-march=native).
+"""MPC solve CPU time with the compiled solver built portably (-O2) vs for this CPU (-march=native).
 
   python scripts/bench_codegen_flags.py [--map jagged] [--runs 8] [--seed 1] [--max-ticks 400]
 
 The same closed-loop runs (tracker_mpc.closed_loop, start/goal pairs from the seed) with the
-default FATROP controller, once per flag set, in one process; prints CPU ms per solve and the
-ratio.  Both libraries are compiled on first use and cached (the cache key includes the flags).
+default FATROP controller (the whole solver compiled, tracker_mpc.codegen.compiled_fatrop_solver), once
+per flag set, in one process; prints CPU ms per solve and the ratio.  Both libraries are compiled on
+first use and cached (the cache key includes the flags).
 """
 
 from __future__ import annotations

@@ -42,6 +42,8 @@ from tracker_mpc.nlp import MpcConfig
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "docs" / "benchmarks" / "tracker_mpc.md"
 
+PREVIOUS = "previous-default"
+BARS = {"median_ms": 2.0, "p99_ms": 8.0, "speedup": 8.0, "time_to_goal": 0.05}  # issue 14 section 2
 CONFIGS: dict[str, tuple[str, MpcConfig]] = {
     "ipopt-paper": (
         "IPOPT with its default options (the paper's solver), Hermite-Simpson collocation with the "
@@ -50,8 +52,14 @@ CONFIGS: dict[str, tuple[str, MpcConfig]] = {
     ),
     "default": (
         "FATROP (structure-exploiting interior point), the same collocation equations solved in closed form "
-        "(hermite_simpson_explicit), NLP functions compiled to C",
+        "(hermite_simpson_explicit), the whole solver compiled to C and called through ctypes "
+        "(tracker_mpc.fatrop_c)",
         MpcConfig(),
+    ),
+    PREVIOUS: (
+        "the default before the compiled solver: the same NLP and FATROP through casadi's nlpsol on the NLP "
+        "functions compiled to C (its options hold only until the active rows change, docs/tracker_mpc.md#solvers)",
+        MpcConfig(compiled_solver=False),
     ),
 }
 EXTRA_CONFIGS: dict[str, tuple[str, MpcConfig]] = {
@@ -198,38 +206,62 @@ def report(results: dict, configs: dict, args: argparse.Namespace, command: str,
     lines += ["", "## Against the MPC bars", ""]
     all_default = [r for pc in results.values() for r in pc["default"]]
     all_paper = [r for pc in results.values() for r in pc["ipopt-paper"]]
-    d, p = summarize(all_default), summarize(all_paper)
+    all_prev = [r for pc in results.values() for r in pc[PREVIOUS]]
+    d, p, q = summarize(all_default), summarize(all_paper), summarize(all_prev)
     speed_median = p["median"] / d["median"]
     speed_p99 = p["p99"] / d["p99"]
     both = [(a, b) for a, b in zip(all_paper, all_default) if a.visit_tick is not None and b.visit_tick is not None]
     ttg_paper = sum(a.visit_tick for a, _ in both) * 0.125
     ttg_default = sum(b.visit_tick for _, b in both) * 0.125
     per_run = [100.0 * (b.visit_tick - a.visit_tick) / a.visit_tick for a, b in both]
-    safe_default = d["max_level"] <= 1.0 and d["bound_violations"] == 0 and d["obstacle_hits"] == 0
-    safe_paper = p["max_level"] <= 1.0 and p["bound_violations"] == 0 and p["obstacle_hits"] == 0
+    prev_pairs = list(zip(all_prev, all_default))
+    prev_both = [(a, b) for a, b in prev_pairs if a.visit_tick is not None and b.visit_tick is not None]
+    per_run_prev = [100.0 * (b.visit_tick - a.visit_tick) / a.visit_tick for a, b in prev_both]
+    within = sum(abs(x) <= 100.0 * BARS["time_to_goal"] for x in per_run_prev)
+    same_goals = all((a.visit_tick is None) == (b.visit_tick is None) for a, b in prev_pairs)
+
+    def safe(s: dict) -> bool:
+        return s["max_level"] <= 1.0 and s["bound_violations"] == 0 and s["obstacle_hits"] == 0
 
     def mark(ok: bool) -> str:
         return "met" if ok else "NOT met"
 
     lines += [
-        "Both maps pooled:",
+        "Both maps pooled (bars of issue 14 section 2):",
         "",
-        f"- default median solve {d['median']:.2f} ms (bar < 6 ms): {mark(d['median'] < 6.0)}",
-        f"- default p99 solve {d['p99']:.2f} ms (bar < 25 ms): {mark(d['p99'] < 25.0)} "
-        f"(CPU time: median {d['cpu_median']:.2f} ms, p99 {d['cpu_p99']:.2f} ms)",
+        f"- default median solve {d['median']:.2f} ms (bar <= {BARS['median_ms']:g} ms): "
+        f"{mark(d['median'] <= BARS['median_ms'])}; previous default {q['median']:.2f} ms",
+        f"- default p99 solve {d['p99']:.2f} ms (bar <= {BARS['p99_ms']:g} ms): {mark(d['p99'] <= BARS['p99_ms'])} "
+        f"(CPU time: median {d['cpu_median']:.2f} ms, p99 {d['cpu_p99']:.2f} ms); previous default {q['p99']:.2f} ms",
         f"- speed-up over the paper's IPOPT configuration: {speed_median:.1f}x at the median, {speed_p99:.1f}x at "
-        f"the p99 (bar >= 3x): {mark(speed_median >= 3.0)}",
+        f"the p99 (bar >= {BARS['speedup']:g}x at the median): {mark(speed_median >= BARS['speedup'])}; "
+        f"previous default {p['median'] / q['median']:.1f}x, {p['p99'] / q['p99']:.1f}x",
         f"- constraint satisfaction: default worst level {d['max_level']:.4f}, {d['bound_violations']} bound "
-        f"violations, {d['obstacle_hits']} obstacle hits; IPOPT {p['max_level']:.4f}, {p['bound_violations']}, "
-        f"{p['obstacle_hits']} (bar: the same): {mark(safe_default and safe_paper)}",
-        f"- goals reached: default {d['reached']}/{d['runs']}, IPOPT {p['reached']}/{p['runs']}",
-        f"- time to goal over the {len(both)} runs both finished: IPOPT {ttg_paper:.1f} s, default "
+        f"violations, {d['obstacle_hits']} obstacle hits; previous default {q['max_level']:.4f}, "
+        f"{q['bound_violations']}, {q['obstacle_hits']}; IPOPT {p['max_level']:.4f}, {p['bound_violations']}, "
+        f"{p['obstacle_hits']} (bar: 0 violations, 0 hits): {mark(safe(d) and safe(q) and safe(p))}",
+        f"- goals reached: default {d['reached']}/{d['runs']}, previous default {q['reached']}/{q['runs']}, IPOPT "
+        f"{p['reached']}/{p['runs']} (bar: the same runs as the previous default): {mark(same_goals)}",
+        f"- time to goal against the previous default, per run: {min(per_run_prev, default=0):+.1f} % to "
+        f"{max(per_run_prev, default=0):+.1f} %, {within} of {len(prev_both)} runs within "
+        f"{100 * BARS['time_to_goal']:g} % (bar: all): {mark(within == len(prev_both) and same_goals)}; "
+        f"{sum(a.visit_tick == b.visit_tick for a, b in prev_both)} at exactly the same tick",
+        f"- time to goal against IPOPT over the {len(both)} runs both finished: IPOPT {ttg_paper:.1f} s, default "
         f"{ttg_default:.1f} s ({100.0 * (ttg_default - ttg_paper) / max(ttg_paper, 1e-9):+.1f} %; per run "
-        f"{min(per_run, default=0):+.1f} % to {max(per_run, default=0):+.1f} %) (bar: within 5 %): "
-        f"{mark(abs(ttg_default - ttg_paper) <= 0.05 * ttg_paper and d['reached'] >= p['reached'])}",
-        f"- runs reaching the goal at exactly the same tick with both: {sum(a.visit_tick == b.visit_tick for a, b in both)}"
-        f" of {len(both)} (the two solvers converge to the same optimum; a run differs when, at a route or "
-        "switching decision, they land in different local optima)",
+        f"{min(per_run, default=0):+.1f} % to {max(per_run, default=0):+.1f} %); "
+        f"{sum(a.visit_tick == b.visit_tick for a, b in both)} of {len(both)} at exactly the same tick (a run "
+        "differs when, at a route or switching decision, the solvers land in different local optima)",
+        "",
+        "Per map (default; speed-up = IPOPT / default at the median and at the p99):",
+        "",
+    ]
+    for map_name, per_config in results.items():
+        dm, pm, qm = (summarize(per_config[n]) for n in ("default", "ipopt-paper", PREVIOUS))
+        lines.append(f"- {map_name}: median {dm['median']:.2f} ms, p99 {dm['p99']:.2f} ms, "
+                     f"{pm['median'] / dm['median']:.1f}x / {pm['p99'] / dm['p99']:.1f}x; previous default "
+                     f"{qm['median']:.2f} / {qm['p99']:.2f} ms, {pm['median'] / qm['median']:.1f}x / "
+                     f"{pm['p99'] / qm['p99']:.1f}x")
+    lines += [
         "",
         "Per run (ticks to the viewing cone; '-' = not reached within the tick budget):",
         "",

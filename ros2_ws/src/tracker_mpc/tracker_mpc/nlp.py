@@ -65,6 +65,7 @@ class MpcConfig:
     max_solve_time_s: float = 0.0  # wall-clock cap (0 = off: lockstep runs stay deterministic)
     ipopt_paper_defaults: bool = True
     codegen: bool = True  # compile the NLP functions to C (cached on disk, see `codegen`)
+    compiled_solver: bool = True  # with FATROP and codegen: the whole solver in C via ctypes (False: casadi's nlpsol)
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -257,7 +258,7 @@ class MpcNlp:
 
     def _make_solver(self) -> ca.Function:
         plugin, opts = self._solver_options()
-        if self.config.codegen and plugin == "fatrop" and self._direct is None:
+        if self.config.codegen and self.config.compiled_solver and plugin == "fatrop" and self._direct is None:
             name = f"mpc_fatrop_{self.config.collocation}_solver"  # also the C prefix of the compiled solver
             solver = ca.nlpsol(name, plugin, self._nlp, {**opts, "calc_lam_p": False})
             self._direct = self._compiled_fatrop(solver)
