@@ -168,7 +168,8 @@ def test_compiled_functions_give_the_same_solution(fatrop: MpcNlp, tmp_path, mon
     assert compiled.compiled and list(tmp_path.glob("*.so"))
     x0 = [-4.0, 0.0, 0.3, 0.0, 0.0]
     prm = params(x0, BIG)
-    a, b = fatrop.solve(prm, rest_guess(fatrop, x0)), compiled.solve(prm, rest_guess(compiled, x0))
+    fresh = MpcNlp(MpcConfig(codegen=False))  # a new casadi instance: the module's has solved before (options)
+    a, b = fresh.solve(prm, rest_guess(fresh, x0)), compiled.solve(prm, rest_guess(compiled, x0))
     assert a.iterations == b.iterations
     np.testing.assert_allclose(a.states, b.states, atol=1e-9)
     again = MpcNlp(MpcConfig(codegen=True))  # from the cache this time
