@@ -290,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.runs < 1 or args.max_ticks < 1:
         raise ConfigError(f"--runs and --max-ticks must be >= 1 (got {args.runs}, {args.max_ticks})")
-    command = "python scripts/bench_mpc.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = " ".join(["python scripts/bench_mpc.py", *(sys.argv[1:] if argv is None else argv)])
     configs = dict(CONFIGS)
     if args.extra:
         configs.update(EXTRA_CONFIGS)
