@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,6 +45,11 @@ FALLBACK_CAUSES = (
     "solver_exception",  # the solver raised
     "unreachable_target",  # the planner found no route to the target
 )
+
+
+def _close(a: FloatArray, b: FloatArray) -> bool:
+    """np.allclose(a, b) for finite arrays, without its overhead (called every tick)."""
+    return bool(np.all(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)))
 
 
 @dataclass(frozen=True)
@@ -204,14 +210,17 @@ class TrackerController:
             if setup.mode != "hold" and (self._applied is None or (is_stationary(guess.states) and not at_aim)):
                 start = self._pursuit_guess(x, setup.aims)
             prm, h_t, h_e, kept = self._parameters(x, setup, start, True)
-            candidates = [(prm, h_t, h_e)]
+            # Retries, built only when needed (most ticks solve at the first try).
+            candidates: list[Callable[[], tuple[NlpParameters, int, int, bool]]] = [
+                partial(tuple, (prm, h_t, h_e, kept))]  # type: ignore[list-item]
             if kept:  # if holding the switch time fails, try the switch knot recomputed from positions
-                candidates.append(self._parameters(x, setup, start, False)[:3])
+                candidates.append(partial(self._parameters, x, setup, start, False))
             if setup.ellipsoids[0] != setup.ellipsoids[1] and h_e <= self.n:
                 # Last, keep the whole horizon in M_1 (feasible from inside it): a guess that sweeps through a
                 # small M_2 too fast to stop in it gives an h_e no plan can meet (knots h_e..N all in M_2).
-                candidates.append(self._parameters(x, setup, start, False, stay_in_first=True)[:3])
-            for prm, h_t, h_e in candidates:
+                candidates.append(partial(self._parameters, x, setup, start, False, stay_in_first=True))
+            for make in candidates:
+                prm, h_t, h_e, _ = make()
                 sol, why = self._solve(prm, start)
                 attempts += 1
                 if sol is not None:
@@ -318,7 +327,7 @@ class TrackerController:
                                            self.config.mpc.level_max, self.config.route_switch_margin_m)
         routes = [chosen] + ([alternative] if alternative is not None else [])
         pos = np.asarray(target.position, dtype=np.float64)
-        detour = not (np.allclose(goal, pos + self._cone_offsets(target.eta_rad)[0]) or np.allclose(goal, pos))
+        detour = not (_close(goal, pos + self._cone_offsets(target.eta_rad)[0]) or _close(goal, pos))
         return [self._route_setup(r, target, second, detour) for r in routes]
 
     def _route_goal(self, tracker_xy: FloatArray, target: TargetObservation) -> FloatArray:
