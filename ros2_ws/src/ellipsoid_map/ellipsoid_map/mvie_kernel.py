@@ -46,14 +46,22 @@ def _unpack(x: np.ndarray, dim: int, pairs: np.ndarray) -> tuple[np.ndarray, np.
 def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray) -> float:
     """phi_t(x), or +inf when x is not strictly feasible."""
     dim = a.shape[1]
-    c, d = _unpack(x, dim, pairs)
+    n_c = pairs.shape[0]
+    c, _ = _unpack(x, dim, pairs)
     evals = np.linalg.eigvalsh(c)
     if evals.min() <= 0.0:
         return np.inf
     total = -t * np.sum(np.log(evals))
     for i in range(a.shape[0]):
-        u = c @ a[i]
-        s = b[i] - a[i] @ d - np.sqrt(u @ u)
+        nn = 0.0
+        ad = 0.0
+        for p in range(dim):
+            up = 0.0
+            for q in range(dim):
+                up += c[p, q] * a[i, q]
+            nn += up * up
+            ad += a[i, p] * x[n_c + p]
+        s = b[i] - ad - np.sqrt(nn)
         if s <= 0.0:
             return np.inf
         total -= np.log(s)
@@ -61,8 +69,42 @@ def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs:
 
 
 @njit(cache=True)
+def _bt(ai: np.ndarray, v: np.ndarray, pairs: np.ndarray, out: np.ndarray) -> None:
+    """out = B_i^T v with B_i = [E_k a_i]_k (no matrix formed)."""
+    for k in range(pairs.shape[0]):
+        p, q = pairs[k, 0], pairs[k, 1]
+        out[k] = ai[q] * v[p] + ai[p] * v[q] if p != q else ai[p] * v[p]
+
+
+@njit(cache=True)
+def _gram(a: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """B_i^T B_i per constraint (constant over the solve): array (m, n_c, n_c)."""
+    m, dim = a.shape
+    n_c = pairs.shape[0]
+    out = np.zeros((m, n_c, n_c))
+    col = np.zeros((n_c, dim))
+    for i in range(m):
+        for k in range(n_c):
+            p, q = pairs[k, 0], pairs[k, 1]
+            for r in range(dim):
+                col[k, r] = 0.0
+            if p != q:
+                col[k, p] = a[i, q]
+                col[k, q] = a[i, p]
+            else:
+                col[k, p] = a[i, p]
+        for k in range(n_c):
+            for l in range(n_c):
+                acc = 0.0
+                for r in range(dim):
+                    acc += col[k, r] * col[l, r]
+                out[i, k, l] = acc
+    return out
+
+
+@njit(cache=True)
 def _newton_system(
-    x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray
+    x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray, gram: np.ndarray
 ) -> tuple[float, np.ndarray, np.ndarray]:
     dim = a.shape[1]
     n_c = pairs.shape[0]
@@ -89,24 +131,25 @@ def _newton_system(
                 val = c_inv[p, r] * c_inv[r, p]
             hess[k, l] += t * val
     ds = np.zeros(nv)
-    bmat = np.zeros((dim, n_c))
+    unit = np.zeros(dim)
+    bu = np.zeros(n_c)
     for i in range(a.shape[0]):
         ai = a[i]
-        u = c @ ai
-        n = np.sqrt(u @ u)
-        unit = u / n
-        s = b[i] - ai @ d - n
+        nn = 0.0
+        ad = 0.0
+        for p in range(dim):
+            up = 0.0
+            for q in range(dim):
+                up += c[p, q] * ai[q]
+            unit[p] = up
+            nn += up * up
+            ad += ai[p] * d[p]
+        n = np.sqrt(nn)
+        for p in range(dim):
+            unit[p] /= n
+        s = b[i] - ad - n
         phi -= np.log(s)
-        for k in range(n_c):
-            p, q = pairs[k, 0], pairs[k, 1]
-            for r in range(dim):
-                bmat[r, k] = 0.0
-            if p != q:
-                bmat[p, k] = ai[q]
-                bmat[q, k] = ai[p]
-            else:
-                bmat[p, k] = ai[p]
-        bu = bmat.T @ unit
+        _bt(ai, unit, pairs, bu)
         for k in range(n_c):
             ds[k] = -bu[k]
         for r in range(dim):
@@ -116,12 +159,11 @@ def _newton_system(
             grad[k] -= ds[k] * inv_s
             for l in range(nv):
                 hess[k, l] += ds[k] * ds[l] * inv_s * inv_s
-        proj = np.eye(dim) - np.outer(unit, unit)
-        hc = bmat.T @ proj @ bmat
+        # B^T (I - unit unit^T) B / (s n)
         scale = inv_s / n
         for k in range(n_c):
             for l in range(n_c):
-                hess[k, l] += hc[k, l] * scale
+                hess[k, l] += (gram[i, k, l] - bu[k] * bu[l]) * scale
     return phi, grad, hess
 
 
@@ -133,13 +175,26 @@ def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pai
     dc, dd = _unpack(step, dim, pairs)
     alpha = np.inf
     for i in range(a.shape[0]):
-        u = c @ a[i]
-        w = dc @ a[i]
-        beta = b[i] - a[i] @ d
-        gamma = a[i] @ dd
-        qa = gamma * gamma - w @ w
-        qb = -2.0 * (beta * gamma + u @ w)
-        qc = beta * beta - u @ u
+        uu = 0.0
+        ww = 0.0
+        uw = 0.0
+        ad = 0.0
+        gamma = 0.0
+        for p in range(dim):
+            up = 0.0
+            wp = 0.0
+            for q in range(dim):
+                up += c[p, q] * a[i, q]
+                wp += dc[p, q] * a[i, q]
+            uu += up * up
+            ww += wp * wp
+            uw += up * wp
+            ad += a[i, p] * d[p]
+            gamma += a[i, p] * dd[p]
+        beta = b[i] - ad
+        qa = gamma * gamma - ww
+        qb = -2.0 * (beta * gamma + uw)
+        qc = beta * beta - uu
         if gamma > 0.0:
             alpha = min(alpha, beta / gamma)
         if abs(qa) < 1e-300:
@@ -150,9 +205,12 @@ def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pai
         if disc < 0.0:
             continue
         sq = np.sqrt(disc)
-        for root in ((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)):
-            if root > 0.0:
-                alpha = min(alpha, root)
+        r1 = (-qb - sq) / (2.0 * qa)
+        r2 = (-qb + sq) / (2.0 * qa)
+        if r1 > 0.0:
+            alpha = min(alpha, r1)
+        if r2 > 0.0:
+            alpha = min(alpha, r2)
     evals, evecs = np.linalg.eigh(c)
     half_inv = evecs @ np.diag(evals**-0.5) @ evecs.T
     mu_min = np.linalg.eigvalsh(half_inv @ dc @ half_inv).min()
@@ -167,13 +225,14 @@ def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: floa
     dim = a.shape[1]
     m = a.shape[0]
     pairs = _basis_pairs(dim)
+    gram = _gram(a, pairs)
     x = x0.copy()
     t = 1.0
     for _outer in range(40):
         final = m / t < gap_tolerance
         threshold = 1e-9 if final else 1e-2  # coarse centring until the last stage
         for _step in range(80):
-            phi, grad, hess = _newton_system(x, a, b, t, pairs)
+            phi, grad, hess = _newton_system(x, a, b, t, pairs, gram)
             step = -np.linalg.solve(hess, grad)
             decrement = -(grad @ step)
             if decrement < threshold:
