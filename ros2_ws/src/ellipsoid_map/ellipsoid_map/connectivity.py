@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 from .decomposition import inflate_or_skip
 from .ellipsoid import Ellipsoid
 from .errors import DecompositionError
-from .graph import EllipsoidGraph, build_graph
+from .graph import EllipsoidGraph, PairMemo, build_graph
 from .iris import IrisOptions, ObstacleSet
 from .mpc_levels import MPC_EDGE_LEVEL
 from .obstacle_map import ObstacleMap
@@ -246,6 +246,7 @@ def connect(
     pair_a, pair_b = _neighbour_pairs(raster)
     free_cells = np.flatnonzero(raster.free)
     filled = False
+    memo: PairMemo = {}  # pair results across the rounds' graph builds (ells only grows until the end)
 
     def inflate(c: int, avoid: list[FloatArray] | None = None) -> Ellipsoid | None:
         """IRIS from cell ``c``: a bridging seed, or (``avoid``: extra convex pieces) a coverage seed."""
@@ -255,7 +256,7 @@ def connect(
         return ell if ell is not None and _thick(ell) else None
 
     for round_no in range(MAX_ROUNDS + 1):
-        graph = build_graph(ells, edge_level, warn=False)
+        graph = build_graph(ells, edge_level, warn=False, memo=memo)
         covers = [raster.cells_in(e, edge_level) for e in ells]
         region_of = _regions_of(raster, graph, covers)
         comp_of = np.empty(len(ells), dtype=np.int64)
@@ -306,7 +307,7 @@ def connect(
         )
     if len(keep) < len(ells):
         ells = [ells[j] for j in keep]
-        graph = build_graph(ells, edge_level, warn=False)
+        graph = build_graph(ells, edge_level, warn=False, memo=memo)
         covers = [covers[j] for j in keep]
         region_of = _regions_of(raster, graph, covers)
         loose = np.zeros(raster.labels.size, dtype=bool)

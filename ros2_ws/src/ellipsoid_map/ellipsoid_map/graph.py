@@ -54,6 +54,7 @@ class EllipsoidGraph:
     ellipsoids: list[Ellipsoid]
     edges: list[Edge]
     unusable_edges: int = 0  # touching pairs dropped because their overlap does not survive the MPC tightening
+    paths: tuple[FloatArray, NDArray[np.int32]] | None = field(default=None, repr=False)  # (dist, pred) if known
     dist: FloatArray = field(init=False)
     _pred: NDArray[np.int32] = field(init=False, repr=False)
     _edge_index: dict[tuple[int, int], Edge] = field(init=False, repr=False)
@@ -66,8 +67,12 @@ class EllipsoidGraph:
         for e in self.edges:
             self._neighbors[e.i].append(e.j)
             self._neighbors[e.j].append(e.i)
-        matrix = self.weight_matrix()
-        self.dist, self._pred = shortest_path(matrix, method="D", directed=False, return_predecessors=True)
+        if self.paths is None:
+            self.dist, self._pred = shortest_path(self.weight_matrix(), method="D", directed=False,
+                                                  return_predecessors=True)
+        else:  # computed by the caller on a graph with the same shortest paths (`build_graph`)
+            self.dist, self._pred = self.paths
+            self.paths = None
 
     @classmethod
     def from_edges(cls, ellipsoids: list[Ellipsoid], edges: list[Edge]) -> EllipsoidGraph:
@@ -78,14 +83,7 @@ class EllipsoidGraph:
         return len(self.ellipsoids)
 
     def weight_matrix(self) -> csr_matrix:
-        n = len(self.ellipsoids)
-        if not self.edges:
-            return csr_matrix((n, n))
-        rows = np.array([e.i for e in self.edges])
-        cols = np.array([e.j for e in self.edges])
-        # zero-length edges (coincident centres) would vanish from a sparse matrix
-        w = np.maximum(np.array([e.weight for e in self.edges]), 1e-12)
-        return csr_matrix((w, (rows, cols)), shape=(n, n))
+        return _weight_matrix(len(self.ellipsoids), self.edges)
 
     def neighbors(self, i: int) -> list[int]:
         return self._neighbors[i]
@@ -113,6 +111,17 @@ class EllipsoidGraph:
         return ConnectivityReport(self.components())
 
 
+def _weight_matrix(n: int, edges: list[Edge]) -> csr_matrix:
+    """Sparse upper-triangular weights of ``edges`` on n vertices."""
+    if not edges:
+        return csr_matrix((n, n))
+    rows = np.array([e.i for e in edges])
+    cols = np.array([e.j for e in edges])
+    # zero-length edges (coincident centres) would vanish from a sparse matrix
+    w = np.maximum(np.array([e.weight for e in edges]), 1e-12)
+    return csr_matrix((w, (rows, cols)), shape=(n, n))
+
+
 def candidate_pairs(ellipsoids: list[Ellipsoid]) -> list[tuple[int, int]]:
     """Pairs whose bounding balls overlap (a cheap necessary condition for intersection)."""
     if len(ellipsoids) < 2:
@@ -129,6 +138,17 @@ def tightened(ellipsoid: Ellipsoid, level: float) -> Ellipsoid:
     return Ellipsoid(ellipsoid.center, ellipsoid.shape / level)
 
 
+def _pair_status(
+    ellipsoids: list[Ellipsoid], pairs: list[tuple[int, int]], edge_level: float
+) -> tuple[list[bool], dict[tuple[int, int], FloatArray]]:
+    """Per pair: intersects at level 1; and the common point of the pairs that still intersect at ``edge_level``."""
+    touches = [h.intersects for h in intersect_many([(ellipsoids[i], ellipsoids[j]) for i, j in pairs])]
+    touching = [p for p, t in zip(pairs, touches) if t]
+    tight = intersect_many([(tightened(ellipsoids[i], edge_level), tightened(ellipsoids[j], edge_level))
+                            for i, j in touching])
+    return touches, {p: h.point for p, h in zip(touching, tight) if h.intersects}
+
+
 def usable_pairs(
     ellipsoids: list[Ellipsoid], pairs: list[tuple[int, int]], edge_level: float = MPC_EDGE_LEVEL
 ) -> tuple[list[tuple[tuple[int, int], FloatArray]], int]:
@@ -137,29 +157,55 @@ def usable_pairs(
     A pair that intersects at level 1 but not at ``edge_level`` gives an edge
     the MPC (which bounds levels by ``MPC_EDGE_LEVEL``) could never cross.
     """
-    touching = [p for p, h in zip(pairs, intersect_many([(ellipsoids[i], ellipsoids[j]) for i, j in pairs]))
-                if h.intersects]
-    tight = intersect_many([(tightened(ellipsoids[i], edge_level), tightened(ellipsoids[j], edge_level))
-                            for i, j in touching])
-    kept = [(p, h.point) for p, h in zip(touching, tight) if h.intersects]
-    return kept, len(touching) - len(kept)
+    touches, points = _pair_status(ellipsoids, pairs, edge_level)
+    kept = [(p, points[p]) for p in pairs if p in points]
+    return kept, sum(touches) - len(kept)
 
 
-def build_graph(ellipsoids: list[Ellipsoid], edge_level: float = MPC_EDGE_LEVEL, warn: bool = True) -> EllipsoidGraph:
+# (id(A), id(B), edge level) -> (A, B, touches, common point or None, arc length): results of `build_graph`
+# per ellipsoid pair, reusable while the objects live (the entry holds them, so the ids stay theirs)
+PairMemo = dict[tuple[int, int, float], tuple[Ellipsoid, Ellipsoid, bool, "FloatArray | None", float]]
+
+
+def _edges_of(ellipsoids: list[Ellipsoid], pairs: list[tuple[int, int]], edge_level: float,
+              memo: PairMemo) -> tuple[list[tuple[int, int, FloatArray, float]], int]:
+    """(i, j, common point, arc length) of the usable pairs and the count of touching-only ones; only pairs
+    not in ``memo`` are computed (and added)."""
+    key = lambda i, j: (id(ellipsoids[i]), id(ellipsoids[j]), edge_level)  # noqa: E731
+    new = [p for p in pairs if key(*p) not in memo]
+    touches, points = _pair_status(ellipsoids, new, edge_level)
+    usable = [p for p in new if p in points]
+    lengths = dict(zip(usable, arc_length_many([(ellipsoids[i], ellipsoids[j]) for i, j in usable]).tolist()))
+    for p, t in zip(new, touches):
+        memo[key(*p)] = (ellipsoids[p[0]], ellipsoids[p[1]], t, points.get(p), lengths.get(p, 0.0))
+    out, unusable = [], 0
+    for i, j in pairs:
+        _, _, t, point, w = memo[key(i, j)]
+        if point is not None:
+            out.append((i, j, point, w))
+        elif t:
+            unusable += 1
+    return out, unusable
+
+def build_graph(ellipsoids: list[Ellipsoid], edge_level: float = MPC_EDGE_LEVEL, warn: bool = True,
+                memo: PairMemo | None = None) -> EllipsoidGraph:
     """Edges by bisection, weights d-hat = arc length of m_lambda, then the metric update.
 
     Only pairs that still overlap when both are tightened to ``edge_level``
     (the MPC's constraint level) become edges; the edge point is a common
     point of the tightened pair.  The metric update replaces each edge weight
     by the lowest-weight path between its endpoints in the original graph,
-    so weights obey the triangle inequality (paper Sec. III-B).
+    so weights obey the triangle inequality (paper Sec. III-B).  ``memo``: pair results kept across
+    calls on growing ellipsoid lists (`connectivity.connect`'s rounds).
     """
-    kept, unusable = usable_pairs(ellipsoids, candidate_pairs(ellipsoids), edge_level)
-    lengths = arc_length_many([(ellipsoids[i], ellipsoids[j]) for (i, j), _ in kept])
-    raw = [Edge(i, j, float(w), point) for ((i, j), point), w in zip(kept, lengths)]
-    graph = EllipsoidGraph(list(ellipsoids), raw)
-    metric = [Edge(e.i, e.j, float(min(e.weight, graph.dist[e.i, e.j])), e.point) for e in raw]
-    result = EllipsoidGraph(list(ellipsoids), metric, unusable)
+    kept, unusable = _edges_of(ellipsoids, candidate_pairs(ellipsoids), edge_level, {} if memo is None else memo)
+    raw = [Edge(i, j, float(w), point) for i, j, point, w in kept]
+    matrix = _weight_matrix(len(ellipsoids), raw)
+    # One all-pairs search: the metric graph has the raw graph's shortest paths (each weight becomes the
+    # length of a shortest raw path between its ends), so its distances and predecessors serve for both.
+    dist, pred = shortest_path(matrix, method="D", directed=False, return_predecessors=True)
+    metric = [Edge(e.i, e.j, float(min(e.weight, dist[e.i, e.j])), e.point) for e in raw]
+    result = EllipsoidGraph(list(ellipsoids), metric, unusable, paths=(dist, pred))
     warning = result.connectivity_report().warning() if warn else None
     if warning:
         log.warning(warning)

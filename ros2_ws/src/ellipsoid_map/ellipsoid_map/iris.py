@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from .ellipsoid import Ellipsoid
 from .errors import DecompositionError
 from .mvie_kernel import _barrier_value, _basis_pairs, solve_mvie
+from .planes_kernel import closest_2d, planes_2d
 
 FloatArray = NDArray[np.float64]
 
@@ -153,23 +154,10 @@ def _closest_points_2d(starts: FloatArray, ends: FloatArray, obstacles: Obstacle
 
     Returns (points (n, 2), distances (n,)); distance 0 where the origin is inside.
     """
-    offsets, counts = obstacles.offsets, obstacles.counts
-    seg = ends - starts
-    seg_len2 = np.einsum("ij,ij->i", seg, seg)
-    u = np.clip(-np.einsum("ij,ij->i", starts, seg) / np.maximum(seg_len2, 1e-300), 0.0, 1.0)
-    pts = starts + u[:, None] * seg
-    dist2 = np.einsum("ij,ij->i", pts, pts)
-    # arg-min per piece: sort by (piece, distance); the first of each group wins
-    best = np.lexsort((dist2, obstacles.piece_of))[offsets]
-    # inside test: origin on the same side of every edge (either orientation)
-    cross = starts[:, 0] * seg[:, 1] - starts[:, 1] * seg[:, 0]
-    pos = np.add.reduceat((cross <= 0).astype(np.int64), offsets) == counts
-    neg = np.add.reduceat((cross >= 0).astype(np.int64), offsets) == counts
-    # a degenerate piece (a point, or a segment: all crosses 0 on its line) has no inside
-    solid = np.add.reduceat((cross != 0).astype(np.int64), offsets) > 0
-    dists = np.sqrt(dist2[best])
-    dists[(pos | neg) & solid] = 0.0
-    return pts[best], dists
+    return closest_2d(_EYE2, _ZERO2, starts, ends, obstacles.offsets, obstacles.counts)
+
+
+_EYE2, _ZERO2 = np.eye(2), np.zeros(2)
 
 
 def _closest_point_hull(vertices: FloatArray) -> tuple[FloatArray, float]:
@@ -191,9 +179,7 @@ def _closest_in_metric(
     """Closest point of each obstacle to ``center`` in the metric ||C^-1 (x - center)||,
     in whitened coordinates, and its whitened distance (1 = on the ellipsoid's surface)."""
     if center.size == 2:
-        return _closest_points_2d(
-            (obstacles.vertices - center) @ c_inv.T, (obstacles.seg_ends - center) @ c_inv.T, obstacles
-        )
+        return closest_2d(c_inv, center, obstacles.vertices, obstacles.seg_ends, obstacles.offsets, obstacles.counts)
     pairs = [_closest_point_hull((v - center) @ c_inv.T) for v in obstacles.pieces]
     return np.array([p for p, _ in pairs]), np.array([s for _, s in pairs])
 
@@ -214,9 +200,16 @@ def separating_hyperplanes(
     c = ellipsoid.affine_matrix()
     c_inv = np.linalg.inv(c)
     d = ellipsoid.center
+    overlap = DecompositionError("ellipsoid overlaps an obstacle while inflating (numerical failure)")
+    if dim == 2:  # compiled: the same steps as below
+        normals_2d, offsets_2d, nearest = planes_2d(c, c_inv, d, obstacles.vertices, obstacles.seg_ends,
+                                                    obstacles.offsets, obstacles.counts)
+        if nearest < 1.0 - 1e-7:
+            raise overlap
+        return normals_2d, offsets_2d
     points, dists = _closest_in_metric(c_inv, d, obstacles)  # type: ignore[arg-type]
     if np.any(dists < 1.0 - 1e-7):
-        raise DecompositionError("ellipsoid overlaps an obstacle while inflating (numerical failure)")
+        raise overlap
     order = np.argsort(dists, kind="stable")
     excluded = np.zeros(len(obstacles), dtype=bool)
     normals: list[FloatArray] = []
@@ -309,14 +302,17 @@ def _pull_toward_seed(candidate: Ellipsoid, ball: Ellipsoid, seed: FloatArray, s
     c1, d1 = candidate.affine_matrix(), candidate.center
     c0, d0 = ball.affine_matrix(), ball.center
 
-    def blend(t: float) -> Ellipsoid:
-        return Ellipsoid.from_affine(t * c1 + (1 - t) * c0, t * d1 + (1 - t) * d0)
+    def seed_level_at(t: float) -> float:  # Ellipsoid.from_affine(C_t, d_t).level(seed), without the object
+        c_t = t * c1 + (1 - t) * c0
+        m = np.linalg.inv(c_t @ c_t.T)
+        p = seed[None, :] - (t * d1 + (1 - t) * d0)
+        return float(np.einsum("ni,ij,nj->n", p, 0.5 * (m + m.T), p)[0])
 
     lo, hi = 0.0, 1.0
     for _ in range(25):
         mid = 0.5 * (lo + hi)
-        if blend(mid).level(seed[None, :])[0] <= min(seed_level, 1.0 - 1e-9):
+        if seed_level_at(mid) <= min(seed_level, 1.0 - 1e-9):
             lo = mid
         else:
             hi = mid
-    return blend(lo)
+    return Ellipsoid.from_affine(lo * c1 + (1 - lo) * c0, lo * d1 + (1 - lo) * d0)
