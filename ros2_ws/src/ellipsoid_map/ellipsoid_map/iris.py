@@ -18,10 +18,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from .ellipsoid import Ellipsoid
 from .errors import DecompositionError
-from .mvie_kernel import _barrier_value, _basis_pairs, solve_mvie
-from .planes_kernel import closest_2d, planes_2d
+from .iris_kernel import closest_2d, closest_hulls, planes, pull_toward_seed, seed_level
+from .mvie_kernel import mvie_affine
 
 FloatArray = NDArray[np.float64]
+GAP_TOLERANCE = 1e-6  # MVIE: the barrier's duality gap bound on the log-volume error
 
 
 @dataclass(frozen=True)
@@ -51,25 +52,11 @@ class IrisRegion:
 # ----------------------------------------------------------------------------- MVIE
 
 
-def _pack(c_matrix: FloatArray, center: FloatArray) -> FloatArray:
-    iu = np.triu_indices(c_matrix.shape[0])
-    return np.concatenate([c_matrix[iu], center])
-
-
-def _unpack(x: FloatArray, dim: int) -> tuple[FloatArray, FloatArray]:
-    n_c = dim * (dim + 1) // 2
-    c = np.zeros((dim, dim))
-    iu = np.triu_indices(dim)
-    c[iu] = x[:n_c]
-    c = c + c.T - np.diag(np.diag(c))
-    return c, x[n_c:].copy()
-
-
 def max_volume_inscribed_ellipsoid(
     a_matrix: ArrayLike,
     b_vector: ArrayLike,
     start: Ellipsoid | None = None,
-    gap_tolerance: float = 1e-6,
+    gap_tolerance: float = GAP_TOLERANCE,
 ) -> Ellipsoid:
     """Maximum-volume ellipsoid {C u + d : ||u|| <= 1} inside {x | A x <= b}.
 
@@ -80,18 +67,23 @@ def max_volume_inscribed_ellipsoid(
     """
     a = np.asarray(a_matrix, dtype=np.float64)
     b = np.asarray(b_vector, dtype=np.float64)
-    m, dim = a.shape
-    norms = np.linalg.norm(a, axis=1)
-    a, b = a / norms[:, None], b / norms
-    x0 = _chebyshev_start(a, b) if start is None else _pack(start.affine_matrix(), start.center)
-    if not np.isfinite(_barrier_value(x0, a, b, 1.0, _basis_pairs(dim))):
+    if start is None:
+        c0, d0 = _chebyshev_start(a / np.linalg.norm(a, axis=1)[:, None], b / np.linalg.norm(a, axis=1))
+    else:
+        c0, d0 = start.affine_matrix(), start.center
+    return Ellipsoid.from_affine(*_mvie(a, b, c0, d0, gap_tolerance))
+
+
+def _mvie(a: FloatArray, b: FloatArray, c0: FloatArray, d0: FloatArray,
+          gap_tolerance: float = GAP_TOLERANCE) -> tuple[FloatArray, FloatArray]:
+    """The MVIE as an affine pair (C, d) from the strictly interior start (c0, d0)."""
+    c, d, ok = mvie_affine(a, b, c0, d0, gap_tolerance)
+    if not ok:
         raise DecompositionError("MVIE start is not strictly inside the polytope")
-    x = solve_mvie(a, b, x0, gap_tolerance)
-    c, d = _unpack(x, dim)
-    return Ellipsoid.from_affine(c, d)
+    return c, d
 
 
-def _chebyshev_start(a: FloatArray, b: FloatArray) -> FloatArray:
+def _chebyshev_start(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Small ball at the Chebyshev centre (LP), strictly feasible."""
     from scipy.optimize import linprog
 
@@ -105,8 +97,7 @@ def _chebyshev_start(a: FloatArray, b: FloatArray) -> FloatArray:
     )
     if not res.success or res.x[-1] <= 1e-12:
         raise DecompositionError("polytope is empty or has no interior")
-    radius = 0.5 * res.x[-1]
-    return _pack(radius * np.eye(dim), res.x[:dim])
+    return 0.5 * res.x[-1] * np.eye(dim), res.x[:dim]
 
 
 # ------------------------------------------------------------------ separating planes
@@ -180,8 +171,10 @@ def _closest_in_metric(
     in whitened coordinates, and its whitened distance (1 = on the ellipsoid's surface)."""
     if center.size == 2:
         return closest_2d(c_inv, center, obstacles.vertices, obstacles.seg_ends, obstacles.offsets, obstacles.counts)
-    pairs = [_closest_point_hull((v - center) @ c_inv.T) for v in obstacles.pieces]
-    return np.array([p for p, _ in pairs]), np.array([s for _, s in pairs])
+    points, dists, ok = closest_hulls(c_inv, center, obstacles.vertices, obstacles.offsets, obstacles.counts)
+    for k in np.flatnonzero(~ok):  # Wolfe's algorithm gave no certificate (degenerate piece): NNLS
+        points[k], dists[k] = _closest_point_hull((obstacles.pieces[k] - center) @ c_inv.T)
+    return points, dists
 
 
 def separating_hyperplanes(
@@ -193,41 +186,18 @@ def separating_hyperplanes(
     tangent to the scaled ellipsoid through the obstacle's closest point, and
     every obstacle already entirely beyond some plane is skipped.
     """
-    dim = ellipsoid.dim
-    obstacles = ObstacleSet.from_pieces(obstacles)
+    return _separating(ellipsoid.affine_matrix(), ellipsoid.center, ObstacleSet.from_pieces(obstacles))
+
+
+def _separating(c: FloatArray, d: FloatArray, obstacles: ObstacleSet) -> tuple[FloatArray, FloatArray]:
+    """`separating_hyperplanes` for the affine pair (C, d)."""
     if not len(obstacles):
-        return np.empty((0, dim)), np.empty(0)
-    c = ellipsoid.affine_matrix()
+        return np.empty((0, d.size)), np.empty(0)
     c_inv = np.linalg.inv(c)
-    d = ellipsoid.center
-    overlap = DecompositionError("ellipsoid overlaps an obstacle while inflating (numerical failure)")
-    if dim == 2:  # compiled: the same steps as below
-        normals_2d, offsets_2d, nearest = planes_2d(c, c_inv, d, obstacles.vertices, obstacles.seg_ends,
-                                                    obstacles.offsets, obstacles.counts)
-        if nearest < 1.0 - 1e-7:
-            raise overlap
-        return normals_2d, offsets_2d
     points, dists = _closest_in_metric(c_inv, d, obstacles)  # type: ignore[arg-type]
-    if np.any(dists < 1.0 - 1e-7):
-        raise overlap
-    order = np.argsort(dists, kind="stable")
-    excluded = np.zeros(len(obstacles), dtype=bool)
-    normals: list[FloatArray] = []
-    offsets: list[float] = []
-    all_vertices, counts, starts = obstacles.vertices, obstacles.counts, obstacles.offsets
-    for k in order:
-        if excluded[k]:
-            continue
-        x_star = c @ points[k] + d
-        normal = c_inv.T @ points[k]
-        normal = normal / np.linalg.norm(normal)
-        offset = float(normal @ x_star)
-        normals.append(normal)
-        offsets.append(offset)
-        beyond = all_vertices @ normal >= offset - 1e-12
-        excluded |= np.add.reduceat(beyond.astype(np.int64), starts) == counts
-        excluded[k] = True
-    return np.array(normals), np.array(offsets)
+    if dists.min() < 1.0 - 1e-7:
+        raise DecompositionError("ellipsoid overlaps an obstacle while inflating (numerical failure)")
+    return planes(c, c_inv, d, points, dists, obstacles.vertices, obstacles.offsets, obstacles.counts)
 
 
 def bounds_halfspaces(bounds: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -265,54 +235,35 @@ def inflate_ellipsoid(
             raise DecompositionError(f"seed {s.tolist()} lies inside an obstacle")
     else:
         clearance = np.inf
-    current = Ellipsoid.from_axes(s, np.full(dim, min(options.initial_radius, 0.5 * clearance)))
-    volume = current.volume()
+    eye = np.eye(dim)
+    unit = np.pi if dim == 2 else 4.0 / 3.0 * np.pi  # volume = unit * det C
+    c, d = min(options.initial_radius, 0.5 * clearance) * eye, s.copy()  # the current ellipsoid (C, d)
+    volume = unit * float(np.linalg.det(c))
     a_poly, b_poly = a_box, b_box
     iterations = 0
     for iterations in range(1, options.max_iterations + 1):
-        a_sep, b_sep = separating_hyperplanes(current, obstacles)
+        a_sep, b_sep = _separating(c, d, obstacles)
         a_poly = np.vstack([a_sep, a_box]) if len(a_sep) else a_box
         b_poly = np.concatenate([b_sep, b_box]) if len(b_sep) else b_box
         if iterations == 1:
             # Largest ball at the seed inside the first polytope (shrunk to be strictly
             # interior): obstacle-free, contains the seed, and a good MVIE start.
             radius = 0.9 * float(np.min((b_poly - a_poly @ s) / np.linalg.norm(a_poly, axis=1)))
-            current = Ellipsoid.from_axes(s, np.full(dim, radius))
-            volume = current.volume()
-        shrunk = Ellipsoid(current.center, current.shape / 0.98**2)  # strictly interior start
-        if options.mvie is None:
-            candidate = max_volume_inscribed_ellipsoid(a_poly, b_poly, start=shrunk)
+            c = radius * eye
+            volume = unit * float(np.linalg.det(c))
+        if options.mvie is None:  # from the current ellipsoid shrunk by 0.98: strictly interior
+            c_new, d_new = _mvie(a_poly, b_poly, 0.98 * c, d)
         else:
-            candidate = options.mvie(a_poly, b_poly, shrunk)
-        if options.require_seed_containment and candidate.level(s[None, :])[0] > options.seed_level:
-            # `current` lies in this polytope too and contains the seed
-            candidate = _pull_toward_seed(candidate, current, s, options.seed_level)
-        new_volume = candidate.volume()
+            given = options.mvie(a_poly, b_poly, Ellipsoid.from_affine(0.98 * c, d))
+            c_new, d_new = given.affine_matrix(), given.center
+        if options.require_seed_containment and seed_level(c_new, d_new, s) > options.seed_level:
+            # the current ellipsoid lies in this polytope too and contains the seed
+            c_new, d_new = pull_toward_seed(c_new, d_new, c, d, s, options.seed_level)
+        new_volume = unit * float(np.linalg.det(c_new))
         grew = new_volume > volume * (1.0 + options.relative_volume_tolerance)
         if new_volume > volume:
-            current, volume = candidate, new_volume
+            c, d, volume = c_new, d_new, new_volume
         if not grew:
             break
+    current = Ellipsoid.from_affine(c, d)
     return IrisRegion(current, a_poly, b_poly, iterations)
-
-
-def _pull_toward_seed(candidate: Ellipsoid, ball: Ellipsoid, seed: FloatArray, seed_level: float = 1.0) -> Ellipsoid:
-    """Largest t in [0, 1] with the seed at level <= seed_level in E_t = (t C1 + (1-t) C0, t d1 + (1-t) d0)
-    (bisection; the starting ball, centred on the seed, is t = 0)."""
-    c1, d1 = candidate.affine_matrix(), candidate.center
-    c0, d0 = ball.affine_matrix(), ball.center
-
-    def seed_level_at(t: float) -> float:  # Ellipsoid.from_affine(C_t, d_t).level(seed), without the object
-        c_t = t * c1 + (1 - t) * c0
-        m = np.linalg.inv(c_t @ c_t.T)
-        p = seed[None, :] - (t * d1 + (1 - t) * d0)
-        return float(np.einsum("ni,ij,nj->n", p, 0.5 * (m + m.T), p)[0])
-
-    lo, hi = 0.0, 1.0
-    for _ in range(25):
-        mid = 0.5 * (lo + hi)
-        if seed_level_at(mid) <= min(seed_level, 1.0 - 1e-9):
-            lo = mid
-        else:
-            hi = mid
-    return Ellipsoid.from_affine(lo * c1 + (1 - lo) * c0, lo * d1 + (1 - lo) * d0)

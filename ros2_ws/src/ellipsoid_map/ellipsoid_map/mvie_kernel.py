@@ -43,15 +43,80 @@ def _unpack(x: np.ndarray, dim: int, pairs: np.ndarray) -> tuple[np.ndarray, np.
 
 
 @njit(cache=True)
+def _cholesky(mat: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Lower L with L L^T = mat for a small symmetric matrix; ok False if mat is not positive definite."""
+    n = mat.shape[0]
+    low = np.zeros((n, n))
+    for j in range(n):
+        acc = mat[j, j]
+        for k in range(j):
+            acc -= low[j, k] * low[j, k]
+        if not acc > 0.0:
+            return low, False
+        low[j, j] = np.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = mat[i, j]
+            for k in range(j):
+                acc -= low[i, k] * low[j, k]
+            low[i, j] = acc / low[j, j]
+    return low, True
+
+
+@njit(cache=True)
+def _logdet(low: np.ndarray) -> float:
+    total = 0.0
+    for j in range(low.shape[0]):
+        total += np.log(low[j, j])
+    return 2.0 * total
+
+
+@njit(cache=True)
+def _lower_inverse(low: np.ndarray) -> np.ndarray:
+    """L^-1 of a lower-triangular L (forward substitution)."""
+    n = low.shape[0]
+    inv = np.zeros((n, n))
+    for j in range(n):
+        inv[j, j] = 1.0 / low[j, j]
+        for i in range(j + 1, n):
+            acc = 0.0
+            for k in range(j, i):
+                acc -= low[i, k] * inv[k, j]
+            inv[i, j] = acc / low[i, i]
+    return inv
+
+
+@njit(cache=True)
+def _spd_solve(mat: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """mat^-1 rhs for a symmetric positive-definite mat (Cholesky; LU if that fails numerically)."""
+    low, ok = _cholesky(mat)
+    if not ok:
+        return np.linalg.solve(mat, rhs)
+    n = rhs.shape[0]
+    y = np.zeros(n)
+    for i in range(n):
+        acc = rhs[i]
+        for k in range(i):
+            acc -= low[i, k] * y[k]
+        y[i] = acc / low[i, i]
+    x = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= low[k, i] * x[k]
+        x[i] = acc / low[i, i]
+    return x
+
+
+@njit(cache=True)
 def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray) -> float:
     """phi_t(x), or +inf when x is not strictly feasible."""
     dim = a.shape[1]
     n_c = pairs.shape[0]
     c, _ = _unpack(x, dim, pairs)
-    evals = np.linalg.eigvalsh(c)
-    if evals.min() <= 0.0:
+    low, ok = _cholesky(c)
+    if not ok:
         return np.inf
-    total = -t * np.sum(np.log(evals))
+    total = -t * _logdet(low)
     for i in range(a.shape[0]):
         nn = 0.0
         ad = 0.0
@@ -110,8 +175,10 @@ def _newton_system(
     n_c = pairs.shape[0]
     nv = n_c + dim
     c, d = _unpack(x, dim, pairs)
-    c_inv = np.linalg.inv(c)
-    phi = -t * np.log(np.linalg.det(c))
+    low, _ = _cholesky(c)  # x is strictly feasible: C > 0
+    low_inv = _lower_inverse(low)
+    c_inv = low_inv.T @ low_inv
+    phi = -t * _logdet(low)
     grad = np.zeros(nv)
     hess = np.zeros((nv, nv))
     # log det part
@@ -211,9 +278,15 @@ def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pai
             alpha = min(alpha, r1)
         if r2 > 0.0:
             alpha = min(alpha, r2)
-    evals, evecs = np.linalg.eigh(c)
-    half_inv = evecs @ np.diag(evals**-0.5) @ evecs.T
-    mu_min = np.linalg.eigvalsh(half_inv @ dc @ half_inv).min()
+    # smallest generalised eigenvalue of (dC, C): that of L^-1 dC L^-T
+    low_inv = _lower_inverse(_cholesky(c)[0])
+    w = low_inv @ dc @ low_inv.T
+    if dim == 2:
+        half_tr = 0.5 * (w[0, 0] + w[1, 1])
+        diff = 0.5 * (w[0, 0] - w[1, 1])
+        mu_min = half_tr - np.sqrt(diff * diff + w[0, 1] * w[1, 0])
+    else:
+        mu_min = np.linalg.eigvalsh(0.5 * (w + w.T)).min()
     if mu_min < 0.0:
         alpha = min(alpha, -1.0 / mu_min)
     return alpha
@@ -233,7 +306,7 @@ def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: floa
         threshold = 1e-9 if final else 1e-2  # coarse centring until the last stage
         for _step in range(80):
             phi, grad, hess = _newton_system(x, a, b, t, pairs, gram)
-            step = -np.linalg.solve(hess, grad)
+            step = -_spd_solve(hess, grad)
             decrement = -(grad @ step)
             if decrement < threshold:
                 break
@@ -252,3 +325,26 @@ def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: floa
             break
         t = min(50.0 * t, 2.0 * m / gap_tolerance)
     return x
+
+
+@njit(cache=True)
+def mvie_affine(a_matrix: np.ndarray, b_vector: np.ndarray, c0: np.ndarray, d0: np.ndarray,
+                gap_tolerance: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """MVIE {C u + d : ||u|| <= 1} of {x | A x <= b} from the start ellipsoid (c0, d0) (rows of A are
+    normalised first): (C, d, True), or (c0, d0, False) when the start is not strictly inside."""
+    m, dim = a_matrix.shape
+    a = np.empty((m, dim))
+    b = np.empty(m)
+    for i in range(m):
+        norm = np.sqrt(np.sum(a_matrix[i] ** 2))
+        a[i] = a_matrix[i] / norm
+        b[i] = b_vector[i] / norm
+    pairs = _basis_pairs(dim)
+    x0 = np.empty(pairs.shape[0] + dim)
+    for k in range(pairs.shape[0]):
+        x0[k] = c0[pairs[k, 0], pairs[k, 1]]
+    x0[pairs.shape[0]:] = d0
+    if not np.isfinite(_barrier_value(x0, a, b, 1.0, pairs)):
+        return c0, d0, False
+    c, d = _unpack(solve_mvie(a, b, x0, gap_tolerance), dim, pairs)
+    return c, d, True
