@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .curve_kernel import curve_speeds
 from .ellipsoid import Ellipsoid
 
 FloatArray = NDArray[np.float64]
@@ -223,17 +224,6 @@ _UNIT_WEIGHTS = np.tile(_GL_W / (2.0 * _PANELS), _PANELS)
 _TAIL_FRACTION = 1e-14  # lambda-mass left to the analytic end corrections
 
 
-def _curve_velocity(
-    am: FloatArray, bm: FloatArray, aa: FloatArray, bb: FloatArray, lam: FloatArray
-) -> FloatArray:
-    """dm/dl = E_l^-1 ((A a - B b) - (A - B) m_l) for stacked pairs (aa = A a, bb = B b)."""
-    l3 = lam[:, None, None]
-    e = l3 * am + (1.0 - l3) * bm
-    rhs = lam[:, None] * aa + (1.0 - lam)[:, None] * bb
-    m = np.linalg.solve(e, rhs[..., None])[..., 0]
-    return np.linalg.solve(e, ((aa - bb) - np.einsum("nij,nj->ni", am - bm, m))[..., None])[..., 0]
-
-
 def arc_length_many(pairs: list[tuple[Ellipsoid, Ellipsoid]]) -> FloatArray:
     """Length of m_lambda over [0, 1] for each pair (the paper's d-hat).
 
@@ -244,7 +234,6 @@ def arc_length_many(pairs: list[tuple[Ellipsoid, Ellipsoid]]) -> FloatArray:
     if not pairs:
         return np.empty(0)
     a_c, a_m, b_c, b_m = _stack(pairs)
-    n, q = len(pairs), _UNIT_NODES.size
     aa = np.einsum("nij,nj->ni", a_m, a_c)
     bb = np.einsum("nij,nj->ni", b_m, b_c)
     chord = np.linalg.norm(a_c - b_c, axis=1)
@@ -256,9 +245,7 @@ def arc_length_many(pairs: list[tuple[Ellipsoid, Ellipsoid]]) -> FloatArray:
     s_lo, s_hi = np.log(lam_lo / (1 - lam_lo)), np.log(lam_hi / (1 - lam_hi))
     s = s_lo[:, None] + (s_hi - s_lo)[:, None] * _UNIT_NODES[None, :]
     lam = 1.0 / (1.0 + np.exp(-s))
-    rep = lambda x: np.repeat(x, q, axis=0)  # noqa: E731
-    vel = _curve_velocity(rep(a_m), rep(b_m), rep(aa), rep(bb), lam.ravel())
-    speed_s = np.linalg.norm(vel, axis=1).reshape(n, q) * lam * (1.0 - lam)  # |dm/ds|
+    speed_s = curve_speeds(a_m, b_m, aa, bb, lam) * lam * (1.0 - lam)  # |dm/ds|
     body = (speed_s * _UNIT_WEIGHTS[None, :]).sum(axis=1) * (s_hi - s_lo)
     tails = lam_lo * v0 + (1.0 - lam_hi) * v1
     return np.where(chord > 0, body + tails, 0.0)
