@@ -25,6 +25,7 @@ from .graph import EllipsoidGraph, PairMemo, build_graph
 from .iris import IrisOptions, ObstacleSet
 from .mpc_levels import MPC_EDGE_LEVEL
 from .obstacle_map import ObstacleMap
+from .raster_kernel import cells_in_box
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -64,11 +65,10 @@ class FreeRaster:
         half = np.sqrt(np.maximum(np.diag(np.linalg.inv(ellipsoid.shape)) * level, 0.0))
         lo = np.floor((ellipsoid.center - half - self.lower) / self.cell_m - 0.5).astype(int)
         hi = np.ceil((ellipsoid.center + half - self.lower) / self.cell_m - 0.5).astype(int)
-        lo = np.clip(lo, 0, np.array(self.shape) - 1)
-        hi = np.clip(hi, 0, np.array(self.shape) - 1)
-        axes = [np.arange(a, b + 1) for a, b in zip(lo, hi)]
-        flat = np.ravel_multi_index(np.meshgrid(*axes, indexing="ij"), self.shape).ravel()
-        return flat[ellipsoid.level(self.centers[flat]) <= level]
+        dims = np.array(self.shape, dtype=np.int64)
+        lo = np.clip(lo, 0, dims - 1).astype(np.int64)
+        hi = np.clip(hi, 0, dims - 1).astype(np.int64)
+        return cells_in_box(lo, hi, dims, self.centers, ellipsoid.center, ellipsoid.shape, float(level))
 
 
 def free_raster(obstacle_map: ObstacleMap, cell_m: float = RASTER_CELL_M,
