@@ -35,31 +35,36 @@ def _basis_pairs(dim: int) -> np.ndarray:
 @njit(cache=True)
 def _unpack(x: np.ndarray, dim: int, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     c = np.zeros((dim, dim))
-    for k in range(pairs.shape[0]):
-        p, q = pairs[k, 0], pairs[k, 1]
-        c[p, q] = x[k]
-        c[q, p] = x[k]
+    _unpack_into(x, pairs, c)
     return c, x[pairs.shape[0] :].copy()
 
 
 @njit(cache=True)
-def _cholesky(mat: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Lower L with L L^T = mat for a small symmetric matrix; ok False if mat is not positive definite."""
+def _unpack_into(x: np.ndarray, pairs: np.ndarray, c: np.ndarray) -> None:
+    """C (symmetric) from the packed x into ``c``; d is the view x[n_c:]."""
+    for k in range(pairs.shape[0]):
+        p, q = pairs[k, 0], pairs[k, 1]
+        c[p, q] = x[k]
+        c[q, p] = x[k]
+
+
+@njit(cache=True)
+def _cholesky(mat: np.ndarray, low: np.ndarray) -> bool:
+    """Lower L with L L^T = mat (small, symmetric) into ``low``; False if mat is not positive definite."""
     n = mat.shape[0]
-    low = np.zeros((n, n))
     for j in range(n):
         acc = mat[j, j]
         for k in range(j):
             acc -= low[j, k] * low[j, k]
         if not acc > 0.0:
-            return low, False
+            return False
         low[j, j] = np.sqrt(acc)
         for i in range(j + 1, n):
             acc = mat[i, j]
             for k in range(j):
                 acc -= low[i, k] * low[j, k]
             low[i, j] = acc / low[j, j]
-    return low, True
+    return True
 
 
 @njit(cache=True)
@@ -71,50 +76,47 @@ def _logdet(low: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _lower_inverse(low: np.ndarray) -> np.ndarray:
-    """L^-1 of a lower-triangular L (forward substitution)."""
+def _lower_inverse(low: np.ndarray, inv: np.ndarray) -> None:
+    """L^-1 of a lower-triangular L (forward substitution) into ``inv``."""
     n = low.shape[0]
-    inv = np.zeros((n, n))
     for j in range(n):
+        for i in range(j):
+            inv[i, j] = 0.0
         inv[j, j] = 1.0 / low[j, j]
         for i in range(j + 1, n):
             acc = 0.0
             for k in range(j, i):
                 acc -= low[i, k] * inv[k, j]
             inv[i, j] = acc / low[i, i]
-    return inv
 
 
 @njit(cache=True)
-def _spd_solve(mat: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """mat^-1 rhs for a symmetric positive-definite mat (Cholesky; LU if that fails numerically)."""
-    low, ok = _cholesky(mat)
-    if not ok:
-        return np.linalg.solve(mat, rhs)
+def _spd_solve(mat: np.ndarray, rhs: np.ndarray, low: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
+    """out = mat^-1 rhs for a symmetric positive-definite mat (Cholesky; LU if that fails numerically)."""
+    if not _cholesky(mat, low):
+        out[:] = np.linalg.solve(mat, rhs)
+        return
     n = rhs.shape[0]
-    y = np.zeros(n)
     for i in range(n):
         acc = rhs[i]
         for k in range(i):
             acc -= low[i, k] * y[k]
         y[i] = acc / low[i, i]
-    x = np.zeros(n)
     for i in range(n - 1, -1, -1):
         acc = y[i]
         for k in range(i + 1, n):
-            acc -= low[k, i] * x[k]
-        x[i] = acc / low[i, i]
-    return x
+            acc -= low[k, i] * out[k]
+        out[i] = acc / low[i, i]
 
 
 @njit(cache=True)
-def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray) -> float:
-    """phi_t(x), or +inf when x is not strictly feasible."""
+def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray,
+                   c: np.ndarray, low: np.ndarray) -> float:
+    """phi_t(x), or +inf when x is not strictly feasible (``c``, ``low``: dim x dim scratch)."""
     dim = a.shape[1]
     n_c = pairs.shape[0]
-    c, _ = _unpack(x, dim, pairs)
-    low, ok = _cholesky(c)
-    if not ok:
+    _unpack_into(x, pairs, c)
+    if not _cholesky(c, low):
         return np.inf
     total = -t * _logdet(low)
     for i in range(a.shape[0]):
@@ -131,14 +133,6 @@ def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs:
             return np.inf
         total -= np.log(s)
     return total
-
-
-@njit(cache=True)
-def _bt(ai: np.ndarray, v: np.ndarray, pairs: np.ndarray, out: np.ndarray) -> None:
-    """out = B_i^T v with B_i = [E_k a_i]_k (no matrix formed)."""
-    for k in range(pairs.shape[0]):
-        p, q = pairs[k, 0], pairs[k, 1]
-        out[k] = ai[q] * v[p] + ai[p] * v[q] if p != q else ai[p] * v[p]
 
 
 @njit(cache=True)
@@ -168,19 +162,25 @@ def _gram(a: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _newton_system(
-    x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray, gram: np.ndarray
-) -> tuple[float, np.ndarray, np.ndarray]:
+def _newton_system(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray, gram: np.ndarray,
+                   c: np.ndarray, low: np.ndarray, low_inv: np.ndarray, c_inv: np.ndarray, grad: np.ndarray,
+                   hess: np.ndarray, ds: np.ndarray, unit: np.ndarray, bu: np.ndarray) -> float:
+    """phi_t(x); its gradient and Hessian into ``grad`` and ``hess`` (the rest: scratch)."""
     dim = a.shape[1]
     n_c = pairs.shape[0]
     nv = n_c + dim
-    c, d = _unpack(x, dim, pairs)
-    low, _ = _cholesky(c)  # x is strictly feasible: C > 0
-    low_inv = _lower_inverse(low)
-    c_inv = low_inv.T @ low_inv
+    _unpack_into(x, pairs, c)
+    _cholesky(c, low)  # x is strictly feasible: C > 0
+    _lower_inverse(low, low_inv)
+    for p in range(dim):
+        for q in range(dim):
+            acc = 0.0
+            for r in range(dim):
+                acc += low_inv[r, p] * low_inv[r, q]
+            c_inv[p, q] = acc
     phi = -t * _logdet(low)
-    grad = np.zeros(nv)
-    hess = np.zeros((nv, nv))
+    grad[:] = 0.0
+    hess[:, :] = 0.0
     # log det part
     for k in range(n_c):
         p, q = pairs[k, 0], pairs[k, 1]
@@ -197,30 +197,28 @@ def _newton_system(
             else:
                 val = c_inv[p, r] * c_inv[r, p]
             hess[k, l] += t * val
-    ds = np.zeros(nv)
-    unit = np.zeros(dim)
-    bu = np.zeros(n_c)
     for i in range(a.shape[0]):
-        ai = a[i]
         nn = 0.0
         ad = 0.0
         for p in range(dim):
             up = 0.0
             for q in range(dim):
-                up += c[p, q] * ai[q]
+                up += c[p, q] * a[i, q]
             unit[p] = up
             nn += up * up
-            ad += ai[p] * d[p]
+            ad += a[i, p] * x[n_c + p]
         n = np.sqrt(nn)
         for p in range(dim):
             unit[p] /= n
         s = b[i] - ad - n
         phi -= np.log(s)
-        _bt(ai, unit, pairs, bu)
+        for k in range(n_c):  # bu = B_i^T unit with B_i = [E_k a_i]_k
+            p, q = pairs[k, 0], pairs[k, 1]
+            bu[k] = a[i, q] * unit[p] + a[i, p] * unit[q] if p != q else a[i, p] * unit[p]
         for k in range(n_c):
             ds[k] = -bu[k]
         for r in range(dim):
-            ds[n_c + r] = -ai[r]
+            ds[n_c + r] = -a[i, r]
         inv_s = 1.0 / s
         for k in range(nv):
             grad[k] -= ds[k] * inv_s
@@ -231,15 +229,17 @@ def _newton_system(
         for k in range(n_c):
             for l in range(n_c):
                 hess[k, l] += (gram[i, k, l] - bu[k] * bu[l]) * scale
-    return phi, grad, hess
+    return phi
 
 
 @njit(cache=True)
-def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pairs: np.ndarray) -> float:
+def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pairs: np.ndarray,
+              c: np.ndarray, dc: np.ndarray, low: np.ndarray, low_inv: np.ndarray, w: np.ndarray) -> float:
     """Largest alpha keeping x + alpha step strictly feasible (closed form per constraint)."""
     dim = a.shape[1]
-    c, d = _unpack(x, dim, pairs)
-    dc, dd = _unpack(step, dim, pairs)
+    n_c = pairs.shape[0]
+    _unpack_into(x, pairs, c)
+    _unpack_into(step, pairs, dc)
     alpha = np.inf
     for i in range(a.shape[0]):
         uu = 0.0
@@ -256,8 +256,8 @@ def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pai
             uu += up * up
             ww += wp * wp
             uw += up * wp
-            ad += a[i, p] * d[p]
-            gamma += a[i, p] * dd[p]
+            ad += a[i, p] * x[n_c + p]
+            gamma += a[i, p] * step[n_c + p]
         beta = b[i] - ad
         qa = gamma * gamma - ww
         qb = -2.0 * (beta * gamma + uw)
@@ -278,9 +278,16 @@ def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pai
             alpha = min(alpha, r1)
         if r2 > 0.0:
             alpha = min(alpha, r2)
-    # smallest generalised eigenvalue of (dC, C): that of L^-1 dC L^-T
-    low_inv = _lower_inverse(_cholesky(c)[0])
-    w = low_inv @ dc @ low_inv.T
+    # smallest generalised eigenvalue of (dC, C): that of W = L^-1 dC L^-T
+    _cholesky(c, low)
+    _lower_inverse(low, low_inv)
+    for p in range(dim):
+        for q in range(dim):
+            acc = 0.0
+            for r in range(dim):
+                for s in range(dim):
+                    acc += low_inv[p, r] * dc[r, s] * low_inv[q, s]
+            w[p, q] = acc
     if dim == 2:
         half_tr = 0.5 * (w[0, 0] + w[1, 1])
         diff = 0.5 * (w[0, 0] - w[1, 1])
@@ -298,29 +305,38 @@ def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: floa
     dim = a.shape[1]
     m = a.shape[0]
     pairs = _basis_pairs(dim)
+    nv = pairs.shape[0] + dim
     gram = _gram(a, pairs)
+    c, dc, low = np.zeros((dim, dim)), np.zeros((dim, dim)), np.zeros((dim, dim))
+    low_inv, c_inv, w = np.zeros((dim, dim)), np.zeros((dim, dim)), np.zeros((dim, dim))
+    grad, step, ds, y = np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv)
+    hess, hess_low = np.zeros((nv, nv)), np.zeros((nv, nv))
+    unit, bu = np.zeros(dim), np.zeros(pairs.shape[0])
     x = x0.copy()
+    cand = x0.copy()
     t = 1.0
     for _outer in range(40):
         final = m / t < gap_tolerance
         threshold = 1e-9 if final else 1e-2  # coarse centring until the last stage
         for _step in range(80):
-            phi, grad, hess = _newton_system(x, a, b, t, pairs, gram)
-            step = -_spd_solve(hess, grad)
+            phi = _newton_system(x, a, b, t, pairs, gram, c, low, low_inv, c_inv, grad, hess, ds, unit, bu)
+            _spd_solve(hess, grad, hess_low, y, step)
+            step[:] = -step
             decrement = -(grad @ step)
             if decrement < threshold:
                 break
-            alpha = min(1.0, 0.99 * _max_step(x, step, a, b, pairs))
+            alpha = min(1.0, 0.99 * _max_step(x, step, a, b, pairs, c, dc, low, low_inv, w))
             accepted = False
             while alpha > 1e-10:
-                cand = x + alpha * step
-                if _barrier_value(cand, a, b, t, pairs) <= phi - 0.25 * alpha * decrement:
+                for k in range(nv):
+                    cand[k] = x[k] + alpha * step[k]
+                if _barrier_value(cand, a, b, t, pairs, c, low) <= phi - 0.25 * alpha * decrement:
                     accepted = True
                     break
                 alpha *= 0.5
             if not accepted:
                 break
-            x = cand
+            x, cand = cand, x
         if final:
             break
         t = min(50.0 * t, 2.0 * m / gap_tolerance)
@@ -344,7 +360,7 @@ def mvie_affine(a_matrix: np.ndarray, b_vector: np.ndarray, c0: np.ndarray, d0: 
     for k in range(pairs.shape[0]):
         x0[k] = c0[pairs[k, 0], pairs[k, 1]]
     x0[pairs.shape[0]:] = d0
-    if not np.isfinite(_barrier_value(x0, a, b, 1.0, pairs)):
+    if not np.isfinite(_barrier_value(x0, a, b, 1.0, pairs, np.zeros((dim, dim)), np.zeros((dim, dim)))):
         return c0, d0, False
     c, d = _unpack(solve_mvie(a, b, x0, gap_tolerance), dim, pairs)
     return c, d, True
