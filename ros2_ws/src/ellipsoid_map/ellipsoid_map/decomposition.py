@@ -72,13 +72,15 @@ def inflate_or_skip(
 ) -> Ellipsoid | None:
     """IRIS from ``seed``; on a numerical failure retry (jittered seed, fresh smaller start ball,
     deterministic), then give up with one warning naming the seed (None)."""
-    rng = np.random.default_rng(abs(hash(tuple(np.round(seed, 9).tolist()))) % (2**32))
+    rng = None  # made on the first failure only (its construction costs as much as a small inflation)
     point, opts = np.asarray(seed, dtype=np.float64), iris
     for attempt in range(SEED_RETRIES + 1):
         try:
             return inflate_ellipsoid(point, obstacles, bounds, opts).ellipsoid
         except DecompositionError as exc:
             error = exc
+        if rng is None:
+            rng = np.random.default_rng(abs(hash(tuple(np.round(seed, 9).tolist()))) % (2**32))
         jitter = 1e-3 * (attempt + 1) * max(1.0, float(np.abs(bounds).max()) * 1e-3)
         point = np.asarray(seed, dtype=np.float64) + rng.uniform(-jitter, jitter, size=point.size)
         point = np.clip(point, bounds[:, 0] + 1e-9, bounds[:, 1] - 1e-9)

@@ -233,6 +233,21 @@ def _newton_system(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs:
 
 
 @njit(cache=True)
+def _min_eig_sym3(w: np.ndarray) -> float:
+    """Smallest eigenvalue of the symmetric part of a 3 x 3 matrix (trigonometric closed form)."""
+    a01, a02, a12 = 0.5 * (w[0, 1] + w[1, 0]), 0.5 * (w[0, 2] + w[2, 0]), 0.5 * (w[1, 2] + w[2, 1])
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    if off == 0.0:
+        return min(w[0, 0], w[1, 1], w[2, 2])
+    q = (w[0, 0] + w[1, 1] + w[2, 2]) / 3.0
+    b00, b11, b22 = w[0, 0] - q, w[1, 1] - q, w[2, 2] - q
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
+    det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02))
+    r = min(max(det / (2.0 * p * p * p), -1.0), 1.0)
+    return q + 2.0 * p * np.cos(np.arccos(r) / 3.0 + 2.0 * np.pi / 3.0)
+
+
+@njit(cache=True)
 def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pairs: np.ndarray,
               c: np.ndarray, dc: np.ndarray, low: np.ndarray, low_inv: np.ndarray, w: np.ndarray) -> float:
     """Largest alpha keeping x + alpha step strictly feasible (closed form per constraint)."""
@@ -293,7 +308,7 @@ def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pai
         diff = 0.5 * (w[0, 0] - w[1, 1])
         mu_min = half_tr - np.sqrt(diff * diff + w[0, 1] * w[1, 0])
     else:
-        mu_min = np.linalg.eigvalsh(0.5 * (w + w.T)).min()
+        mu_min = _min_eig_sym3(w)
     if mu_min < 0.0:
         alpha = min(alpha, -1.0 / mu_min)
     return alpha
