@@ -33,8 +33,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 DRAKE_PYTHON = ROOT / ".venv-drake" / "bin" / "python"
-MAPS = ["jagged", "spiral", "depot", "box3d", "/work/shared/maps/warehouse.yaml",
-        "gen:arena0", "gen:arena1", "gen:arena2", "gen:maze0", "gen:maze1"]
 # the stop rule of ellipsoid_map.iris.IrisOptions, given to Drake too
 ITERATIONS, REL_TOL = 8, 0.02
 
@@ -114,6 +112,7 @@ def run_drake(python: Path, pieces, seeds, radii, bounds, repeat: int, workdir: 
 
 
 def measure(name: str, path: str, repeat: int, samples: int, python: Path, workdir: Path) -> dict:
+    from ellipsoid_map.connectivity import connect
     from ellipsoid_map.decomposition import auto_spacing, decompose, free_lattice_points
     from ellipsoid_map.ellipsoid import Ellipsoid, covered
     from ellipsoid_map.graph import build_graph
@@ -130,6 +129,9 @@ def measure(name: str, path: str, repeat: int, samples: int, python: Path, workd
         t0 = time.perf_counter()
         ours = decompose(obstacle_map, spacing)
         ours_s = min(ours_s, time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    bridged, _ = connect(obstacle_map, ours)  # our whole pipeline (not part of the ratio)
+    bridge_s = time.perf_counter() - t0
     drake = run_drake(python, pieces, seeds, radii, obstacle_map.bounds, repeat, workdir)
     theirs = [Ellipsoid(c, m) for c, m in zip(drake["centers"], drake["shapes"])]
     pts = obstacle_map.sample_free(np.random.default_rng(12345), samples)  # the same samples for both
@@ -140,6 +142,8 @@ def measure(name: str, path: str, repeat: int, samples: int, python: Path, workd
         comp_ours=len(build_graph(ours, warn=False).components()),
         comp_drake=len(build_graph(theirs, warn=False).components()) if theirs else 0,
         ours_s=ours_s, drake_s=float(drake["seconds"]), version=str(drake["version"]),
+        n_bridged=bridged.size, cov_bridged=float(covered(bridged.ellipsoids, pts).mean()),
+        comp_bridged=len(bridged.components()), bridged_s=ours_s + bridge_s,
     )
 
 
@@ -155,14 +159,16 @@ def table(rows: list[dict], repeat: int, samples: int, bar: float) -> list[str]:
         f"free samples (seed 12345, the same for both); bar: Drake / ours >= {bar:g} at coverage >= Drake's.",
         "",
         "| map | dim | pieces | seeds | ellipsoids ours / Drake | coverage ours / Drake | components ours / Drake "
-        "| Drake failed seeds | ours s | Drake s | Drake / ours | bar |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| Drake failed seeds | ours s | Drake s | Drake / ours | bar "
+        "| ours + bridging: ellipsoids / coverage / components / s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['name']} | {r['dim']} | {r['pieces']} | {r['seeds']} | {r['n_ours']} / {r['n_drake']} | "
             f"{r['cov_ours']:.3f} / {r['cov_drake']:.3f} | {r['comp_ours']} / {r['comp_drake']} | {r['failures']} | "
-            f"{r['ours_s']:.3f} | {r['drake_s']:.3f} | {r['drake_s'] / r['ours_s']:.1f}x | {verdict(r, bar)} |"
+            f"{r['ours_s']:.3f} | {r['drake_s']:.3f} | {r['drake_s'] / r['ours_s']:.1f}x | {verdict(r, bar)} | "
+            f"{r['n_bridged']} / {r['cov_bridged']:.3f} / {r['comp_bridged']} / {r['bridged_s']:.2f} |"
         )
     return lines
 
@@ -185,10 +191,11 @@ def _compare(argv: list[str]) -> int:
     @cli_main
     def run(argv: list[str]) -> int:
         sys.path.insert(0, str(ROOT / "scripts"))
-        from bench_map import SHARED, resolve
+        bench_map = importlib.import_module("bench_map")  # the same maps and generated-map names
+        shared, resolve = bench_map.SHARED, bench_map.resolve
 
         ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-        ap.add_argument("--maps", nargs="*", default=MAPS, help="names, files, or gen:arenaK / gen:mazeK")
+        ap.add_argument("--maps", nargs="*", default=bench_map.MAPS, help="names, files, or gen:arenaK / gen:mazeK")
         ap.add_argument("--repeat", type=int, default=3)
         ap.add_argument("--samples", type=int, default=20000)
         ap.add_argument("--bar", type=float, default=10.0, help="required Drake / ours time ratio")
@@ -210,7 +217,7 @@ def _compare(argv: list[str]) -> int:
         rows = []
         with tempfile.TemporaryDirectory() as tmp:
             for name in args.maps:
-                if name.startswith(str(SHARED)) and not Path(name).exists():
+                if name.startswith(str(shared)) and not Path(name).exists():
                     print(f"{name}: not present, skipped", file=sys.stderr)
                     continue
                 r = measure(name, resolve(name, Path(tmp)), args.repeat, args.samples, args.drake_python, Path(tmp))

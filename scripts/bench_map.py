@@ -9,7 +9,9 @@ after (bridged, MPC-usable edges only) against the free space's own regions,
 edges removed as unusable by the MPC, bridging seeds, and wall seconds (best
 of --repeat) of the decomposition, of bridging (`connect`, which builds the
 final graph too; total = decomposition + bridging) and of one graph build
-alone on the final ellipsoids.  Optional baseline on the
+alone on the final ellipsoids, and the whole of map load + decomposition +
+bridging + graph once in a fresh process (numba's cache load included; the
+imports are not).  Optional baseline on the
 2D maps: the same IRIS loop with the MVIE solved by cvxpy + Clarabel.
 Writes a Markdown table (--out) for docs/benchmarks.md.
 
@@ -19,7 +21,9 @@ Writes a Markdown table (--out) for docs/benchmarks.md.
 from __future__ import annotations
 
 import argparse
+import json
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -68,6 +72,18 @@ def resolve(name: str, workdir: Path) -> str:
     return str(make(workdir / f"{kind}{seed}.yaml", seed=seed))
 
 
+def fresh(path: str) -> float:
+    """Seconds of load_map + decompose + connect in a new process (the first call pays numba's cache load)."""
+    code = ("import time, json, sys\n"
+            "from ellipsoid_map.map_loading import load_map\n"
+            "from ellipsoid_map.decomposition import decompose\n"
+            "from ellipsoid_map.connectivity import connect\n"
+            "t0 = time.perf_counter(); m = load_map(sys.argv[1]); connect(m, decompose(m))\n"
+            "print(json.dumps(time.perf_counter() - t0))\n")
+    out = subprocess.run([sys.executable, "-c", code, path], capture_output=True, text=True, check=True)
+    return float(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
 def measure(name: str, path: str, repeat: int, samples: int, baseline: bool) -> dict:
     obstacle_map = load_map(path)
     spacing = auto_spacing(obstacle_map)
@@ -93,6 +109,7 @@ def measure(name: str, path: str, repeat: int, samples: int, baseline: bool) -> 
         comps_before=len(before.components()), comps=len(final.components()), free=report.free_components,
         cov_before=coverage(old_map, old, samples), coverage=coverage(obstacle_map, final.ellipsoids, samples),
         unusable=report.unusable_edges, bridges=report.bridging_seeds, dropped=report.dropped, **best, base=None,
+        fresh=fresh(path),
     )
     if baseline and obstacle_map.dim == 2:
         opts = DecompositionOptions(spacing_m=spacing, iris=IrisOptions(mvie=cvxpy_mvie))
@@ -123,18 +140,19 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['comps_before']} -> {r['comps']} (free regions {r['free']}), coverage {r['cov_before']:.3f} -> "
                   f"{r['coverage']:.3f}, unusable edges removed {r['unusable']}, bridging seeds {r['bridges']}, "
                   f"dropped {r['dropped']}, decomposition {r['dec']:.3f} s, bridging + graph {r['bridge']:.3f} s, "
-                  f"(graph alone {r['graph']:.3f} s)" + (f", baseline {r['base']:.2f} s" if r["base"] else ""), flush=True)
+                  f"(graph alone {r['graph']:.3f} s), fresh process {r['fresh']:.3f} s" + (f", baseline {r['base']:.2f} s" if r["base"] else ""), flush=True)
     if args.out:
         lines = [
             f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
             f"best of {args.repeat}; coverage from {args.samples} uniform free samples (seed 12345); "
             "'before' = the original pipeline: whole image, spacing 1 m (3D: 2 m), every touching pair "
-            "an edge, no bridging.",
+            "an edge, no bridging; 'fresh process' = map load + decomposition + bridging + graph, once, in a "
+            "new process (numba cache load included, imports not).",
             "",
             "| map | dim | spacing m | ellipsoids before -> after | components before -> after | free regions "
             "| coverage before -> after | unusable edges removed | bridging seeds | dropped | decomposition s "
-            "| bridging + graph s | graph alone s | total s |" + (" cvxpy baseline s |" if args.baseline else ""),
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if args.baseline else ""),
+            "| bridging + graph s | graph alone s | total s | fresh process s |" + (" cvxpy baseline s |" if args.baseline else ""),
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if args.baseline else ""),
         ]
         for r in rows:
             total = r["dec"] + r["bridge"]
@@ -143,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"| {r['name']} | {r['dim']} | {r['spacing']:.3f} | {r['n_before']} -> {r['n']} | "
                 f"{r['comps_before']} -> {r['comps']} | {r['free']} | {r['cov_before']:.3f} -> {r['coverage']:.3f} | "
                 f"{r['unusable']} | {r['bridges']} | {r['dropped']} | {r['dec']:.3f} | {r['bridge']:.3f} | "
-                f"{r['graph']:.3f} | {total:.3f} |{base}"
+                f"{r['graph']:.3f} | {total:.3f} | {r['fresh']:.3f} |{base}"
             )
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text("\n".join(lines) + "\n")
