@@ -110,6 +110,22 @@ def _spd_solve(mat: np.ndarray, rhs: np.ndarray, low: np.ndarray, y: np.ndarray,
 
 
 @njit(cache=True)
+def _constraint_terms(c: np.ndarray, a: np.ndarray, i: int, x: np.ndarray, n_c: int,
+                      u: np.ndarray) -> tuple[float, float]:
+    """For constraint i: u = C a_i (into ``u``), ||u|| and a_i^T d (d = x[n_c:])."""
+    nn = 0.0
+    ad = 0.0
+    for p in range(a.shape[1]):
+        up = 0.0
+        for q in range(a.shape[1]):
+            up += c[p, q] * a[i, q]
+        u[p] = up
+        nn += up * up
+        ad += a[i, p] * x[n_c + p]
+    return np.sqrt(nn), ad
+
+
+@njit(cache=True)
 def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs: np.ndarray,
                    c: np.ndarray, low: np.ndarray) -> float:
     """phi_t(x), or +inf when x is not strictly feasible (``c``, ``low``: dim x dim scratch)."""
@@ -119,16 +135,10 @@ def _barrier_value(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs:
     if not _cholesky(c, low):
         return np.inf
     total = -t * _logdet(low)
+    u = np.empty(dim)
     for i in range(a.shape[0]):
-        nn = 0.0
-        ad = 0.0
-        for p in range(dim):
-            up = 0.0
-            for q in range(dim):
-                up += c[p, q] * a[i, q]
-            nn += up * up
-            ad += a[i, p] * x[n_c + p]
-        s = b[i] - ad - np.sqrt(nn)
+        norm, ad = _constraint_terms(c, a, i, x, n_c, u)
+        s = b[i] - ad - norm
         if s <= 0.0:
             return np.inf
         total -= np.log(s)
@@ -198,16 +208,7 @@ def _newton_system(x: np.ndarray, a: np.ndarray, b: np.ndarray, t: float, pairs:
                 val = c_inv[p, r] * c_inv[r, p]
             hess[k, l] += t * val
     for i in range(a.shape[0]):
-        nn = 0.0
-        ad = 0.0
-        for p in range(dim):
-            up = 0.0
-            for q in range(dim):
-                up += c[p, q] * a[i, q]
-            unit[p] = up
-            nn += up * up
-            ad += a[i, p] * x[n_c + p]
-        n = np.sqrt(nn)
+        n, ad = _constraint_terms(c, a, i, x, n_c, unit)
         for p in range(dim):
             unit[p] /= n
         s = b[i] - ad - n
