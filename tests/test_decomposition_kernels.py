@@ -7,8 +7,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csr_matrix
-from scipy.spatial import ConvexHull
 from scipy.sparse.csgraph import shortest_path
+from scipy.spatial import ConvexHull
 
 from ellipsoid_map.connectivity import free_raster
 from ellipsoid_map.curve_kernel import curve_speeds
