@@ -11,7 +11,7 @@ want="drake==$DRAKE_VERSION"
 if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.stamp" 2>/dev/null)" != "$want" ]; then
   echo "[drake-env] setting up $VENV ($want, ~250 MB)..." >&2
   [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check "$want"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check "$want" 2> >(grep -v "is ignored: it is neither" >&2)
   "$VENV/bin/python" -c "import pydrake.geometry.optimization" # fails loudly if the wheel does not load
   echo "$want" > "$VENV/.stamp"
   echo "[drake-env] ready: $VENV/bin/python" >&2
