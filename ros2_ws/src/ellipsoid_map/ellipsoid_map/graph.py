@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, shortest_path
+from scipy.sparse.csgraph import connected_components, dijkstra, shortest_path
 
 from .ellipsoid import Ellipsoid
 from .errors import PlanningError
@@ -54,7 +54,6 @@ class EllipsoidGraph:
     ellipsoids: list[Ellipsoid]
     edges: list[Edge]
     unusable_edges: int = 0  # touching pairs dropped because their overlap does not survive the MPC tightening
-    paths: tuple[FloatArray, NDArray[np.int32]] | None = field(default=None, repr=False)  # (dist, pred) if known
     dist: FloatArray = field(init=False)
     _pred: NDArray[np.int32] = field(init=False, repr=False)
     _edge_index: dict[tuple[int, int], Edge] = field(init=False, repr=False)
@@ -67,12 +66,8 @@ class EllipsoidGraph:
         for e in self.edges:
             self._neighbors[e.i].append(e.j)
             self._neighbors[e.j].append(e.i)
-        if self.paths is None:
-            self.dist, self._pred = shortest_path(self.weight_matrix(), method="D", directed=False,
-                                                  return_predecessors=True)
-        else:  # computed by the caller on a graph with the same shortest paths (`build_graph`)
-            self.dist, self._pred = self.paths
-            self.paths = None
+        self.dist, self._pred = shortest_path(self.weight_matrix(), method="D", directed=False,
+                                              return_predecessors=True)
 
     @classmethod
     def from_edges(cls, ellipsoids: list[Ellipsoid], edges: list[Edge]) -> EllipsoidGraph:
@@ -200,12 +195,13 @@ def build_graph(ellipsoids: list[Ellipsoid], edge_level: float = MPC_EDGE_LEVEL,
     """
     kept, unusable = _edges_of(ellipsoids, candidate_pairs(ellipsoids), edge_level, {} if memo is None else memo)
     raw = [Edge(i, j, float(w), point) for i, j, point, w in kept]
-    matrix = _weight_matrix(len(ellipsoids), raw)
-    # One all-pairs search: the metric graph has the raw graph's shortest paths (each weight becomes the
-    # length of a shortest raw path between its ends), so its distances and predecessors serve for both.
-    dist, pred = shortest_path(matrix, method="D", directed=False, return_predecessors=True)
-    metric = [Edge(e.i, e.j, float(min(e.weight, dist[e.i, e.j])), e.point) for e in raw]
-    result = EllipsoidGraph(list(ellipsoids), metric, unusable, paths=(dist, pred))
+    # The metric update needs raw shortest paths only between the ends of an edge, no longer than that edge:
+    # a Dijkstra bounded by the longest edge (the same relaxations, so the same sums, as a full search).  The
+    # one all-pairs search is the metric graph's own, the one a receiver of the graph repeats (map codec).
+    limit = max((e.weight for e in raw), default=0.0) * (1.0 + 1e-9)
+    near = dijkstra(_weight_matrix(len(ellipsoids), raw), directed=False, limit=limit)
+    metric = [Edge(e.i, e.j, float(min(e.weight, near[e.i, e.j])), e.point) for e in raw]
+    result = EllipsoidGraph(list(ellipsoids), metric, unusable)
     warning = result.connectivity_report().warning() if warn else None
     if warning:
         log.warning(warning)
