@@ -21,10 +21,11 @@ from scipy.sparse.csgraph import connected_components
 from .decomposition import inflate_or_skip
 from .ellipsoid import Ellipsoid
 from .errors import DecompositionError
-from .graph import EllipsoidGraph, build_graph
+from .graph import EllipsoidGraph, PairMemo, build_graph
 from .iris import IrisOptions, ObstacleSet
 from .mpc_levels import MPC_EDGE_LEVEL
 from .obstacle_map import ObstacleMap
+from .raster_kernel import cells_in_box
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -64,11 +65,10 @@ class FreeRaster:
         half = np.sqrt(np.maximum(np.diag(np.linalg.inv(ellipsoid.shape)) * level, 0.0))
         lo = np.floor((ellipsoid.center - half - self.lower) / self.cell_m - 0.5).astype(int)
         hi = np.ceil((ellipsoid.center + half - self.lower) / self.cell_m - 0.5).astype(int)
-        lo = np.clip(lo, 0, np.array(self.shape) - 1)
-        hi = np.clip(hi, 0, np.array(self.shape) - 1)
-        axes = [np.arange(a, b + 1) for a, b in zip(lo, hi)]
-        flat = np.ravel_multi_index(np.meshgrid(*axes, indexing="ij"), self.shape).ravel()
-        return flat[ellipsoid.level(self.centers[flat]) <= level]
+        dims = np.array(self.shape, dtype=np.int64)
+        lo = np.clip(lo, 0, dims - 1).astype(np.int64)
+        hi = np.clip(hi, 0, dims - 1).astype(np.int64)
+        return cells_in_box(lo, hi, dims, self.centers, ellipsoid.center, ellipsoid.shape, float(level))
 
 
 def free_raster(obstacle_map: ObstacleMap, cell_m: float = RASTER_CELL_M,
@@ -246,6 +246,7 @@ def connect(
     pair_a, pair_b = _neighbour_pairs(raster)
     free_cells = np.flatnonzero(raster.free)
     filled = False
+    memo: PairMemo = {}  # pair results across the rounds' graph builds (ells only grows until the end)
 
     def inflate(c: int, avoid: list[FloatArray] | None = None) -> Ellipsoid | None:
         """IRIS from cell ``c``: a bridging seed, or (``avoid``: extra convex pieces) a coverage seed."""
@@ -255,7 +256,7 @@ def connect(
         return ell if ell is not None and _thick(ell) else None
 
     for round_no in range(MAX_ROUNDS + 1):
-        graph = build_graph(ells, edge_level, warn=False)
+        graph = build_graph(ells, edge_level, warn=False, memo=memo)
         covers = [raster.cells_in(e, edge_level) for e in ells]
         region_of = _regions_of(raster, graph, covers)
         comp_of = np.empty(len(ells), dtype=np.int64)
@@ -306,7 +307,7 @@ def connect(
         )
     if len(keep) < len(ells):
         ells = [ells[j] for j in keep]
-        graph = build_graph(ells, edge_level, warn=False)
+        graph = build_graph(ells, edge_level, warn=False, memo=memo)
         covers = [covers[j] for j in keep]
         region_of = _regions_of(raster, graph, covers)
         loose = np.zeros(raster.labels.size, dtype=bool)
