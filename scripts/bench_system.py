@@ -99,6 +99,16 @@ def _cpu_of(stats: MpcStats) -> float:
     return stats.solve_cpu_s if math.isfinite(stats.solve_cpu_s) else stats.solve_time_s
 
 
+def _hosted(name: str) -> list[int]:
+    """Tracker indices a process runs: `tracker_<i>` or a host `trackers_<a>-<b>`; [] for other nodes."""
+    if name.startswith("tracker_"):
+        return [int(name.split("_")[1])]
+    if name.startswith("trackers_"):
+        first, last = name.split("_")[1].split("-")
+        return list(range(int(first), int(last) + 1))
+    return []
+
+
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -106,11 +116,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--map", default="jagged")
     parser.add_argument("--out", type=Path, default=Path("/tmp/bench_system"))
+    parser.add_argument("--trackers-per-process", type=int, default=None, metavar="K",
+                        help="tracker nodes per process (default: the launcher's choice, 1 for 4 trackers)")
     args = parser.parse_args(argv)
     out = args.out / f"run_{int(time.time())}"
     settings = RunSettings(map_file=args.map, method="dynamic-ellipsoid", num_trackers=4, num_targets=15,
                            duration_s=args.duration, seed=args.seed)
-    mission = Mission(MissionConfig(settings=settings, out_dir=out, score=False), io.StringIO())
+    mission = Mission(MissionConfig(settings=settings, out_dir=out, score=False,
+                                    trackers_per_process=args.trackers_per_process), io.StringIO())
     sampler = Sampler(mission)
     sampler.start()
     result = mission.run()
@@ -132,14 +145,15 @@ def main(argv: list[str] | None = None) -> int:
     for name in mission.children:
         main_cpu, other_cpu = sampler.run_cpu(name)
         total_cpu += main_cpu + other_cpu
-        mpc = solve[int(name.split("_")[1])] if name.startswith("tracker_") else 0.0
+        mpc = sum(solve[i] for i in _hosted(name))
         rows.append((name, mpc, main_cpu - mpc, other_cpu))
     cores = os.cpu_count() or 1
     mpc_all = sum(r[1] for r in rows)
     py_all = sum(r[2] for r in rows)
     mw_all = sum(r[3] for r in rows)
     waiting = cores * wall - total_cpu
-    print(f"# system benchmark: {args.map}, 4 trackers, 15 targets, lockstep, seed {args.seed}")
+    print(f"# system benchmark: {args.map}, 4 trackers, 15 targets, lockstep, seed {args.seed}, "
+          f"trackers per process {args.trackers_per_process or 'auto'}")
     print(f"command: python scripts/bench_system.py --duration {args.duration:g} --seed {args.seed} --map {args.map}")
     print(f"simulated {sim:.1f} s ({ticks} ticks) in {wall:.1f} s wall -> {rtf:.2f}x real time "
           f"(bar {BAR_RTF:g}x: {'PASS' if rtf >= BAR_RTF else 'FAIL'}); {1e3 * wall / ticks:.1f} ms wall per tick")
