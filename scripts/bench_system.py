@@ -11,7 +11,7 @@ Runs the launcher (no scoring) and samples the CPU time of every thread of every
                  planning; for trackers minus the solve time)
   middleware     CPU of the other threads (Fast DDS transport and event threads)
   waiting        2 cores x wall time minus all the CPU above (lockstep latency, idle cores)
-Bar: >= 5x real time (a 625 s run in <= 125 s wall).  The baseline in the same run is real time.
+Bar: >= 10x real time (a 625 s run in <= 62.5 s wall; docs/benchmarks.md §3).  The baseline in the same run is real time.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from monitoring_bringup.launch.run_params import RunSettings
 from monitoring_common.codec.tracker_msgs import MpcStats
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
-BAR_RTF = 5.0
+BAR_RTF = 10.0
 
 
 def thread_cpu(pid: int) -> dict[int, tuple[str, float]]:
@@ -154,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     waiting = cores * wall - total_cpu
     print(f"# system benchmark: {args.map}, 4 trackers, 15 targets, lockstep, seed {args.seed}, "
           f"trackers per process {args.trackers_per_process or 'auto'}")
-    print(f"command: python scripts/bench_system.py --duration {args.duration:g} --seed {args.seed} --map {args.map}")
+    k = f" --trackers-per-process {args.trackers_per_process}" if args.trackers_per_process else ""
+    print(f"command: python scripts/bench_system.py --duration {args.duration:g} --seed {args.seed} --map {args.map}{k}")
     print(f"simulated {sim:.1f} s ({ticks} ticks) in {wall:.1f} s wall -> {rtf:.2f}x real time "
           f"(bar {BAR_RTF:g}x: {'PASS' if rtf >= BAR_RTF else 'FAIL'}); {1e3 * wall / ticks:.1f} ms wall per tick")
     print(f"{'node':<12}{'MPC solve s':>12}{'Python s':>10}{'middleware s':>14}   (CPU seconds during the run)")
