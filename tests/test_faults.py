@@ -98,10 +98,7 @@ class Launcher:
         return int(re.search(r"ROS domain (\d+)", self.text()).group(1))  # type: ignore[union-attr]
 
     def sim_time(self) -> float:
-        try:
-            return float(json.loads((self.out / "recorder_status.json").read_text())["sim_time_s"])
-        except (OSError, ValueError, KeyError):
-            return -1.0
+        return _recorded_sim_time(self.out)
 
     def wait_sim(self, sim_s: float) -> None:
         wait_for(lambda: self.sim_time() >= sim_s or self.proc.poll() is not None, START_S,
@@ -124,6 +121,14 @@ def cleanup(tmp_path: Path):  # noqa: ANN201
     kill_all(tmp_path)
     time.sleep(0.5)
     remove_stale(before)
+
+
+def _recorded_sim_time(out: Path) -> float:
+    """Sim time the recorder reports having recorded (-1 before its status file is readable)."""
+    try:
+        return float(json.loads((out / "recorder_status.json").read_text())["sim_time_s"])
+    except (OSError, ValueError, KeyError):
+        return -1.0
 
 
 def assert_no_process_left(marker: Path) -> None:
@@ -305,7 +310,8 @@ def test_sighup_to_the_launcher_with_its_terminal_gone(ros_env: dict[str, str], 
         wait_for(lambda: (out / "recorder_status.json").exists() and "world started" in text(), START_S,
                  "the world to start", text)
         domain = int(re.search(r"ROS domain (\d+)", text()).group(1))  # type: ignore[union-attr]
-        time.sleep(2.0)
+        # mid-run: the bag already holds ticks (a fixed sleep after "world started" was too short under load)
+        wait_for(lambda: _recorded_sim_time(out) > 1.0, START_S, "the recorder to hold 1 s of the run", text)
         os.close(master)  # the terminal is gone: the launcher's next write fails
         proc.send_signal(signal.SIGHUP)
         assert proc.wait(timeout=120) == 130
