@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_support import SHARED_MAPS
 
 from coordinator.assignment import METHODS, Method
 from coordinator.core import CoordinatorConfig, CoordinatorCore, TrackerFix
@@ -31,11 +32,7 @@ from ellipsoid_map.errors import ConfigError
 from ellipsoid_map.free_space import build_free_space
 from ellipsoid_map.map_loading import load_map
 
-ROOT = Path(__file__).resolve().parents[1]
-# the shared maps next to the worktree (../shared/maps), else the machine's /work/shared/maps
-DEFAULT_MAP = next((p for p in (ROOT.parent / "shared" / "maps" / "warehouse.yaml",
-                                Path("/work/shared/maps/warehouse.yaml")) if p.is_file()),
-                   ROOT.parent / "shared" / "maps" / "warehouse.yaml")
+DEFAULT_MAP = SHARED_MAPS / "warehouse.yaml"
 CACHE = Path.home() / ".cache" / "ellipsoid_graphs" / "bench_coordinator"
 BAR_MS = 10.0
 BAR_SIZE = (100, 200)

@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_support import SHARED_MAPS
 
 from ellipsoid_map.cli import cli_main
 from ellipsoid_map.connectivity import connect, free_raster
@@ -40,7 +41,7 @@ from ellipsoid_map.iris import IrisOptions
 from ellipsoid_map.map_loading import load_map
 from ellipsoid_map.synthetic_maps import maze, slam_arena
 
-SHARED = Path("/work/shared/maps")
+SHARED = SHARED_MAPS
 OLD_SPACING = {2: 1.0, 3: 2.0}  # the defaults before the adaptive spacing
 MAPS = ["jagged", "spiral", "depot", "box3d", str(SHARED / "warehouse.yaml"),
         "gen:arena0", "gen:arena1", "gen:arena2", "gen:maze0", "gen:maze1"]

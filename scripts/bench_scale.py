@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import os
 import re
 import sys
 import threading
@@ -34,12 +33,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from bench_support import SHARED_MAPS, cpu_seconds, stat_fields
+
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
 from monitoring_bringup.launch.run_params import RunSettings, trackers_per_process
 
-CLK_TCK = os.sysconf("SC_CLK_TCK")
-WAREHOUSE = Path("/work/shared/maps/warehouse.yaml")
+WAREHOUSE = SHARED_MAPS / "warehouse.yaml"
 BAR_RSS_GB = 6.0
 BAR_TICK_MS = 10.0
 _STATS = r"median ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms"
@@ -60,8 +60,7 @@ def peak_rss_kb(pid: int) -> int:
 def cpu_s(pid: int) -> float:
     """utime + stime of one process in seconds, 0 if it is gone."""
     try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / CLK_TCK
+        return cpu_seconds(stat_fields(Path(f"/proc/{pid}/stat")))
     except (OSError, ValueError, IndexError):
         return 0.0
 
@@ -72,7 +71,7 @@ def group_pids(pgid: int) -> list[int]:
     for proc in Path("/proc").iterdir():
         if proc.name.isdigit():
             try:
-                if int((proc / "stat").read_text().rsplit(")", 1)[1].split()[2]) == pgid:
+                if int(stat_fields(proc / "stat")[2]) == pgid:
                     pids.append(int(proc.name))
             except (OSError, IndexError, ValueError):
                 continue

@@ -26,12 +26,13 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from bench_support import cpu_seconds, stat_fields
+
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
 from monitoring_bringup.launch.run_params import RunSettings
 from monitoring_common.codec.tracker_msgs import MpcStats
 
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 BAR_RTF = 10.0
 
 
@@ -42,14 +43,14 @@ def thread_cpu(pid: int) -> dict[int, tuple[str, float]]:
         if not proc.name.isdigit():
             continue
         try:
-            fields = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+            fields = stat_fields(proc / "stat")
             if int(fields[2]) != pid:  # field 5 (pgrp) of /proc/<pid>/stat
                 continue
             for task in (proc / "task").iterdir():
-                tfields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+                tfields = stat_fields(task / "stat")
                 name = (task / "comm").read_text().strip()
                 kind = "main" if task.name == proc.name else name
-                out[int(task.name)] = (kind, (int(tfields[11]) + int(tfields[12])) / CLK_TCK)
+                out[int(task.name)] = (kind, cpu_seconds(tfields))
         except (OSError, IndexError, ValueError):
             continue
     return out

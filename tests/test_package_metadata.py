@@ -92,8 +92,8 @@ def _repo_third_party() -> set[str]:
                     names |= {a.name.split(".")[0] for a in node.names}
                 elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                     names.add(node.module.split(".")[0])
-    test_modules = {p.stem for p in (ROOT / "tests").glob("*.py")}
-    return {n for n in names if n not in own and n not in test_modules
+    local_modules = {p.stem for folder in ("tests", "scripts") for p in (ROOT / folder).glob("*.py")}
+    return {n for n in names if n not in own and n not in local_modules
             and n not in __import__("sys").stdlib_module_names and n not in ROS_PACKAGES}
 
 

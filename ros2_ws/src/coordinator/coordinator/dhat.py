@@ -13,13 +13,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ellipsoid_map.planning import INSIDE_LEVEL as _INSIDE
 from ellipsoid_map.planning import Planner, dhat_from_anchor_costs
 
 FloatArray = NDArray[np.float64]
 # Rows whose level is this close to the containment threshold are re-evaluated one point at a
 # time, exactly as Planner.containing does (a batched einsum may round differently in the last bit).
 _LEVEL_GUARD = 1e-6
-_INSIDE = 1.0 + 1e-9  # Planner's containment threshold (levels <= 1 + 1e-9)
 # A point outside every ellipsoid joins the one of least level: when the two least levels are
 # closer than this (relative), the planner's own levels decide.
 _ARGMIN_GUARD = 1e-9

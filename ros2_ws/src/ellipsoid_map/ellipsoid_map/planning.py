@@ -25,6 +25,7 @@ from .errors import PlanningError
 from .graph import EllipsoidGraph
 
 FloatArray = NDArray[np.float64]
+INSIDE_LEVEL = 1.0 + 1e-9  # a point is in an ellipsoid when its level is at most this
 log = logging.getLogger(__name__)
 
 
@@ -55,7 +56,7 @@ class Planner:
 
     def containing(self, x: ArrayLike) -> NDArray[np.int64]:
         """Indices of the ellipsoids that contain x (possibly empty)."""
-        return np.flatnonzero(self.levels(x)[0] <= 1.0 + 1e-9)
+        return np.flatnonzero(self.levels(x)[0] <= INSIDE_LEVEL)
 
     def nearest_ellipsoid(self, x: ArrayLike) -> int:
         return int(np.argmin(self.levels(x)[0]))
@@ -67,7 +68,7 @@ class Planner:
         without ``snap_outside``, raises PlanningError.
         """
         levels = self.levels(points)
-        inside = levels <= 1.0 + 1e-9
+        inside = levels <= INSIDE_LEVEL
         orphans = np.flatnonzero(~inside.any(axis=1))
         if orphans.size:
             x = points[orphans[0]]
