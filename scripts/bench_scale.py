@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench_support import SHARED_MAPS, cpu_seconds, stat_fields
+from bench_support import SHARED_MAPS, cpu_seconds, group_pids, stat_fields
 
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
@@ -63,19 +63,6 @@ def cpu_s(pid: int) -> float:
         return cpu_seconds(stat_fields(Path(f"/proc/{pid}/stat")))
     except (OSError, ValueError, IndexError):
         return 0.0
-
-
-def group_pids(pgid: int) -> list[int]:
-    """Every process of process group `pgid` (a child and anything it started)."""
-    pids = []
-    for proc in Path("/proc").iterdir():
-        if proc.name.isdigit():
-            try:
-                if int(stat_fields(proc / "stat")[2]) == pgid:
-                    pids.append(int(proc.name))
-            except (OSError, IndexError, ValueError):
-                continue
-    return pids
 
 
 class MemorySampler(threading.Thread):

@@ -20,3 +20,16 @@ def stat_fields(stat_file: Path) -> list[str]:
 def cpu_seconds(fields: list[str]) -> float:
     """utime + stime of `stat_fields` in seconds."""
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def group_pids(pgid: int) -> list[int]:
+    """Every process of process group `pgid` (a child and anything it started)."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                if int(stat_fields(proc / "stat")[2]) == pgid:
+                    pids.append(int(proc.name))
+            except (OSError, IndexError, ValueError):
+                continue
+    return pids

@@ -26,7 +26,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from bench_support import cpu_seconds, stat_fields
+from bench_support import cpu_seconds, group_pids, stat_fields
 
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
@@ -39,18 +39,12 @@ BAR_RTF = 10.0
 def thread_cpu(pid: int) -> dict[int, tuple[str, float]]:
     """tid -> (thread name, CPU seconds) of every thread of every process in pid's group."""
     out: dict[int, tuple[str, float]] = {}
-    for proc in Path("/proc").iterdir():
-        if not proc.name.isdigit():
-            continue
+    for member in group_pids(pid):
         try:
-            fields = stat_fields(proc / "stat")
-            if int(fields[2]) != pid:  # field 5 (pgrp) of /proc/<pid>/stat
-                continue
-            for task in (proc / "task").iterdir():
-                tfields = stat_fields(task / "stat")
+            for task in Path(f"/proc/{member}/task").iterdir():
                 name = (task / "comm").read_text().strip()
-                kind = "main" if task.name == proc.name else name
-                out[int(task.name)] = (kind, cpu_seconds(tfields))
+                kind = "main" if int(task.name) == member else name
+                out[int(task.name)] = (kind, cpu_seconds(stat_fields(task / "stat")))
         except (OSError, IndexError, ValueError):
             continue
     return out
