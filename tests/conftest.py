@@ -92,8 +92,12 @@ def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
     """Environment for a test that starts ROS processes or an in-process rclpy Context.
 
     Sets a unique ROS_DOMAIN_ID and LOCALHOST discovery in os.environ (for
-    in-process rclpy) and returns a copy to pass to subprocesses.
+    in-process rclpy) and returns a copy to pass to subprocesses.  Afterwards it removes the Fast
+    DDS shared-memory segments the test's killed participants left in /dev/shm (helpers.shm).
     """
+    from helpers.shm import participant_segments, remove_stale
+
+    segments_before = participant_segments()
     dom, fh = _claim_domain_id()
     monkeypatch.setenv("ROS_DOMAIN_ID", str(dom))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -102,6 +106,7 @@ def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
     try:
         yield dict(os.environ)
     finally:
+        remove_stale(segments_before)
         fcntl.flock(fh, fcntl.LOCK_UN)  # type: ignore[arg-type]
         fh.close()  # type: ignore[attr-defined]
 
