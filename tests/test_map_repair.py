@@ -144,10 +144,23 @@ def test_slam_map_is_cropped_to_its_explored_part(tmp_path: Path) -> None:
     assert not whole.in_obstacle(pts).any()  # the crop keeps every free cell
 
 
-def test_warehouse_nav2_map_loads() -> None:
-    path = Path("/work/shared/maps/warehouse.yaml")
+def _shared_maps() -> Path:
+    """../shared/maps of the clone, found the way the benchmarks find it (scripts/bench_support.py)."""
+    import importlib
+    import sys
+    scripts = str(Path(__file__).resolve().parents[1] / "scripts")
+    sys.path.insert(0, scripts)
+    try:
+        return importlib.import_module("bench_support").SHARED_MAPS
+    finally:
+        sys.path.remove(scripts)
+
+
+@pytest.mark.parametrize("name", ["warehouse", "depot"])
+def test_shared_nav2_maps_load(name: str) -> None:
+    path = _shared_maps() / f"{name}.yaml"
     if not path.exists():
-        pytest.skip("shared warehouse map not present")
+        pytest.skip(f"shared map {path} not present")
     m = load_map(path)
     assert m.dim == 2 and len(m.convex_obstacles) > 10
 
