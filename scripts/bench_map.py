@@ -39,7 +39,7 @@ from ellipsoid_map.ellipsoid import Ellipsoid, covered
 from ellipsoid_map.graph import build_graph
 from ellipsoid_map.iris import IrisOptions
 from ellipsoid_map.map_loading import load_map
-from ellipsoid_map.synthetic_maps import maze, slam_arena
+from ellipsoid_map.synthetic_maps import maze, rooms_3d, slam_arena
 
 SHARED = SHARED_MAPS
 OLD_SPACING = {2: 1.0, 3: 2.0}  # the defaults before the adaptive spacing
@@ -65,11 +65,11 @@ def coverage(obstacle_map, ellipsoids, samples: int) -> float:
 
 
 def resolve(name: str, workdir: Path) -> str:
-    """``gen:arenaK`` / ``gen:mazeK``: a generated map with seed K (written to workdir)."""
+    """``gen:arenaK`` / ``gen:mazeK`` / ``gen:roomsK`` (3D): a generated map with seed K (written to workdir)."""
     if not name.startswith("gen:"):
         return name
     kind, seed = name[4:].rstrip("0123456789"), int(name[4:].lstrip("abcdefghijklmnopqrstuvwxyz"))
-    make = {"arena": slam_arena, "maze": maze}[kind]
+    make = {"arena": slam_arena, "maze": maze, "rooms": rooms_3d}[kind]
     return str(make(workdir / f"{kind}{seed}.yaml", seed=seed))
 
 

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from .ellipsoid import Ellipsoid
 from .errors import DecompositionError
-from .iris import IrisOptions, ObstacleSet, inflate_ellipsoid
+from .iris import IrisOptions, IrisRegion, ObstacleSet, inflate_ellipsoid
 from .obstacle_map import ObstacleMap
 
 FloatArray = NDArray[np.float64]
@@ -20,6 +20,9 @@ log = logging.getLogger(__name__)
 
 AUTO_SEEDS = {2: 400, 3: 125}  # free lattice points the adaptive spacing aims for, per dimension
 AUTO_SPACING_RANGE = {2: (0.25, 1.0), 3: (0.5, 2.0)}  # m: the adaptive spacing is clipped to this
+# IrisOptions.seed_rule per dimension: in 2D "hold" covers more than Drake's rule; in 3D "polytope"
+# (IRIS's own rule plus a seed-holding copy where the MVIE misses its seed) does (docs/benchmarks.md §1)
+SEED_RULE = {2: "hold", 3: "polytope"}
 SEED_RETRIES = 2  # fresh attempts (jittered seed, smaller start ball) after a numerical failure
 
 
@@ -42,11 +45,12 @@ def auto_spacing(obstacle_map: ObstacleMap, free_fraction: float | None = None) 
 @dataclass(frozen=True)
 class DecompositionOptions:
     """spacing_m: lattice spacing d.  seed_order: "clearance" (largest clearance first,
-    which yields fewer, larger ellipsoids) or "lattice" (row-major, as in Alg. 1)."""
+    which yields fewer, larger ellipsoids) or "lattice" (row-major, as in Alg. 1).
+    iris None: IrisOptions() with seed_rule SEED_RULE[dim]."""
 
     spacing_m: float = 1.0
     seed_order: str = "clearance"
-    iris: IrisOptions = field(default_factory=IrisOptions)
+    iris: IrisOptions | None = None
 
 
 def lattice_points(bounds: FloatArray, spacing_m: float) -> FloatArray:
@@ -72,11 +76,19 @@ def inflate_or_skip(
 ) -> Ellipsoid | None:
     """IRIS from ``seed``; on a numerical failure retry (jittered seed, fresh smaller start ball,
     deterministic), then give up with one warning naming the seed (None)."""
+    region = inflate_region_or_skip(seed, obstacles, bounds, iris, label)
+    return None if region is None else region.ellipsoid
+
+
+def inflate_region_or_skip(
+    seed: FloatArray, obstacles: ObstacleSet, bounds: FloatArray, iris: IrisOptions, label: str
+) -> IrisRegion | None:
+    """`inflate_or_skip` returning the whole `IrisRegion` (its ``held`` copy included)."""
     rng = None  # made on the first failure only (its construction costs as much as a small inflation)
     point, opts = np.asarray(seed, dtype=np.float64), iris
     for attempt in range(SEED_RETRIES + 1):
         try:
-            return inflate_ellipsoid(point, obstacles, bounds, opts).ellipsoid
+            return inflate_ellipsoid(point, obstacles, bounds, opts)
         except DecompositionError as exc:
             error = exc
         if rng is None:
@@ -99,7 +111,9 @@ def decompose(
     """Ellipsoids whose union covers every free lattice point (paper Alg. 1).
 
     Each uncovered free lattice point seeds an IRIS inflation; every lattice
-    point inside the new ellipsoid is then culled.  A seed that fails
+    point inside the new ellipsoid is then culled.  Under seed_rule "polytope"
+    (3D default, `SEED_RULE`) an MVIE that misses its seed comes with a
+    seed-holding copy (`iris.hold_seed`), added after it.  A seed that fails
     numerically is retried and then skipped with a warning
     (`inflate_or_skip`); `DecompositionError` only if no ellipsoid at all
     results.  ``spacing`` None: `auto_spacing`.  ``progress(done, total)`` is
@@ -118,6 +132,7 @@ def decompose(
         seeds = seeds[order]
     elif opts.seed_order != "lattice":
         raise DecompositionError(f"unknown seed_order '{opts.seed_order}' (use clearance or lattice)")
+    iris = opts.iris if opts.iris is not None else IrisOptions(seed_rule=SEED_RULE[obstacle_map.dim])
     obstacles = ObstacleSet.from_pieces(obstacle_map.convex_obstacles)
     remaining = np.ones(seeds.shape[0], dtype=bool)
     ellipsoids: list[Ellipsoid] = []
@@ -126,8 +141,10 @@ def decompose(
         if not remaining[k]:
             continue
         remaining[k] = False
-        ellipsoid = inflate_or_skip(seeds[k], obstacles, obstacle_map.bounds, opts.iris, f"map '{obstacle_map.name}'")
-        if ellipsoid is not None:
+        region = inflate_region_or_skip(seeds[k], obstacles, obstacle_map.bounds, iris, f"map '{obstacle_map.name}'")
+        for ellipsoid in () if region is None else (region.ellipsoid, region.held):
+            if ellipsoid is None:
+                continue
             ellipsoids.append(ellipsoid)
             idx = np.flatnonzero(remaining)
             if idx.size:

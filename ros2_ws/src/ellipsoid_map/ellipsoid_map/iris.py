@@ -34,6 +34,10 @@ class IrisOptions:
     initial_radius: float = 1e-3  # radius of the starting ball at the seed
     require_seed_containment: bool = True
     seed_level: float = 1.0  # with containment: the seed ends at level <= this (< 1: deep inside, for bridging)
+    # With containment, how: "hold" = every iterate is held to contain the seed (pulled back toward the
+    # previous one); "polytope" = IRIS/Drake's rule (the polytope must contain the seed, the ellipsoid is
+    # the MVIE), plus a seed-holding copy of that MVIE (`IrisRegion.held`) when it misses the seed.
+    seed_rule: str = "hold"
     # MVIE solver (A, b, start) -> Ellipsoid; None = max_volume_inscribed_ellipsoid.
     # Benchmarks swap in a generic conic solver here as the baseline.
     mvie: Callable[[FloatArray, FloatArray, Ellipsoid], Ellipsoid] | None = None
@@ -41,12 +45,15 @@ class IrisOptions:
 
 @dataclass(frozen=True)
 class IrisRegion:
-    """The inflated ellipsoid, its polytope {x | A x <= b} and how many iterations it took."""
+    """The inflated ellipsoid, its polytope {x | A x <= b} and how many iterations it took; ``held``
+    (seed_rule "polytope" only): a scaled copy of ``ellipsoid`` in the polytope that contains the seed,
+    when ``ellipsoid`` does not."""
 
     ellipsoid: Ellipsoid
     a_matrix: FloatArray
     b_vector: FloatArray
     iterations: int
+    held: Ellipsoid | None = None
 
 
 # ----------------------------------------------------------------------------- MVIE
@@ -217,10 +224,12 @@ def inflate_ellipsoid(
 ) -> IrisRegion:
     """Grow an obstacle-free ellipsoid from ``seed`` (paper's InflateEllipsoid, IRIS).
 
-    With ``require_seed_containment`` the result always contains the seed: a
-    new MVIE that has drifted off the seed is pulled back toward the starting
-    ball along the (convex) segment between them, which stays inside the
-    polytope and hence obstacle-free.
+    With ``require_seed_containment`` and seed_rule "hold" the result always
+    contains the seed: a new MVIE that has drifted off the seed is pulled back
+    toward the previous ellipsoid along the (convex) segment between them,
+    which stays inside the polytope and hence obstacle-free.  With "polytope"
+    the polytope contains the seed and, where the MVIE does not,
+    ``IrisRegion.held`` does (`hold_seed`).
     """
     s = np.asarray(seed, dtype=np.float64)
     dim = s.size
@@ -235,6 +244,10 @@ def inflate_ellipsoid(
             raise DecompositionError(f"seed {s.tolist()} lies inside an obstacle")
     else:
         clearance = np.inf
+    if options.seed_rule not in ("hold", "polytope"):
+        raise DecompositionError(f"unknown seed_rule '{options.seed_rule}' (use hold or polytope)")
+    hold = options.require_seed_containment and options.seed_rule == "hold"
+    in_polytope = options.require_seed_containment and options.seed_rule == "polytope"
     eye = np.eye(dim)
     unit = np.pi if dim == 2 else 4.0 / 3.0 * np.pi  # volume = unit * det C
     c, d = min(options.initial_radius, 0.5 * clearance) * eye, s.copy()  # the current ellipsoid (C, d)
@@ -243,20 +256,22 @@ def inflate_ellipsoid(
     iterations = 0
     for iterations in range(1, options.max_iterations + 1):
         a_sep, b_sep = _separating(c, d, obstacles)
-        a_poly = np.vstack([a_sep, a_box]) if len(a_sep) else a_box
-        b_poly = np.concatenate([b_sep, b_box]) if len(b_sep) else b_box
+        a_new = np.vstack([a_sep, a_box]) if len(a_sep) else a_box
+        b_new = np.concatenate([b_sep, b_box]) if len(b_sep) else b_box
+        if in_polytope and iterations > 1 and np.any(a_new @ s >= b_new):
+            break  # IRIS's rule: the polytope would lose the seed; keep the last one
+        a_poly, b_poly = a_new, b_new
         if iterations == 1:
             # Largest ball at the seed inside the first polytope (shrunk to be strictly
             # interior): obstacle-free, contains the seed, and a good MVIE start.
-            radius = 0.9 * float(np.min((b_poly - a_poly @ s) / np.linalg.norm(a_poly, axis=1)))
-            c = radius * eye
+            c = seed_ball(s, a_poly, b_poly)
             volume = unit * float(np.linalg.det(c))
         if options.mvie is None:  # from the current ellipsoid shrunk by 0.98: strictly interior
             c_new, d_new = _mvie(a_poly, b_poly, 0.98 * c, d)
         else:
             given = options.mvie(a_poly, b_poly, Ellipsoid.from_affine(0.98 * c, d))
             c_new, d_new = given.affine_matrix(), given.center
-        if options.require_seed_containment and seed_level(c_new, d_new, s) > options.seed_level:
+        if hold and seed_level(c_new, d_new, s) > options.seed_level:
             # the current ellipsoid lies in this polytope too and contains the seed
             c_new, d_new = pull_toward_seed(c_new, d_new, c, d, s, options.seed_level)
         new_volume = unit * float(np.linalg.det(c_new))
@@ -265,5 +280,22 @@ def inflate_ellipsoid(
             c, d, volume = c_new, d_new, new_volume
         if not grew:
             break
-    current = Ellipsoid.from_affine(c, d)
-    return IrisRegion(current, a_poly, b_poly, iterations)
+    held = None
+    if in_polytope and seed_level(c, d, s) > options.seed_level:
+        # the kept ellipsoid and the seed both lie in the kept polytope (its planes are beyond the
+        # ellipsoid they came from, and the seed was checked), hence the segment between E and the ball
+        held = Ellipsoid.from_affine(*hold_seed(c, d, s, a_poly, b_poly, options.seed_level))
+    return IrisRegion(Ellipsoid.from_affine(c, d), a_poly, b_poly, iterations, held)
+
+
+def seed_ball(seed: FloatArray, a_poly: FloatArray, b_poly: FloatArray) -> FloatArray:
+    """C of the ball at ``seed`` of 0.9 x its distance to the polytope's boundary: strictly interior."""
+    radius = 0.9 * float(np.min((b_poly - a_poly @ seed) / np.linalg.norm(a_poly, axis=1)))
+    return radius * np.eye(seed.size)
+
+
+def hold_seed(c: FloatArray, d: FloatArray, seed: FloatArray, a_poly: FloatArray, b_poly: FloatArray,
+              level: float = 1.0) -> tuple[FloatArray, FloatArray]:
+    """The ellipsoid (C, d) of {x | A x <= b} pulled toward the ball at ``seed`` (`seed_ball`) until it
+    holds the seed at level <= ``level``: on the segment between two ellipsoids of the polytope."""
+    return pull_toward_seed(c, d, seed_ball(seed, a_poly, b_poly), seed.copy(), seed, level)
