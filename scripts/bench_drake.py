@@ -35,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DRAKE_PYTHON = ROOT / ".venv-drake" / "bin" / "python"
 # the stop rule of ellipsoid_map.iris.IrisOptions, given to Drake too
 ITERATIONS, REL_TOL = 8, 0.02
+ROOMS_3D = [f"gen:rooms{k}" for k in range(4)]  # generated 3D maps (synthetic_maps.rooms_3d) besides box3d
 
 
 # ----------------------------------------------------------------------------- Drake side (Drake venv)
@@ -195,7 +196,8 @@ def _compare(argv: list[str]) -> int:
         shared, resolve = bench_map.SHARED, bench_map.resolve
 
         ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-        ap.add_argument("--maps", nargs="*", default=bench_map.MAPS, help="names, files, or gen:arenaK / gen:mazeK")
+        ap.add_argument("--maps", nargs="*", default=bench_map.MAPS + ROOMS_3D,
+                        help="names, files, or gen:arenaK / gen:mazeK / gen:roomsK")
         ap.add_argument("--repeat", type=int, default=3)
         ap.add_argument("--samples", type=int, default=20000)
         ap.add_argument("--bar", type=float, default=10.0, help="required Drake / ours time ratio")

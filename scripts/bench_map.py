@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,7 @@ def resolve(name: str, workdir: Path) -> str:
     if not name.startswith("gen:"):
         return name
     kind, seed = name[4:].rstrip("0123456789"), int(name[4:].lstrip("abcdefghijklmnopqrstuvwxyz"))
-    make = {"arena": slam_arena, "maze": maze, "rooms": rooms_3d}[kind]
+    make: Callable[..., Path] = {"arena": slam_arena, "maze": maze, "rooms": rooms_3d}[kind]
     return str(make(workdir / f"{kind}{seed}.yaml", seed=seed))
 
 

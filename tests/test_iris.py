@@ -8,10 +8,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ellipsoid_map.decomposition import decompose, free_lattice_points
+from ellipsoid_map.decomposition import SEED_RULE, DecompositionOptions, auto_spacing, decompose, free_lattice_points
 from ellipsoid_map.ellipsoid import Ellipsoid, covered
 from ellipsoid_map.errors import DecompositionError
-from ellipsoid_map.iris import inflate_ellipsoid, max_volume_inscribed_ellipsoid
+from ellipsoid_map.iris import (
+    MVIE_SCHEDULE,
+    IrisOptions,
+    _mvie,
+    hold_seed,
+    inflate_ellipsoid,
+    max_volume_inscribed_ellipsoid,
+)
+from ellipsoid_map.mvie_kernel import mvie_affine
 from ellipsoid_map.obstacle_map import ObstacleMap
 
 
@@ -120,3 +128,67 @@ def test_seed_inside_an_obstacle_is_an_error() -> None:
     box = [np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])]
     with pytest.raises(DecompositionError, match="inside an obstacle"):
         inflate_ellipsoid(np.zeros(2), box, np.array([[-5.0, 5.0], [-5.0, 5.0]]))
+
+
+# ------------------------------------------------------------- seed rules (IrisOptions.seed_rule)
+
+BOX3 = np.array([[0.0, 10.0]] * 3)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), count=st.integers(1, 6))
+def test_polytope_rule_region_and_its_held_copy_are_free_and_hold_the_seed(seed: int, count: int) -> None:
+    obstacle_map = random_box_map(seed, 3, count)
+    rng = np.random.default_rng(seed)
+    pieces = obstacle_map.convex_obstacles
+    point = obstacle_map.sample_free(rng, 1)[0]
+    region = inflate_ellipsoid(point, pieces, obstacle_map.bounds, IrisOptions(seed_rule="polytope"))
+    assert np.all(region.a_matrix @ point < region.b_vector)  # IRIS's rule: the polytope holds the seed
+    inside = region.ellipsoid if region.held is None else region.held
+    assert inside.contains(point[None])[0]
+    for e in [region.ellipsoid] + ([] if region.held is None else [region.held]):
+        pts = boundary_samples(e)
+        assert np.all(pts @ region.a_matrix.T <= region.b_vector + 1e-6)  # in the polytope
+        assert not obstacle_map.in_obstacle(pts, tol=1e-6).any()
+    for piece in pieces:  # the polytope excludes every obstacle: some plane has the whole piece beyond it
+        assert np.any(np.all(piece @ region.a_matrix.T >= region.b_vector - 1e-6, axis=0))
+
+
+def test_hold_seed_pulls_an_ellipsoid_onto_the_seed_inside_the_polytope() -> None:
+    a, b = np.vstack([np.eye(3), -np.eye(3)]), np.array([4.0, 1.0, 1.0, 4.0, 1.0, 1.0])  # [-4, 4] x [-1, 1]^2
+    c, d = np.diag([1.0, 0.5, 0.5]), np.array([2.5, 0.0, 0.0])  # misses the seed at the origin
+    seed = np.zeros(3)
+    c_h, d_h = hold_seed(c, d, seed, a, b)
+    held = Ellipsoid.from_affine(c_h, d_h)
+    assert held.contains(seed[None])[0] and not Ellipsoid.from_affine(c, d).contains(seed[None])[0]
+    assert np.all(boundary_samples(held) @ a.T <= b + 1e-9)
+    assert held.volume() > 0.3 * Ellipsoid.from_affine(c, d).volume()  # it moved, it did not collapse
+
+
+def test_seed_rule_defaults_and_bad_rule() -> None:
+    assert SEED_RULE == {2: "hold", 3: "polytope"} and IrisOptions().seed_rule == "hold"
+    with pytest.raises(DecompositionError, match="unknown seed_rule 'nearest'"):
+        inflate_ellipsoid(np.full(3, 5.0), [], BOX3, IrisOptions(seed_rule="nearest"))
+
+
+def test_3d_decomposition_is_deterministic_and_beats_the_hold_rule_on_box3d() -> None:
+    from ellipsoid_map.map_loading import load_map
+
+    m = load_map("box3d")
+    first, second = decompose(m), decompose(m)
+    assert [(e.center.tobytes(), e.shape.tobytes()) for e in first] == [
+        (e.center.tobytes(), e.shape.tobytes()) for e in second]
+    assert covered(first, free_lattice_points(m, auto_spacing(m))).all()
+    held = decompose(m, options=DecompositionOptions(spacing_m=auto_spacing(m), iris=IrisOptions(seed_rule="hold")))
+    pts = m.sample_free(np.random.default_rng(12345), 5000)
+    assert covered(first, pts).mean() > covered(held, pts).mean()
+
+
+def test_mvie_3d_schedule_matches_the_2d_schedule() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        a, b = random_polytope(rng, 3, 12)
+        c0, d0 = 1e-3 * np.eye(3), np.zeros(3)
+        fast = _mvie(a, b, c0, d0)
+        slow = mvie_affine(a, b, c0, d0, 1e-6, *MVIE_SCHEDULE[2])
+        assert np.log(np.linalg.det(fast[0])) == pytest.approx(np.log(np.linalg.det(slow[0])), abs=1e-6)

@@ -316,8 +316,10 @@ def _max_step(x: np.ndarray, step: np.ndarray, a: np.ndarray, b: np.ndarray, pai
 
 
 @njit(cache=True)
-def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: float) -> np.ndarray:
-    """Barrier method from the strictly feasible x0; returns the packed optimum."""
+def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: float, t0: float = 1.0,
+               growth: float = 50.0) -> np.ndarray:
+    """Barrier method from the strictly feasible x0 (barrier weight t0, times ``growth`` per stage);
+    returns the packed optimum."""
     dim = a.shape[1]
     m = a.shape[0]
     pairs = _basis_pairs(dim)
@@ -330,7 +332,7 @@ def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: floa
     unit, bu = np.zeros(dim), np.zeros(pairs.shape[0])
     x = x0.copy()
     cand = x0.copy()
-    t = 1.0
+    t = t0
     for _outer in range(40):
         final = m / t < gap_tolerance
         threshold = 1e-9 if final else 1e-2  # coarse centring until the last stage
@@ -355,13 +357,13 @@ def solve_mvie(a: np.ndarray, b: np.ndarray, x0: np.ndarray, gap_tolerance: floa
             x, cand = cand, x
         if final:
             break
-        t = min(50.0 * t, 2.0 * m / gap_tolerance)
+        t = min(growth * t, 2.0 * m / gap_tolerance)
     return x
 
 
 @njit(cache=True)
 def mvie_affine(a_matrix: np.ndarray, b_vector: np.ndarray, c0: np.ndarray, d0: np.ndarray,
-                gap_tolerance: float) -> tuple[np.ndarray, np.ndarray, bool]:
+                gap_tolerance: float, t0: float = 1.0, growth: float = 50.0) -> tuple[np.ndarray, np.ndarray, bool]:
     """MVIE {C u + d : ||u|| <= 1} of {x | A x <= b} from the start ellipsoid (c0, d0) (rows of A are
     normalised first): (C, d, True), or (c0, d0, False) when the start is not strictly inside."""
     m, dim = a_matrix.shape
@@ -378,5 +380,5 @@ def mvie_affine(a_matrix: np.ndarray, b_vector: np.ndarray, c0: np.ndarray, d0: 
     x0[pairs.shape[0]:] = d0
     if not np.isfinite(_barrier_value(x0, a, b, 1.0, pairs, np.zeros((dim, dim)), np.zeros((dim, dim)))):
         return c0, d0, False
-    c, d = _unpack(solve_mvie(a, b, x0, gap_tolerance), dim, pairs)
+    c, d = _unpack(solve_mvie(a, b, x0, gap_tolerance, t0, growth), dim, pairs)
     return c, d, True
