@@ -145,3 +145,22 @@ def test_build_graph_memo_and_single_search_agree_with_a_fresh_build() -> None:
     path = fresh.path(0, n - 1)
     length = sum(fresh._edge_index[(min(i, j), max(i, j))].weight for i, j in zip(path, path[1:]))
     assert abs(length - fresh.dist[0, n - 1]) <= 1e-9 * max(1.0, length)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=seeds)
+def test_closest_hulls_certify_box_faces_without_the_nnls_fallback(seed: int) -> None:
+    """Boxes (coplanar vertex quadruples) from random centres and metrics: Wolfe's algorithm with the
+    in-place elimination certifies every piece and agrees with NNLS."""
+    from ellipsoid_map.iris_kernel import closest_hulls
+
+    rng = np.random.default_rng(seed)
+    obstacles = ObstacleSet.from_pieces(load_map("box3d").convex_obstacles)
+    centre = rng.uniform(0.0, 10.0, size=3)
+    c_inv = np.linalg.inv(_spd(rng, 3, 1.0))
+    points, dists, ok = closest_hulls(c_inv, centre, obstacles.vertices, obstacles.offsets, obstacles.counts)
+    for k, piece in enumerate(obstacles.pieces):
+        _, dist = _closest_point_hull((piece - centre) @ c_inv.T)
+        if dist > 1e-6:  # outside the piece: a certified closest point
+            assert ok[k]
+            assert abs(dists[k] - dist) <= 1e-7 * max(1.0, dist)

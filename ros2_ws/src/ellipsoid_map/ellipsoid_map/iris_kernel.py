@@ -126,27 +126,67 @@ def pull_toward_seed(c1: np.ndarray, d1: np.ndarray, c0: np.ndarray, d0: np.ndar
 
 
 @njit(cache=True)
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
+    acc = 0.0
+    for r in range(x.shape[0]):
+        acc += x[r] * y[r]
+    return acc
+
+
+@njit(cache=True)
+def _solve_small(mat: np.ndarray, rhs: np.ndarray, n: int, out: np.ndarray) -> bool:
+    """out[:n] = mat[:n, :n]^-1 rhs[:n] by Gaussian elimination with partial pivoting (mat and rhs are
+    overwritten); False when a pivot vanishes (singular)."""
+    for col in range(n):
+        piv = col
+        for a in range(col + 1, n):
+            if abs(mat[a, col]) > abs(mat[piv, col]):
+                piv = a
+        if not abs(mat[piv, col]) > 1e-300:
+            return False
+        if piv != col:
+            for b in range(n):
+                mat[col, b], mat[piv, b] = mat[piv, b], mat[col, b]
+            rhs[col], rhs[piv] = rhs[piv], rhs[col]
+        for a in range(col + 1, n):
+            f = mat[a, col] / mat[col, col]
+            for b in range(col, n):
+                mat[a, b] -= f * mat[col, b]
+            rhs[a] -= f * rhs[col]
+    for a in range(n - 1, -1, -1):
+        acc = rhs[a]
+        for b in range(a + 1, n):
+            acc -= mat[a, b] * out[b]
+        out[a] = acc / mat[a, a]
+    return True
+
+
+@njit(cache=True)
 def min_norm_point(pts: np.ndarray) -> tuple[np.ndarray, bool]:
     """Closest point of conv(pts) to the origin, any dimension, by Wolfe's min-norm-point algorithm;
     ok False when it did not certify optimality (the caller then uses another method)."""
     k, dim = pts.shape
+    norms = np.empty(k)
     scale = 0.0
+    best = 0
     for i in range(k):
-        scale = max(scale, pts[i] @ pts[i])
+        norms[i] = _dot(pts[i], pts[i])
+        scale = max(scale, norms[i])
+        if norms[i] < norms[best]:
+            best = i
     eps = 1e-12 * max(scale, 1e-300)
     support = np.zeros(dim + 1, dtype=np.int64)
     weights = np.zeros(dim + 1)
-    best = 0
-    for i in range(1, k):
-        if pts[i] @ pts[i] < pts[best] @ pts[best]:
-            best = i
+    mat = np.zeros((dim + 2, dim + 2))
+    rhs = np.zeros(dim + 2)
+    sol = np.zeros(dim + 2)
     support[0], weights[0], size = best, 1.0, 1
     x = pts[best].copy()
     for _major in range(50 * k + 10):
-        xx = x @ x
+        xx = _dot(x, x)
         j, low = 0, np.inf
         for i in range(k):
-            v = x @ pts[i]
+            v = _dot(x, pts[i])
             if v < low:
                 j, low = i, v
         if xx - low <= eps:
@@ -160,28 +200,31 @@ def min_norm_point(pts: np.ndarray) -> tuple[np.ndarray, bool]:
         size += 1
         for _minor in range(dim + 2):
             # affine minimiser of the support: [G 1; 1^T 0] [v; mu] = [0; 1]
-            mat = np.zeros((size + 1, size + 1))
-            rhs = np.zeros(size + 1)
             for a in range(size):
-                for b in range(size):
-                    mat[a, b] = pts[support[a]] @ pts[support[b]]
+                for b in range(a, size):
+                    g = _dot(pts[support[a]], pts[support[b]])
+                    mat[a, b] = g
+                    mat[b, a] = g
                 mat[a, size] = 1.0
                 mat[size, a] = 1.0
+                rhs[a] = 0.0
+            mat[size, size] = 0.0
             rhs[size] = 1.0
-            if abs(np.linalg.det(mat)) < 1e-300:
+            if not _solve_small(mat, rhs, size + 1, sol):
                 return x, False
-            sol = np.linalg.solve(mat, rhs)
-            v = sol[:size]
-            if v.min() > 1e-14:
-                weights[:size] = v
+            vmin = np.inf
+            for s in range(size):
+                vmin = min(vmin, sol[s])
+            if vmin > 1e-14:
+                weights[:size] = sol[:size]
                 break
             theta = 1.0
             for s in range(size):
-                if v[s] <= 1e-14:
-                    theta = min(theta, weights[s] / (weights[s] - v[s]))
+                if sol[s] <= 1e-14:
+                    theta = min(theta, weights[s] / (weights[s] - sol[s]))
             kept = 0
             for s in range(size):
-                w = theta * v[s] + (1.0 - theta) * weights[s]
+                w = theta * sol[s] + (1.0 - theta) * weights[s]
                 if w > 1e-14:
                     support[kept], weights[kept] = support[s], w
                     kept += 1
@@ -191,9 +234,11 @@ def min_norm_point(pts: np.ndarray) -> tuple[np.ndarray, bool]:
         total = 0.0
         for s in range(size):
             total += weights[s]
-        x = np.zeros(dim)
+        x[:] = 0.0
         for s in range(size):
-            x += (weights[s] / total) * pts[support[s]]
+            f = weights[s] / total
+            for r in range(dim):
+                x[r] += f * pts[support[s], r]
     return x, False
 
 
@@ -206,8 +251,9 @@ def closest_hulls(c_inv: np.ndarray, center: np.ndarray, vertices: np.ndarray, o
     points = np.zeros((n, dim))
     dists = np.zeros(n)
     ok = np.zeros(n, dtype=np.bool_)
+    scratch = np.zeros((counts.max() if n else 0, dim))
     for k in range(n):
-        white = np.zeros((counts[k], dim))
+        white = scratch[:counts[k]]
         for v in range(counts[k]):
             for r in range(dim):
                 acc = 0.0
@@ -216,6 +262,6 @@ def closest_hulls(c_inv: np.ndarray, center: np.ndarray, vertices: np.ndarray, o
                 white[v, r] = acc
         p, good = min_norm_point(white)
         points[k] = p
-        dists[k] = np.sqrt(p @ p)
+        dists[k] = np.sqrt(_dot(p, p))
         ok[k] = good
     return points, dists, ok
