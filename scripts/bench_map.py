@@ -70,7 +70,8 @@ def resolve(name: str, workdir: Path) -> str:
     if not name.startswith("gen:"):
         return name
     kind, seed = name[4:].rstrip("0123456789"), int(name[4:].lstrip("abcdefghijklmnopqrstuvwxyz"))
-    make: Callable[..., Path] = {"arena": slam_arena, "maze": maze, "rooms": rooms_3d}[kind]
+    makers: dict[str, Callable[..., Path]] = {"arena": slam_arena, "maze": maze, "rooms": rooms_3d}
+    make = makers[kind]
     return str(make(workdir / f"{kind}{seed}.yaml", seed=seed))
 
 

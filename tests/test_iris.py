@@ -8,7 +8,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ellipsoid_map.decomposition import SEED_RULE, DecompositionOptions, auto_spacing, decompose, free_lattice_points
+from ellipsoid_map.decomposition import (
+    SEED_RULE,
+    DecompositionOptions,
+    auto_spacing,
+    decompose,
+    free_lattice_points,
+)
 from ellipsoid_map.ellipsoid import Ellipsoid, covered
 from ellipsoid_map.errors import DecompositionError
 from ellipsoid_map.iris import (
