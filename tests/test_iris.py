@@ -152,10 +152,10 @@ def test_polytope_rule_region_and_its_held_copy_are_free_and_hold_the_seed(seed:
     assert np.all(region.a_matrix @ point < region.b_vector)  # IRIS's rule: the polytope holds the seed
     inside = region.ellipsoid if region.held is None else region.held
     assert inside.contains(point[None])[0]
-    for e in [region.ellipsoid] + ([] if region.held is None else [region.held]):
+    assert np.all(boundary_samples(region.ellipsoid) @ region.a_matrix.T <= region.b_vector + 1e-6)
+    for e in [region.ellipsoid] + ([] if region.held is None else [region.held]):  # held: an earlier round's
         pts = boundary_samples(e)
-        assert np.all(pts @ region.a_matrix.T <= region.b_vector + 1e-6)  # in the polytope
-        assert not obstacle_map.in_obstacle(pts, tol=1e-6).any()
+        assert not obstacle_map.in_obstacle(pts, tol=1e-6).any() and obstacle_map.in_bounds(pts * (1 - 1e-9)).all()
     for piece in pieces:  # the polytope excludes every obstacle: some plane has the whole piece beyond it
         assert np.any(np.all(piece @ region.a_matrix.T >= region.b_vector - 1e-6, axis=0))
 

@@ -113,7 +113,7 @@ def decompose(
     Each uncovered free lattice point seeds an IRIS inflation; every lattice
     point inside the new ellipsoid is then culled.  Under seed_rule "polytope"
     (3D default, `SEED_RULE`) an MVIE that misses its seed comes with a
-    seed-holding copy (`iris.hold_seed`), added after it.  A seed that fails
+    seed-holding ellipsoid (`IrisRegion.held`), added after it.  A seed that fails
     numerically is retried and then skipped with a warning
     (`inflate_or_skip`); `DecompositionError` only if no ellipsoid at all
     results.  ``spacing`` None: `auto_spacing`.  ``progress(done, total)`` is

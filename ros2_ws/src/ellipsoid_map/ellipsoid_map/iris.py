@@ -50,8 +50,9 @@ class IrisOptions:
 @dataclass(frozen=True)
 class IrisRegion:
     """The inflated ellipsoid, its polytope {x | A x <= b} and how many iterations it took; ``held``
-    (seed_rule "polytope" only): a scaled copy of ``ellipsoid`` in the polytope that contains the seed,
-    when ``ellipsoid`` does not."""
+    (seed_rule "polytope" only, when ``ellipsoid`` misses the seed): the largest seed-holding ellipsoid
+    of the rounds (a round's MVIE if it holds the seed, else that MVIE pulled toward the ball at the
+    seed in the round's polytope, `hold_seed`), obstacle-free as each round's polytope is."""
 
     ellipsoid: Ellipsoid
     a_matrix: FloatArray
@@ -236,8 +237,9 @@ def inflate_ellipsoid(
     contains the seed: a new MVIE that has drifted off the seed is pulled back
     toward the previous ellipsoid along the (convex) segment between them,
     which stays inside the polytope and hence obstacle-free.  With "polytope"
-    the polytope contains the seed and, where the MVIE does not,
-    ``IrisRegion.held`` does (`hold_seed`).
+    (IRIS's rule) the polytope contains the seed, a round whose polytope would
+    lose it is dropped, and where the MVIE misses the seed ``IrisRegion.held``
+    holds it.
     """
     s = np.asarray(seed, dtype=np.float64)
     dim = s.size
@@ -261,6 +263,7 @@ def inflate_ellipsoid(
     c, d = min(options.initial_radius, 0.5 * clearance) * eye, s.copy()  # the current ellipsoid (C, d)
     volume = unit * float(np.linalg.det(c))
     a_poly, b_poly = a_box, b_box
+    best_held: tuple[float, tuple[FloatArray, FloatArray]] | None = None
     iterations = 0
     for iterations in range(1, options.max_iterations + 1):
         a_sep, b_sep = _separating(c, d, obstacles)
@@ -282,6 +285,12 @@ def inflate_ellipsoid(
         if hold and seed_level(c_new, d_new, s) > options.seed_level:
             # the current ellipsoid lies in this polytope too and contains the seed
             c_new, d_new = pull_toward_seed(c_new, d_new, c, d, s, options.seed_level)
+        if in_polytope:  # this round's best seed-holding ellipsoid (no further MVIE)
+            pair = (c_new, d_new) if seed_level(c_new, d_new, s) <= options.seed_level else hold_seed(
+                c_new, d_new, s, a_poly, b_poly, options.seed_level)
+            held_volume = float(np.linalg.det(pair[0]))
+            if best_held is None or held_volume > best_held[0]:
+                best_held = (held_volume, pair)
         new_volume = unit * float(np.linalg.det(c_new))
         grew = new_volume > volume * (1.0 + options.relative_volume_tolerance)
         if new_volume > volume:
@@ -289,10 +298,8 @@ def inflate_ellipsoid(
         if not grew:
             break
     held = None
-    if in_polytope and seed_level(c, d, s) > options.seed_level:
-        # the kept ellipsoid and the seed both lie in the kept polytope (its planes are beyond the
-        # ellipsoid they came from, and the seed was checked), hence the segment between E and the ball
-        held = Ellipsoid.from_affine(*hold_seed(c, d, s, a_poly, b_poly, options.seed_level))
+    if best_held is not None and seed_level(c, d, s) > options.seed_level:
+        held = Ellipsoid.from_affine(*best_held[1])
     return IrisRegion(Ellipsoid.from_affine(c, d), a_poly, b_poly, iterations, held)
 
 
