@@ -198,3 +198,21 @@ def test_mvie_3d_schedule_matches_the_2d_schedule() -> None:
         fast = _mvie(a, b, c0, d0)
         slow = mvie_affine(a, b, c0, d0, 1e-6, *MVIE_SCHEDULE[2])
         assert np.log(np.linalg.det(fast[0])) == pytest.approx(np.log(np.linalg.det(slow[0])), abs=1e-6)
+
+
+def test_mvie_3d_retries_from_the_path_start_after_a_singular_newton_system(monkeypatch: pytest.MonkeyPatch) -> None:
+    from ellipsoid_map import iris
+
+    calls = []
+
+    def flaky(a, b, c0, d0, gap, t0, growth):  # type: ignore[no-untyped-def]
+        calls.append(t0)
+        if t0 > 1.0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        return mvie_affine(a, b, c0, d0, gap, t0, growth)
+
+    monkeypatch.setattr(iris, "mvie_affine", flaky)
+    a, b = np.vstack([np.eye(3), -np.eye(3)]), np.ones(6)
+    c, d = iris._mvie(a, b, 0.1 * np.eye(3), np.zeros(3))
+    assert calls == [MVIE_SCHEDULE[3][0], 1.0]
+    assert np.allclose(c, np.eye(3), atol=1e-4) and np.allclose(d, 0.0, atol=1e-6)

@@ -40,7 +40,7 @@ class IrisOptions:
     seed_level: float = 1.0  # with containment: the seed ends at level <= this (< 1: deep inside, for bridging)
     # With containment, how: "hold" = every iterate is held to contain the seed (pulled back toward the
     # previous one); "polytope" = IRIS/Drake's rule (the polytope must contain the seed, the ellipsoid is
-    # the MVIE), plus a seed-holding copy of that MVIE (`IrisRegion.held`) when it misses the seed.
+    # the MVIE), plus a seed-holding ellipsoid (`IrisRegion.held`) when the MVIE misses the seed.
     seed_rule: str = "hold"
     # MVIE solver (A, b, start) -> Ellipsoid; None = max_volume_inscribed_ellipsoid.
     # Benchmarks swap in a generic conic solver here as the baseline.
