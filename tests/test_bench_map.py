@@ -12,12 +12,17 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_fresh_process_measure_reports_the_seconds_of_a_real_run(tmp_path: Path) -> None:
+def _bench_map():  # type: ignore[no-untyped-def]
+    """scripts/bench_map.py as a module."""
     sys.path.insert(0, str(ROOT / "scripts"))
     try:
-        bench_map = importlib.import_module("bench_map")
+        return importlib.import_module("bench_map")
     finally:
         sys.path.remove(str(ROOT / "scripts"))
+
+
+def test_fresh_process_measure_reports_the_seconds_of_a_real_run(tmp_path: Path) -> None:
+    bench_map = _bench_map()
     path = bench_map.resolve("gen:maze1", tmp_path)
     assert Path(path).exists()
     seconds = bench_map.fresh(path)
@@ -28,11 +33,7 @@ def test_generated_3d_rooms_are_seeded_3d_maps_with_free_space(tmp_path: Path) -
     """gen:roomsK (synthetic_maps.rooms_3d): a loadable 3D map, the same file for the same seed."""
     from ellipsoid_map.map_loading import load_map
 
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        bench_map = importlib.import_module("bench_map")
-    finally:
-        sys.path.remove(str(ROOT / "scripts"))
+    bench_map = _bench_map()
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
     first = Path(bench_map.resolve("gen:rooms2", tmp_path / "a"))
