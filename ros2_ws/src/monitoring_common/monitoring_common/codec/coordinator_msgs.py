@@ -17,6 +17,8 @@ from std_msgs.msg import Int32MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from ellipsoid_map.errors import MessageError
 
+from . import cdr
+
 
 @dataclass(frozen=True)
 class VisitEvent:
@@ -60,10 +62,33 @@ def encode_tick_ids(
 
 def decode_tick_ids(msg: Int32MultiArray, label: str, what: str) -> tuple[int, list[int]]:
     _check_labels(msg, ("tick", label), what)
-    data = list(msg.data)
+    return _tick_and_ids(list(msg.data), what)
+
+
+def _tick_and_ids(data: list[int], what: str) -> tuple[int, list[int]]:
     if not data:
         raise MessageError(f"{what} message: empty data (expected [tick, ids...])")
     return int(data[0]), [int(t) for t in data[1:]]
+
+
+def _check_cdr_labels(dims: list[cdr.Dimension], expected: Sequence[str], what: str) -> None:
+    labels = [d[0] for d in dims]
+    if labels != list(expected):
+        raise MessageError(f"{what} message: layout labels {labels}, expected {list(expected)}")
+
+
+def encode_tick_ids_cdr(tick: int, ids: Sequence[int], label: str) -> bytes:
+    """encode_tick_ids's message as CDR bytes."""
+    data = [int(tick)] + [int(t) for t in ids]
+    count = len(data) - 1
+    return cdr.encode_int32_multiarray((("tick", 1, 1), (label, count, count)), np.array(data, dtype=np.int64))
+
+
+def decode_tick_ids_cdr(data: bytes, label: str, what: str) -> tuple[int, list[int]]:
+    """decode_tick_ids of the CDR bytes of an Int32MultiArray."""
+    dims, _offset, values = cdr.decode_int32_multiarray(data)
+    _check_cdr_labels(dims, ("tick", label), what)
+    return _tick_and_ids(values.tolist(), what)
 
 
 def encode_assignment(
@@ -76,11 +101,25 @@ def decode_assignment(msg: Int32MultiArray) -> tuple[int, list[int]]:
     return decode_tick_ids(msg, "targets", "assignment")
 
 
+def encode_assignment_cdr(tick: int, target_ids: Sequence[int]) -> bytes:
+    return encode_tick_ids_cdr(tick, target_ids, "targets")
+
+
+def decode_assignment_cdr(data: bytes) -> tuple[int, list[int]]:
+    return decode_tick_ids_cdr(data, "targets", "assignment")
+
+
+_VISIT_DIMS = (("tick", 1, 3), ("tracker", 1, 2), ("target", 1, 1))
+
+
 def encode_visit(tick: int, tracker: int, target: int) -> Int32MultiArray:
-    layout = MultiArrayLayout(
-        dim=[_dim("tick", 1, 3), _dim("tracker", 1, 2), _dim("target", 1, 1)], data_offset=0
-    )
+    layout = MultiArrayLayout(dim=[_dim(*d) for d in _VISIT_DIMS], data_offset=0)
     return Int32MultiArray(layout=layout, data=array("i", (int(tick), int(tracker), int(target))))
+
+
+def encode_visit_cdr(tick: int, tracker: int, target: int) -> bytes:
+    """encode_visit's message as CDR bytes."""
+    return cdr.encode_int32_multiarray(_VISIT_DIMS, np.array([int(tick), int(tracker), int(target)], dtype=np.int64))
 
 
 def decode_visit(msg: Int32MultiArray) -> VisitEvent:

@@ -39,7 +39,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 from ellipsoid_map.errors import MessageError
 from ellipsoid_map.mpc_levels import COST_MODES
 
-from .sim_time import stamp_of_tick, tick_of_stamp
+from . import cdr
+from .sim_time import pair_of_tick, stamp_of_tick, tick_of_stamp
 from .world_msgs import FRAME_ID, quaternion_to_yaw
 
 FloatArray = NDArray[np.float64]
@@ -107,6 +108,22 @@ def encode_plan(tick: int, states: ArrayLike, reuse: Path | None = None) -> Path
     return msg
 
 
+def encode_plan_cdr(tick: int, states: ArrayLike) -> bytes:
+    """encode_plan's message as CDR bytes (Publisher.publish takes them as they are)."""
+    s = np.asarray(states, dtype=np.float64)
+    if s.ndim != 2 or s.shape[1] < 3:
+        raise MessageError(f"plan: states must be (N+1, >= 3), got shape {s.shape}")
+    rows = np.zeros((s.shape[0], cdr.POSE_FIELDS))
+    rows[:, 0:2] = s[:, 0:2]
+    half = 0.5 * s[:, 2]
+    rows[:, 5] = np.sin(half)  # as encode_plan (numpy's sin, not math.sin)
+    rows[:, 6] = np.cos(half)
+    n = s.shape[0]
+    return cdr.encode_path(
+        pair_of_tick(tick), FRAME_ID, [pair_of_tick(tick + j) for j in range(n)], [FRAME_ID] * n, rows
+    )
+
+
 def decode_plan(msg: Path) -> tuple[int, FloatArray]:
     """(tick, (N+1, 3) x, y, yaw) with yaw in (-pi, pi]."""
     rows = [(p.pose.position.x, p.pose.position.y, quaternion_to_yaw(p.pose.orientation)) for p in msg.poses]
@@ -119,6 +136,28 @@ def stats_columns(causes: list[str]) -> list[str]:
 
 
 def encode_mpc_stats(stats: MpcStats) -> Float64MultiArray:
+    cols, values = _stats_row(stats)
+    msg = Float64MultiArray()
+    msg.layout = MultiArrayLayout(
+        dim=[MultiArrayDimension(label=lb, size=size, stride=stride) for lb, size, stride in _stats_dims(cols)],
+        data_offset=0,
+    )
+    msg.data = values
+    return msg
+
+
+def encode_mpc_stats_cdr(stats: MpcStats) -> bytes:
+    """encode_mpc_stats's message as CDR bytes."""
+    cols, values = _stats_row(stats)
+    return cdr.encode_float64_multiarray(_stats_dims(cols), np.array(values, dtype=np.float64))
+
+
+def _stats_dims(cols: list[str]) -> list[cdr.Dimension]:
+    return [("stats", 1, len(cols)), (",".join(cols), len(cols), len(cols))]
+
+
+def _stats_row(stats: MpcStats) -> tuple[list[str], list[float]]:
+    """(column names, values) of one mpc_stats row."""
     causes = list(stats.fallbacks_by_cause)
     if stats.cost_mode not in COST_MODES:
         modes = ", ".join(COST_MODES)
@@ -137,16 +176,7 @@ def encode_mpc_stats(stats: MpcStats) -> Float64MultiArray:
         float(stats.ellipsoids[1]),
         float(stats.solve_cpu_s),
     ] + [float(stats.fallbacks_by_cause[c]) for c in causes]
-    msg = Float64MultiArray()
-    msg.layout = MultiArrayLayout(
-        dim=[
-            MultiArrayDimension(label="stats", size=1, stride=len(cols)),
-            MultiArrayDimension(label=",".join(cols), size=len(cols), stride=len(cols)),
-        ],
-        data_offset=0,
-    )
-    msg.data = values
-    return msg
+    return cols, values
 
 
 def decode_mpc_stats(msg: Float64MultiArray) -> MpcStats:

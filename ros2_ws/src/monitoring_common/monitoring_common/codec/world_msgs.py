@@ -21,8 +21,9 @@ from std_msgs.msg import Int32MultiArray, String
 
 from ellipsoid_map.errors import MessageError
 
-from .coordinator_msgs import decode_tick_ids, encode_tick_ids
-from .sim_time import stamp_of_tick, tick_of_stamp
+from . import cdr
+from .coordinator_msgs import decode_tick_ids, decode_tick_ids_cdr, encode_tick_ids, encode_tick_ids_cdr
+from .sim_time import pair_of_tick, stamp_of_tick, tick_of_pair, tick_of_stamp
 
 FRAME_ID = "map"
 FloatArray = NDArray[np.float64]
@@ -37,7 +38,18 @@ def yaw_to_quaternion(yaw: float) -> Quaternion:
 
 def quaternion_to_yaw(q: Quaternion) -> float:
     """Yaw (rotation about +z) of a quaternion, in (-pi, pi]."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return yaw_of(q.x, q.y, q.z, q.w)
+
+
+def yaw_of(x: float, y: float, z: float, w: float) -> float:
+    """quaternion_to_yaw of the components."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _yaws_of_rows(poses: FloatArray) -> FloatArray:
+    """Yaw of each (n, 7) pose row [x, y, z, qx, qy, qz, qw] (math.atan2, as quaternion_to_yaw)."""
+    q = poses[:, 3:7].tolist()
+    return np.array([yaw_of(x, y, z, w) for x, y, z, w in q], dtype=np.float64)
 
 
 def tracker_frame(tracker_index: int) -> str:
@@ -74,6 +86,29 @@ def _set_yaw(q: Quaternion, yaw: float) -> None:
     q.w = math.cos(half)
 
 
+# Odometry floats (cdr.encode_odometry): pose 0..6, pose covariance, twist linear x, angular z.
+_ODOM_V = cdr.POSE_FIELDS + cdr.COVARIANCE
+_ODOM_OMEGA = _ODOM_V + 5
+
+
+def encode_odom_cdr(tracker_index: int, tick: int, state: ArrayLike) -> bytes:
+    """encode_odom's message as CDR bytes (Publisher.publish takes them as they are)."""
+    x, y, theta, v, omega = (float(s) for s in np.asarray(state, dtype=np.float64).reshape(5))
+    floats = np.zeros(cdr.ODOM_FLOATS)
+    half = 0.5 * theta
+    floats[0], floats[1], floats[5], floats[6] = x, y, math.sin(half), math.cos(half)
+    floats[_ODOM_V], floats[_ODOM_OMEGA] = v, omega
+    return cdr.encode_odometry(pair_of_tick(tick), FRAME_ID, tracker_frame(tracker_index), floats)
+
+
+def decode_odom_cdr(data: bytes) -> tuple[int, FloatArray]:
+    """decode_odom of the CDR bytes of an Odometry."""
+    stamp, _frame, _child, f = cdr.decode_odometry(data)
+    qx, qy, qz, qw = f[3:7].tolist()
+    state = np.array([f[0], f[1], yaw_of(qx, qy, qz, qw), f[_ODOM_V], f[_ODOM_OMEGA]], dtype=np.float64)
+    return int(tick_of_pair(stamp)), state
+
+
 def decode_odom(msg: Odometry) -> tuple[int, FloatArray]:
     """(tick, state (5,)) with theta wrapped to (-pi, pi]."""
     p = msg.pose.pose
@@ -105,6 +140,30 @@ def decode_cmd(msg: AccelStamped) -> tuple[int, FloatArray]:
     """(tick, [a, alpha])."""
     accel = np.array([msg.accel.linear.x, msg.accel.angular.z], dtype=np.float64)
     return int(tick_of_stamp(msg.header.stamp)), accel
+
+
+def encode_cmd_cdr(tick: int, accel: ArrayLike) -> bytes:
+    """encode_cmd's message as CDR bytes."""
+    a, alpha = (float(u) for u in np.asarray(accel, dtype=np.float64).reshape(2))
+    return cdr.encode_accel_stamped(pair_of_tick(tick), FRAME_ID, np.array([a, 0.0, 0.0, 0.0, 0.0, alpha]))
+
+
+def decode_cmd_cdr(data: bytes) -> tuple[int, FloatArray]:
+    """decode_cmd of the CDR bytes of an AccelStamped."""
+    stamp, _frame, values = cdr.decode_accel_stamped(data)
+    return int(tick_of_pair(stamp)), np.array([values[0], values[5]], dtype=np.float64)
+
+
+def _pose_rows(positions: FloatArray, yaws: FloatArray) -> FloatArray:
+    """(n, 7) pose rows of _pose_array's message (the quaternion through math.sin/cos, as _set_yaw)."""
+    if len(yaws) != len(positions):
+        raise ValueError(f"{len(positions)} positions but {len(yaws)} yaws")
+    rows = np.zeros((len(positions), cdr.POSE_FIELDS))
+    rows[:, 0:2] = positions[:, 0:2]
+    halves = (0.5 * yaws).tolist()
+    rows[:, 5] = [math.sin(h) for h in halves]
+    rows[:, 6] = [math.cos(h) for h in halves]
+    return rows
 
 
 def _pose_array(tick: int, positions: FloatArray, yaws: FloatArray, reuse: PoseArray | None = None) -> PoseArray:
@@ -153,16 +212,41 @@ def decode_target_poses(msg: PoseArray) -> tuple[int, FloatArray, FloatArray]:
     return _decode_pose_array(msg)
 
 
+def encode_target_poses_cdr(tick: int, positions: ArrayLike, headings: ArrayLike) -> bytes:
+    """encode_target_poses's message as CDR bytes."""
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    yaws = np.asarray(headings, dtype=np.float64).reshape(pos.shape[0])
+    return cdr.encode_pose_array(pair_of_tick(tick), FRAME_ID, _pose_rows(pos, yaws))
+
+
+def decode_pose_array_cdr(data: bytes) -> tuple[int, FloatArray, FloatArray]:
+    """decode_target_poses / decode_viewpoints of the CDR bytes of a PoseArray: (tick, (M, 2), yaws (M,))."""
+    stamp, _frame, poses = cdr.decode_pose_array(data)
+    return int(tick_of_pair(stamp)), poses[:, 0:2].copy(), _yaws_of_rows(poses)
+
+
 def encode_viewpoints(
     tick: int, target_positions: ArrayLike, eta_angles: ArrayLike, view_distance_m: float,
     reuse: PoseArray | None = None,
 ) -> PoseArray:
     """Desired viewpoints: pose i at target_i + view_distance_m * [cos eta_i, sin eta_i], yaw = eta_i
     (``reuse`` as in encode_odom)."""
+    view, eta = _viewpoints(target_positions, eta_angles, view_distance_m)
+    return _pose_array(tick, view, eta, reuse)
+
+
+def _viewpoints(target_positions: ArrayLike, eta_angles: ArrayLike, view_distance_m: float) -> tuple[FloatArray, FloatArray]:
     pos = np.asarray(target_positions, dtype=np.float64).reshape(-1, 2)
     eta = np.asarray(eta_angles, dtype=np.float64).reshape(pos.shape[0])
-    view = pos + float(view_distance_m) * np.column_stack([np.cos(eta), np.sin(eta)])
-    return _pose_array(tick, view, eta, reuse)
+    return pos + float(view_distance_m) * np.column_stack([np.cos(eta), np.sin(eta)]), eta
+
+
+def encode_viewpoints_cdr(
+    tick: int, target_positions: ArrayLike, eta_angles: ArrayLike, view_distance_m: float
+) -> bytes:
+    """encode_viewpoints's message as CDR bytes."""
+    view, eta = _viewpoints(target_positions, eta_angles, view_distance_m)
+    return cdr.encode_pose_array(pair_of_tick(tick), FRAME_ID, _pose_rows(view, eta))
 
 
 def decode_viewpoints(msg: PoseArray) -> tuple[int, FloatArray, FloatArray]:
@@ -212,3 +296,13 @@ def encode_live_trackers(
 def decode_live_trackers(msg: Int32MultiArray) -> tuple[int, list[int]]:
     """(tick, live tracker ids ascending)."""
     return decode_tick_ids(msg, "live_trackers", "live trackers")
+
+
+def encode_live_trackers_cdr(tick: int, live: Sequence[int]) -> bytes:
+    """encode_live_trackers's message as CDR bytes."""
+    return encode_tick_ids_cdr(tick, sorted(int(i) for i in live), "live_trackers")
+
+
+def decode_live_trackers_cdr(data: bytes) -> tuple[int, list[int]]:
+    """decode_live_trackers of the CDR bytes of an Int32MultiArray."""
+    return decode_tick_ids_cdr(data, "live_trackers", "live trackers")
