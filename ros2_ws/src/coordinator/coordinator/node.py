@@ -30,12 +30,11 @@ from std_msgs.msg import Int32MultiArray
 from ellipsoid_map.free_space import FreeSpace
 from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
-from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_partition, encode_visit
+from monitoring_common.codec.coordinator_msgs import encode_assignment_cdr, encode_partition, encode_visit_cdr
 from monitoring_common.codec.world_msgs import (
-    decode_live_trackers,
-    decode_odom,
-    decode_target_poses,
-    decode_viewpoints,
+    decode_live_trackers_cdr,
+    decode_odom_cdr,
+    decode_pose_array_cdr,
 )
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
@@ -128,7 +127,6 @@ class CoordinatorNode(Node):
             self.create_publisher(Int32MultiArray, c.tracker_topic(i, c.ASSIGNMENT), qos.LOCKSTEP)
             for i in range(cfg.num_trackers)
         ]
-        self._assignment_msgs: list[Int32MultiArray | None] = [None] * cfg.num_trackers
         self._visits_pub = self.create_publisher(Int32MultiArray, c.VISITS, qos.RELIABLE)
         partition_pub = self.create_publisher(Int32MultiArray, c.PARTITION, qos.LATCHED)
         partition_pub.publish(encode_partition(core.partition))
@@ -146,32 +144,34 @@ class CoordinatorNode(Node):
     def _subscribe_lockstep(self) -> None:
         for i in range(self._config.num_trackers):
             self.create_subscription(
-                Odometry, c.tracker_topic(i, c.ODOM), lambda msg, i=i: self._on_odom(i, msg), qos.LOCKSTEP  # type: ignore[misc]
+                Odometry, c.tracker_topic(i, c.ODOM), lambda data, i=i: self._on_odom(i, data), qos.LOCKSTEP,  # type: ignore[misc]
+                raw=True,
             )
-        self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP)
-        self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP)
-        self.create_subscription(Int32MultiArray, c.LIVE_TRACKERS, self._on_live, qos.LOCKSTEP)
+        # Inputs and outputs as CDR bytes (codec *_cdr): no rclpy message objects per tick.
+        self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP, raw=True)
+        self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP, raw=True)
+        self.create_subscription(Int32MultiArray, c.LIVE_TRACKERS, self._on_live, qos.LOCKSTEP, raw=True)
 
     # -- inputs ----------------------------------------------------------------------------------
 
     @_measured
-    def _on_odom(self, tracker: int, msg: Odometry) -> None:
-        tick, state = decode_odom(msg)
-        self._waiting(self._assembly.on_odom(tracker, tick, np.asarray(state[:2], dtype=np.float64)))
+    def _on_odom(self, tracker: int, data: bytes) -> None:
+        tick, state = decode_odom_cdr(data)
+        self._waiting(self._assembly.on_odom(tracker, tick, state[:2].copy()))
 
     @_measured
-    def _on_poses(self, msg: PoseArray) -> None:
-        tick, positions, _headings = decode_target_poses(msg)
-        self._waiting(self._assembly.on_poses(tick, np.asarray(positions, dtype=np.float64)))
+    def _on_poses(self, data: bytes) -> None:
+        tick, positions, _headings = decode_pose_array_cdr(data)
+        self._waiting(self._assembly.on_poses(tick, positions))
 
     @_measured
-    def _on_viewpoints(self, msg: PoseArray) -> None:
-        tick, _viewpoints, eta = decode_viewpoints(msg)
-        self._waiting(self._assembly.on_viewpoints(tick, np.asarray(eta, dtype=np.float64)))
+    def _on_viewpoints(self, data: bytes) -> None:
+        tick, _viewpoints, eta = decode_pose_array_cdr(data)
+        self._waiting(self._assembly.on_viewpoints(tick, eta))
 
     @_measured
-    def _on_live(self, msg: Int32MultiArray) -> None:
-        tick, live = decode_live_trackers(msg)
+    def _on_live(self, data: bytes) -> None:
+        tick, live = decode_live_trackers_cdr(data)
         self._waiting(self._assembly.on_live(tick, live))
 
     # -- processing (coordinator.lockstep) --------------------------------------------------------
@@ -203,12 +203,10 @@ class CoordinatorNode(Node):
             self.get_logger().info(f"tick time over {len(ms)} ticks: {wall} (wall); CPU {cpu}")
 
     def _publish(self, result: TickResult) -> None:
-        msgs = self._assignment_msgs
-        for i, (pub, targets) in enumerate(zip(self._assignment_pubs, result.assignments)):
-            msgs[i] = encode_assignment(result.tick, targets, msgs[i])  # filled in place after the first
-            pub.publish(msgs[i])
+        for pub, targets in zip(self._assignment_pubs, result.assignments):
+            pub.publish(encode_assignment_cdr(result.tick, targets))
         for tracker, target in result.visits:
-            self._visits_pub.publish(encode_visit(result.tick, tracker, target))
+            self._visits_pub.publish(encode_visit_cdr(result.tick, tracker, target))
 
     def _log_liveness(self, result: TickResult, fixes: list[TrackerFix | None]) -> None:
         log = self.get_logger()

@@ -163,11 +163,7 @@ class WorldNode(Node):
             self.create_publisher(Odometry, c.tracker_topic(i, c.ODOM), qos.LOCKSTEP) for i in range(n)
         ]
         self._cmd_subs: list = []
-        # Messages filled in place every tick (rclpy serialises on publish).
-        self._poses_msg: PoseArray | None = None
-        self._view_msg: PoseArray | None = None
-        self._odom_msgs: list[Odometry | None] = [None] * n
-        self._live_msg: Int32MultiArray | None = None
+        # The lockstep topics go out as CDR bytes (codec *_cdr; Publisher.publish takes them as they are).
         self._early_odom: set[int] = set()  # lockstep: trackers whose odometry of tick k+1 is out
         self._early_targets_tick = -1  # lockstep: the tick whose targets were already published
         self._gate = LockstepGate(n, self._p["lost_after"])
@@ -215,8 +211,9 @@ class WorldNode(Node):
                 self.create_subscription(
                     AccelStamped,
                     c.tracker_topic(i, c.CMD_ACCEL),
-                    lambda msg, i=i: self._on_cmd(i, msg),  # type: ignore[misc]
+                    lambda data, i=i: self._on_cmd(i, data),  # type: ignore[misc]
                     qos.LOCKSTEP,
+                    raw=True,
                 )
             )
         mode = "realtime" if self._p["realtime"] else "lockstep"
@@ -257,8 +254,8 @@ class WorldNode(Node):
         self._timeout_timer.timer_period_ns = int(timeout * 1e9)
         self._timeout_timer.reset()
 
-    def _on_cmd(self, tracker: int, msg: AccelStamped) -> None:
-        tick, accel = world_msgs.decode_cmd(msg)
+    def _on_cmd(self, tracker: int, data: bytes) -> None:
+        tick, accel = world_msgs.decode_cmd_cdr(data)
         if not np.all(np.isfinite(accel)):
             self.get_logger().warning(f"tracker_{tracker}: non-finite cmd_accel for tick {tick} ignored")
             return
@@ -304,14 +301,11 @@ class WorldNode(Node):
         self._early_targets_tick = k
 
     def _publish_targets(self, k: int, positions: np.ndarray, headings: np.ndarray, eta: np.ndarray) -> None:
-        self._poses_msg = world_msgs.encode_target_poses(k, positions, headings, self._poses_msg)
-        self._poses_pub.publish(self._poses_msg)
-        self._view_msg = world_msgs.encode_viewpoints(k, positions, eta, self._cfg.view_distance_m, self._view_msg)
-        self._view_pub.publish(self._view_msg)
+        self._poses_pub.publish(world_msgs.encode_target_poses_cdr(k, positions, headings))
+        self._view_pub.publish(world_msgs.encode_viewpoints_cdr(k, positions, eta, self._cfg.view_distance_m))
 
     def _publish_odom(self, tracker: int, k: int, state: np.ndarray) -> None:
-        msg = self._odom_msgs[tracker] = world_msgs.encode_odom(tracker, k, state, self._odom_msgs[tracker])
-        self._odom_pubs[tracker].publish(msg)
+        self._odom_pubs[tracker].publish(world_msgs.encode_odom_cdr(tracker, k, state))
 
     def _publish_next_odom(self, tracker: int, accel: np.ndarray) -> None:
         """Tracker i's odometry of tick k+1 as soon as its command of tick k is in (its plant depends on
@@ -347,8 +341,7 @@ class WorldNode(Node):
 
     # -- output --------------------------------------------------------------------------------
     def _publish_live(self, k: int, live: list[int]) -> None:
-        self._live_msg = world_msgs.encode_live_trackers(k, live, self._live_msg)
-        self._live_pub.publish(self._live_msg)
+        self._live_pub.publish(world_msgs.encode_live_trackers_cdr(k, live))
 
     def _publish_tick(self, live: list[int], live_sent: bool = False) -> None:
         """Tick k: what was not published early (targets, odometry of trackers that answered k-1), the live
@@ -365,7 +358,7 @@ class WorldNode(Node):
             self._publish_targets(k, world.target_positions, world.target_headings, world.eta_angles)
         if not live_sent:
             self._publish_live(k, live)
-        self._clock_pub.publish(sim_time.clock_of_tick(k))
+        self._clock_pub.publish(sim_time.clock_cdr_of_tick(k))
         if k > 0 and k % self._progress_every == 0:
             self.get_logger().info(
                 f"tick {k}, sim time {world.time_s:.3f} s, "

@@ -28,9 +28,9 @@ from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.unicycle import braking_command
 from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
-from monitoring_common.codec.coordinator_msgs import decode_assignment
-from monitoring_common.codec.tracker_msgs import MpcStats, encode_mpc_stats, encode_plan
-from monitoring_common.codec.world_msgs import decode_odom, decode_target_poses, decode_viewpoints, encode_cmd
+from monitoring_common.codec.coordinator_msgs import decode_assignment_cdr
+from monitoring_common.codec.tracker_msgs import MpcStats, encode_mpc_stats_cdr, encode_plan_cdr
+from monitoring_common.codec.world_msgs import decode_odom_cdr, decode_pose_array_cdr, encode_cmd_cdr
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import declare_all
@@ -54,7 +54,6 @@ class TrackerMpcNode(Node):
         self._grace_s = float(values["assignment_grace_s"])
         self._speeds = TargetSpeedEstimator(float(values["target_speed_mps"]), sim_time.DT_S)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self._plan_msg: Path | None = None  # reused by encode_plan every tick
         self._map_listener = MapListener(self, self._on_map)
         self.get_logger().info(f"{self._name} waiting for the map (solver {self._config.mpc.solver})")
 
@@ -69,10 +68,11 @@ class TrackerMpcNode(Node):
         self._cmd_pub = self.create_publisher(AccelStamped, c.CMD_ACCEL, qos.LOCKSTEP)
         self._plan_pub = self.create_publisher(Path, c.PLAN, qos.RELIABLE)
         self._stats_pub = self.create_publisher(Float64MultiArray, c.MPC_STATS, qos.RELIABLE)
-        self.create_subscription(Odometry, c.ODOM, self._on_odom, qos.LOCKSTEP)
-        self.create_subscription(Int32MultiArray, c.ASSIGNMENT, self._on_assignment, qos.LOCKSTEP)
-        self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP)
-        self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP)
+        # Every input and output as CDR bytes (codec *_cdr): no rclpy message objects per tick.
+        self.create_subscription(Odometry, c.ODOM, self._on_odom, qos.LOCKSTEP, raw=True)
+        self.create_subscription(Int32MultiArray, c.ASSIGNMENT, self._on_assignment, qos.LOCKSTEP, raw=True)
+        self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP, raw=True)
+        self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP, raw=True)
         # One-shot, armed only while a complete tick waits for its assignment.
         self._grace_timer = self.create_timer(1.0, self._on_grace, clock=self._wall, autostart=False)
         compiled = "compiled" if controller.nlp.compiled else "uncompiled"
@@ -82,20 +82,20 @@ class TrackerMpcNode(Node):
         )
 
     # ------------------------------------------------------------------ inputs
-    def _on_odom(self, msg: Odometry) -> None:
-        tick, state = decode_odom(msg)
+    def _on_odom(self, data: bytes) -> None:
+        tick, state = decode_odom_cdr(data)
         self._waiting(self._lockstep.on_odom(tick, state))
 
-    def _on_poses(self, msg: PoseArray) -> None:
-        tick, positions, headings = decode_target_poses(msg)
-        self._waiting(self._lockstep.on_poses(tick, np.asarray(positions), np.asarray(headings)))
+    def _on_poses(self, data: bytes) -> None:
+        tick, positions, headings = decode_pose_array_cdr(data)
+        self._waiting(self._lockstep.on_poses(tick, positions, headings))
 
-    def _on_viewpoints(self, msg: PoseArray) -> None:
-        tick, _viewpoints, etas = decode_viewpoints(msg)
-        self._waiting(self._lockstep.on_viewpoints(tick, np.asarray(etas)))
+    def _on_viewpoints(self, data: bytes) -> None:
+        tick, _viewpoints, etas = decode_pose_array_cdr(data)
+        self._waiting(self._lockstep.on_viewpoints(tick, etas))
 
-    def _on_assignment(self, msg: Int32MultiArray) -> None:
-        tick, ids = decode_assignment(msg)
+    def _on_assignment(self, data: bytes) -> None:
+        tick, ids = decode_assignment_cdr(data)
         self._waiting(self._lockstep.on_assignment(tick, ids))
 
     # ------------------------------------------------------------------ lockstep (tracker_mpc.lockstep)
@@ -118,12 +118,11 @@ class TrackerMpcNode(Node):
             self._publish(tick, result)
 
     def _publish(self, tick: int, result: ControlResult) -> None:
-        self._cmd_pub.publish(encode_cmd(tick, result.accel))
-        self._plan_msg = encode_plan(tick, result.predicted_states, reuse=self._plan_msg)
-        self._plan_pub.publish(self._plan_msg)
+        self._cmd_pub.publish(encode_cmd_cdr(tick, result.accel))
+        self._plan_pub.publish(encode_plan_cdr(tick, result.predicted_states))
         s = result.stats
         self._stats_pub.publish(
-            encode_mpc_stats(
+            encode_mpc_stats_cdr(
                 MpcStats(
                     tick=tick,
                     solve_time_s=s.solve_time_s,
@@ -143,7 +142,7 @@ class TrackerMpcNode(Node):
             self.get_logger().warning(f"{self._name}: tick {tick} fallback {s.status} ({s.cause})")
 
     def _publish_brake(self, tick: int, state: np.ndarray) -> None:
-        self._cmd_pub.publish(encode_cmd(tick, braking_command(state, sim_time.DT_S, self._config.mpc.limits)))
+        self._cmd_pub.publish(encode_cmd_cdr(tick, braking_command(state, sim_time.DT_S, self._config.mpc.limits)))
 
 
 def main(args: list[str] | None = None) -> int:
