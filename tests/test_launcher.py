@@ -19,7 +19,7 @@ from ellipsoid_map.errors import ConfigError
 from helpers.processes import processes_of
 from helpers.shm import participant_segments, remove_stale
 from monitoring_bringup.bag.reader import open_bag
-from monitoring_bringup.launch.launcher import DomainLock, MissionConfig, node_specs, run_mission
+from monitoring_bringup.launch.launcher import DomainLock, MissionConfig, child_env, node_specs, run_mission
 from monitoring_bringup.launch.processes import (
     ChildSpec,
     StopTimeouts,
@@ -144,6 +144,14 @@ def test_node_commands_with_several_trackers_per_process(tmp_path: Path) -> None
     assert all(str(tmp_path / "params.yaml") in h.argv and not any("__ns" in a for a in h.argv) for h in hosts)
     recorder = specs[0].argv
     assert "'/tracker_4/tracker_mpc'" in next(a for a in recorder if a.startswith("expected_nodes"))
+
+
+def test_node_processes_run_one_blas_thread_unless_told(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    env = child_env(17)
+    assert env["OPENBLAS_NUM_THREADS"] == "1" and env["OMP_NUM_THREADS"] == "3"
+    assert env["ROS_DOMAIN_ID"] == "17"
 
 
 def test_trackers_per_process_choice() -> None:

@@ -166,8 +166,15 @@ def host_name(group: list[int]) -> str:
     return f"trackers_{group[0]}-{group[-1]}"
 
 
+# BLAS/OpenMP threads per node process unless the caller sets them: a run is 8+ processes on a few cores,
+# where extra BLAS threads only compete for them (docs/benchmarks.md §3; same bags either way).
+NODE_THREAD_LIMITS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
 def child_env(domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
+    for name, value in NODE_THREAD_LIMITS.items():
+        env.setdefault(name, value)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
