@@ -147,30 +147,31 @@ def _layout(msg, dim_list, offset):
     msg.layout.data_offset = offset
 
 
-@settings(max_examples=150, deadline=None)
-@given(dims, st.integers(0, 2**32 - 1), st.lists(st.integers(-(2**31), 2**31 - 1), max_size=20))
-def test_int32_multiarray(dim_list, offset, values):
-    msg = Int32MultiArray(data=values)
-    _layout(msg, dim_list, offset)
-    pads: list = []
-    ours = cdr.encode_int32_multiarray(dim_list, np.array(values, dtype=np.int64), offset, pads)
-    assert_same_bytes(ours, pads, msg)
-    for raw in (ours, serialize_message(msg)):
-        d, o, got = cdr.decode_int32_multiarray(raw)
-        assert (d, o, got.tolist()) == (dim_list, offset, values)
+MULTIARRAYS = {
+    "int32": (Int32MultiArray, st.integers(-(2**31), 2**31 - 1), np.int64,
+              cdr.encode_int32_multiarray, cdr.decode_int32_multiarray),
+    "float64": (Float64MultiArray, floats, np.float64, cdr.encode_float64_multiarray, cdr.decode_float64_multiarray),
+}
 
 
+@pytest.mark.parametrize("kind", sorted(MULTIARRAYS))
 @settings(max_examples=150, deadline=None)
-@given(dims, st.integers(0, 2**32 - 1), st.lists(floats, max_size=20))
-def test_float64_multiarray(dim_list, offset, values):
-    msg = Float64MultiArray(data=values)
+@given(dim_list=dims, offset=st.integers(0, 2**32 - 1), data=st.data())
+def test_multiarrays(kind, dim_list, offset, data):
+    cls, element, dtype, encode, decode = MULTIARRAYS[kind]
+    values = data.draw(st.lists(element, max_size=20))
+    msg = cls(data=values)
     _layout(msg, dim_list, offset)
     pads: list = []
-    ours = cdr.encode_float64_multiarray(dim_list, np.array(values, dtype=np.float64), offset, pads)
+    ours = encode(dim_list, np.array(values, dtype=dtype), offset, pads)
     assert_same_bytes(ours, pads, msg)
     for raw in (ours, serialize_message(msg)):
-        d, o, got = cdr.decode_float64_multiarray(raw)
-        assert (d, o) == (dim_list, offset) and _rows_equal(got, np.array(values, dtype=np.float64))
+        d, o, got = decode(raw)
+        assert (d, o) == (dim_list, offset)
+        if kind == "float64":
+            assert _rows_equal(got, np.array(values, dtype=np.float64))  # NaN payloads too
+        else:
+            assert got.tolist() == values
 
 
 @given(stamps)
