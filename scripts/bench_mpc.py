@@ -53,16 +53,24 @@ CONFIGS: dict[str, tuple[str, MpcConfig]] = {
     "default": (
         "FATROP (structure-exploiting interior point), the same collocation equations solved in closed form "
         "(hermite_simpson_explicit), the whole solver compiled to C and called through ctypes "
-        "(tracker_mpc.fatrop_c)",
+        "(tracker_mpc.fatrop_c), three ellipsoid rows per interval picked by 0/1 factors (`fixed_rows`: the rows "
+        "per stage never change, so FATROP's solver is never re-created), no iterative refinement, tol 3e-4",
         MpcConfig(),
     ),
     PREVIOUS: (
-        "the default before the compiled solver: the same NLP and FATROP through casadi's nlpsol on the NLP "
-        "functions compiled to C (its options hold only until the active rows change, docs/tracker_mpc.md#solvers)",
-        MpcConfig(compiled_solver=False),
+        "the default before this change: the same compiled solver, one row per point and ellipsoid, switched-off "
+        "rows dropped by an infinite bound (FATROP's solver re-created whenever the rows per stage change), "
+        "FATROP's iterative refinement, tol 1e-4",
+        MpcConfig(fixed_rows=False, iterative_refinement=True, tol=1e-4),
     ),
 }
 EXTRA_CONFIGS: dict[str, tuple[str, MpcConfig]] = {
+    "casadi-nlpsol": ("the default through casadi's nlpsol on the NLP functions compiled to C (no ctypes)",
+                      MpcConfig(compiled_solver=False)),
+    "fixed-rows-only": ("the previous default with `fixed_rows` only (iterative refinement, tol 1e-4)",
+                        MpcConfig(iterative_refinement=True, tol=1e-4)),
+    "fixed-rows-no-refinement": ("the previous default with `fixed_rows` and no iterative refinement (tol 1e-4)",
+                                 MpcConfig(tol=1e-4)),
     "fatrop-uncompiled": ("the default without compiled functions", MpcConfig(codegen=False)),
     "ipopt-explicit-compiled": (
         "IPOPT on the default's transcription with compiled functions (isolates the solver's share)",

@@ -56,7 +56,7 @@ def fatrop_source() -> tuple[str, str]:
     from tracker_mpc.nlp import MpcConfig, MpcNlp
 
     nlp = MpcNlp(MpcConfig(codegen=False))
-    plugin, opts = nlp._solver_options()
+    plugin, opts = nlp._solver_options(direct=True)
     solver = ca.nlpsol("mpc_test_solver", plugin, nlp._nlp, opts)
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
@@ -74,8 +74,12 @@ def test_patch_sets_options_before_every_solve(fatrop_source) -> None:  # type: 
     assert "int new_solver = (d->solver == 0);" in source  # what casadi 3.8 generates (the bug patched)
     patched = codegen.patch_fatrop_source(source, prefix)
     assert "new_solver" not in patched
-    assert f"casadi_fatrop_presolve(d);\n    {prefix}_apply_options(d->solver, mem);" in patched
-    for entry in ("_set_options(int mem", "_run(int mem", "_reset(int mem"):
+    assert (f"{prefix}_created = 0;\n    casadi_fatrop_presolve(d);\n    {prefix}_apply_options(d->solver, mem);"
+            in patched)
+    # options go to every new FATROP solver object, including one presolve re-creates for other row counts
+    assert f"{prefix}_created = 1;\n    ++{prefix}_creations;\n    d->solver = fatrop_ocp_c_create(" in patched
+    assert codegen.DEAD_IDENTITY_CHECK in source and codegen.DEAD_IDENTITY_CHECK not in patched
+    for entry in ("_set_options(int mem", "_run(int mem", "_reset(int mem", "_timings(int mem"):
         assert f"CASADI_SYMBOL_EXPORT int {prefix}{entry}" in patched or f"CASADI_SYMBOL_EXPORT void {prefix}{entry}" in patched
     assert "memset(w, 0, n_w * sizeof(casadi_real));" in patched  # a solve starts from zeroed work vectors
 

@@ -9,6 +9,7 @@ import pytest
 
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.unicycle import UnicycleLimits, integrate_unicycle
+from tracker_mpc.switching import ellipsoid_activity
 from tracker_mpc.nlp import FUNNEL_ALLOWANCE, KNOT_LEVEL_OFFSET, MpcConfig, MpcNlp, NlpParameters
 
 N = 40
@@ -29,19 +30,15 @@ def ipopt() -> MpcNlp:
 def params(x0, first: Ellipsoid, second: Ellipsoid | None = None, goal=(4.0, 1.0), he: int | None = None,
            view_target=None, eta=0.0, brake=0.0) -> NlpParameters:
     second = second or first
-    active = np.ones((2, N), dtype=bool)
-    active[1] = False
-    if he is not None:
-        knots = np.arange(1, N + 1)
-        active = np.vstack([knots <= he, knots >= he])
+    knot_active, inner_active = ellipsoid_activity(he if he is not None else N + 1, N, he is None)
     goals = np.tile(goal, (N, 1))
     view = view_target is not None
     return NlpParameters(
         x_init=np.asarray(x0, dtype=np.float64),
         ellipsoid_centers=np.stack([first.center, second.center]),
         ellipsoid_shapes=np.stack([first.shape, second.shape]),
-        knot_active=active,
-        inner_active=active,
+        knot_active=knot_active,
+        inner_active=inner_active,
         knot_goals=goals,
         knot_waypoint_weight=np.full(N, 0.0 if view or brake else 1.0),
         knot_targets=np.tile(view_target if view else (0.0, 0.0), (N, 1)),
@@ -123,25 +120,40 @@ def test_brake_mode_stops_inside(fatrop: MpcNlp) -> None:
     assert abs(sol.states[-1, 3]) < 1e-2 and abs(sol.states[-1, 4]) < 1e-2
 
 
-def test_upper_bounds_are_the_paper_d_values(fatrop: MpcNlp) -> None:
+@pytest.mark.parametrize("fixed_rows", [True, False])
+def test_upper_bounds_are_the_paper_d_values(fixed_rows: bool, fatrop: MpcNlp) -> None:
+    nlp = fatrop if fixed_rows else MpcNlp(MpcConfig(codegen=False, fixed_rows=False))
+    assert nlp.fixed_rows == fixed_rows
     x0 = [0.0, 0.0, 0.0, 0.0, 0.0]
-    prm = params(x0, SMALL, BIG, he=10)
-    ub = fatrop.ubg(prm)
-    rows, (ell, interval), is_end = fatrop._ell_rows, fatrop._ell_index.T, fatrop._ell_is_end
-    on = np.where(is_end, prm.knot_active[ell, interval], prm.inner_active[ell, interval])
-    assert np.isinf(ub[rows[~on]]).all()
-    lmax = fatrop.config.level_max
-    np.testing.assert_allclose(ub[rows[on & is_end]], lmax - KNOT_LEVEL_OFFSET)
-    np.testing.assert_allclose(ub[rows[on & ~is_end]], lmax)
-    others = np.setdiff1d(np.arange(fatrop.n_g), rows)
-    assert (ub[others] == 0).all()  # equality rows
+    for prm in (params(x0, SMALL, BIG, he=10), params(x0, SMALL, BIG, he=1), params(x0, SMALL)):
+        ub = nlp.ubg(prm)
+        rows, interval, is_end = nlp._ell_rows, nlp._ell_index[:, 1], nlp._ell_is_end
+        ell = nlp.row_ellipsoids(prm)
+        on = ell >= 0
+        # off rows: no bound (dropped), or with fixed rows the bound of a zero row
+        assert (ub[rows[~on]] == (1.0 if fixed_rows else math.inf)).all()
+        lmax = nlp.config.level_max
+        np.testing.assert_allclose(ub[rows[on & is_end]], lmax - KNOT_LEVEL_OFFSET)
+        np.testing.assert_allclose(ub[rows[on & ~is_end]], lmax)
+        others = np.setdiff1d(np.arange(nlp.n_g), rows)
+        assert (ub[others] == 0).all()  # equality rows
+        # exactly the (ellipsoid, interval) pairs of the activity masks are bounded, each once
+        for end, mask in ((True, prm.knot_active), (False, prm.inner_active)):
+            got = {(int(e), int(k)) for e, k, b in zip(ell, interval, is_end == end) if b and e >= 0}
+            assert got == {(int(e), int(k)) for e, k in zip(*np.nonzero(mask))}
+    if fixed_rows:
+        assert nlp.stage_structure()["ng"][1] == nlp.nz + nlp.n_inner + 2  # the same rows every solve
+        with pytest.raises(ValueError, match="interval 3 is in both ellipsoids"):
+            both = params(x0, SMALL, BIG, he=10)
+            both.inner_active[:, 3] = True
+            nlp.ubg(both)
 
 
 def test_recovery_funnel_starts_at_the_trackers_level(fatrop: MpcNlp) -> None:
     x0 = [2.0 * math.sqrt(1.2), 0.0, math.pi, 0.0, 0.0]  # level 1.2: outside SMALL, at rest, facing inwards
     prm = params(x0, SMALL)
     ub = fatrop.ubg(prm)
-    first = fatrop._ell_rows[(fatrop._ell_index[:, 0] == 0) & fatrop._ell_is_end]
+    first = fatrop._ell_rows[(fatrop.row_ellipsoids(prm) == 0) & fatrop._ell_is_end]
     bounds = ub[first]
     lmax = fatrop.config.level_max - KNOT_LEVEL_OFFSET
     assert 1.2 < bounds[0] <= 1.2 + FUNNEL_ALLOWANCE and np.all(np.diff(bounds) <= 1e-12)

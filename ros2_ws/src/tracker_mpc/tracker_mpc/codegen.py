@@ -123,9 +123,23 @@ def _compile_cached(generate: Callable[[str], object], name: str, tag: str, cc: 
 # ---------------------------------------------------------------------- the whole FATROP solver in C
 MAX_SOLVER_SLOTS = 256  # memory slots of one compiled solver library (one per MpcNlp in a process)
 FATROP_OPTIONS = ("tol", "mu_init", "max_iter", "print_level")  # set per call from the slot's values
+FATROP_TIMINGS = ("total", "initialization", "compute_sd", "eval_hess", "eval_jac", "eval_grad", "eval_obj",
+                  "eval_cv", "duinf")  # FATROP's timers, `<prefix>_timings` (compute_sd: the Riccati recursion)
 _OPTION_BLOCK = re.compile(r"int new_solver = \(d->solver == 0\);\n(\s*)casadi_fatrop_presolve\(d\);\n"
                            r"\s*if \(new_solver\) \{\n(?P<body>(?:\s*fatrop_ocp_c_set_option_\w+\(d->solver, "
                            r"\"\w+\", [^;]+\);\n)+)\s*\}")
+
+
+CREATE_CALL = "d->solver = fatrop_ocp_c_create("
+# A projection of the whole constraint Jacobian onto the identity blocks, followed by a check with an empty body:
+# dead work in every Jacobian evaluation (removed when present).
+DEAD_IDENTITY_CHECK = """  casadi_project(d->a, p->sp_a, d->I, p->Isp, d->pv);
+  for (i=0;i<p->Isp[2+p->Isp[1]];++i) {
+    if (d->I[i]!=1.0) {
+    }
+  }
+"""
+PRESOLVE_DEF = "void casadi_fatrop_presolve(struct casadi_fatrop_data* d) {"
 
 
 class SolverPatchError(RuntimeError):
@@ -141,6 +155,10 @@ def patch_fatrop_source(source: str, prefix: str) -> str:
        switched on or off), and the re-created one runs with FATROP's defaults (tol 1e-8, max_iter 1000).
     2. `<prefix>_run` zeroes the work vectors before each call: left over from the previous solve they
        change the result, so a solve would depend on the solves before it.
+
+    Options are applied only to a solver object that does not have them yet (a new one, or after
+    `<prefix>_set_options`), and a dead projection in the Jacobian evaluation is dropped
+    (`DEAD_IDENTITY_CHECK`).  `<prefix>_timings` reads FATROP's own timers (profiling).
     """
     match = _OPTION_BLOCK.search(source)
     if match is None or len(_OPTION_BLOCK.findall(source)) != 1:
@@ -149,14 +167,28 @@ def patch_fatrop_source(source: str, prefix: str) -> str:
     if sorted(names) != sorted(FATROP_OPTIONS):
         raise SolverPatchError(f"unexpected FATROP options in the generated driver: {names}")
     indent = match.group(1)
-    applied = (f"casadi_fatrop_presolve(d);\n{indent}{prefix}_apply_options(d->solver, mem);")
+    applied = (f"{prefix}_created = 0;\n{indent}casadi_fatrop_presolve(d);\n{indent}"
+               f"{prefix}_apply_options(d->solver, mem);")
     out = source[: match.start()] + applied + source[match.end():]
+    for anchor, replacement in ((CREATE_CALL, f"{prefix}_created = 1;\n    ++{prefix}_creations;\n    {CREATE_CALL}"),
+                                (PRESOLVE_DEF, f"static int {prefix}_created;  /* presolve made a new FATROP solver */\n"
+                                               f"static long long {prefix}_creations;  /* FATROP solvers made */\n"
+                                               f"{PRESOLVE_DEF}")):
+        if out.count(anchor) != 1:
+            raise SolverPatchError(f"the generated FATROP driver does not have one '{anchor}'")
+        out = out.replace(anchor, replacement)
+    out = out.replace(DEAD_IDENTITY_CHECK, "", 1)
     helpers = f"""
 static double {prefix}_opt_tol[CASADI_MAX_NUM_THREADS];
 static double {prefix}_opt_mu_init[CASADI_MAX_NUM_THREADS];
 static int {prefix}_opt_max_iter[CASADI_MAX_NUM_THREADS];
 static int {prefix}_opt_print_level[CASADI_MAX_NUM_THREADS];
+static int {prefix}_opt_it_ref[CASADI_MAX_NUM_THREADS];
+static int {prefix}_configured[CASADI_MAX_NUM_THREADS];
 static void {prefix}_apply_options(struct FatropOcpCSolver* s, int mem) {{
+  if ({prefix}_configured[mem] && !{prefix}_created) return;  /* this solver object has the options already */
+  {prefix}_configured[mem] = 1;
+  if ({prefix}_opt_it_ref[mem] >= 0) fatrop_ocp_c_set_option_bool(s, "linsol_it_ref", {prefix}_opt_it_ref[mem]);
   fatrop_ocp_c_set_option_double(s, "tol", {prefix}_opt_tol[mem]);
   fatrop_ocp_c_set_option_double(s, "mu_init", {prefix}_opt_mu_init[mem]);
   fatrop_ocp_c_set_option_int(s, "max_iter", {prefix}_opt_max_iter[mem]);
@@ -169,9 +201,11 @@ static void {prefix}_apply_options(struct FatropOcpCSolver* s, int mem) {{
     out = out.replace(anchor, helpers + anchor)
     out += f"""
 #include <string.h>
-CASADI_SYMBOL_EXPORT void {prefix}_set_options(int mem, double tol, double mu_init, int max_iter, int print_level) {{
+CASADI_SYMBOL_EXPORT void {prefix}_set_options(int mem, double tol, double mu_init, int max_iter, int print_level,
+                                                int it_ref) {{
   {prefix}_opt_tol[mem] = tol; {prefix}_opt_mu_init[mem] = mu_init;
   {prefix}_opt_max_iter[mem] = max_iter; {prefix}_opt_print_level[mem] = print_level;
+  {prefix}_opt_it_ref[mem] = it_ref; {prefix}_configured[mem] = 0;
 }}
 /* One solve on slot mem from zeroed work vectors; stats = [iterations, success, return status]. */
 CASADI_SYMBOL_EXPORT int {prefix}_run(int mem, const casadi_real** arg, casadi_real** res, casadi_int* iw,
@@ -185,9 +219,19 @@ CASADI_SYMBOL_EXPORT int {prefix}_run(int mem, const casadi_real** arg, casadi_r
   stats[2] = casadi_f0_mem[mem].return_status;
   return rc;
 }}
+/* How many FATROP solver objects this library has created (all slots). */
+CASADI_SYMBOL_EXPORT long long {prefix}_creations_count(void) {{ return {prefix}_creations; }}
+/* FATROP's own timers of slot mem's last solve (seconds), in the order of FATROP_TIMINGS. */
+CASADI_SYMBOL_EXPORT void {prefix}_timings(int mem, double* out) {{
+  const struct casadi_fatrop_data* d = &casadi_f0_mem[mem];
+  out[0] = d->stats.time_total; out[1] = d->stats.initialization_time; out[2] = d->stats.compute_sd_time;
+  out[3] = d->stats.eval_hess_time; out[4] = d->stats.eval_jac_time; out[5] = d->stats.eval_grad_time;
+  out[6] = d->stats.eval_obj_time; out[7] = d->stats.eval_cv_time; out[8] = d->stats.duinf_time;
+}}
 /* Drop slot mem's FATROP solver: the next solve starts a fresh one. */
 CASADI_SYMBOL_EXPORT void {prefix}_reset(int mem) {{
   casadi_fatrop_free_mem(&casadi_f0_mem[mem]);
+  {prefix}_configured[mem] = 0;
 }}
 """
     return out

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from .codegen import FATROP_TIMINGS
+
 FloatArray = NDArray[np.float64]
 _P = ctypes.POINTER(ctypes.c_double)
 _INT = ctypes.c_longlong  # casadi_int
@@ -37,7 +39,7 @@ class CompiledFatrop:
     """One solver slot of a compiled FATROP library for an NLP with the given sizes."""
 
     def __init__(self, library: Path, prefix: str, n_var: int, n_param: int, n_g: int, tol: float,
-                 mu_init: float, max_iter: int, print_level: int = 0) -> None:
+                 mu_init: float, max_iter: int, print_level: int = 0, it_ref: int = -1) -> None:
         with _LOCK:
             lib = _LIBRARIES.get(library)
             if lib is None:
@@ -57,13 +59,18 @@ class CompiledFatrop:
             raise RuntimeError(f"no free solver slot in {library.name}")
         self._release = getattr(lib, f"{prefix}_release")
         self._reset = getattr(lib, f"{prefix}_reset")
+        self._creations = getattr(lib, f"{prefix}_creations_count")
+        self._creations.restype = ctypes.c_longlong
+        self._timings = getattr(lib, f"{prefix}_timings")
+        self._timings.argtypes = [ctypes.c_int, ctypes.c_void_p]
+        self._timing_buf = np.zeros(len(FATROP_TIMINGS))
         self._run = getattr(lib, f"{prefix}_run")
         self._run.restype = ctypes.c_int
         self._run.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
                               _INT, _INT, ctypes.c_void_p]
         set_options = getattr(lib, f"{prefix}_set_options")
-        set_options.argtypes = [ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_int]
-        set_options(self._mem, float(tol), float(mu_init), int(max_iter), int(print_level))
+        set_options.argtypes = [ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_int, ctypes.c_int]
+        set_options(self._mem, float(tol), float(mu_init), int(max_iter), int(print_level), int(it_ref))
         # inputs x0, p, lbx, ubx, lbg, ubg (lam_x0, lam_g0 left NULL = 0); outputs x, f, g (the rest NULL)
         self.x0, self.p = np.zeros(n_var), np.zeros(n_param)
         self.lbx, self.ubx = np.zeros(n_var), np.zeros(n_var)
@@ -86,6 +93,17 @@ class CompiledFatrop:
             self._run(*self._call)
         it, ok, status = self._stats.tolist()
         return FatropResult(self._x, float(self._f[0]), self._g, it, bool(ok), status)
+
+    def timings(self) -> dict[str, float]:
+        """FATROP's own timers of the last solve (s), named as `codegen.FATROP_TIMINGS` (profiling)."""
+        with _LOCK:
+            self._timings(self._mem, self._timing_buf.ctypes.data)
+        return dict(zip(FATROP_TIMINGS, self._timing_buf.tolist()))
+
+    def creations(self) -> int:
+        """FATROP solver objects created so far by this library (every slot of the process)."""
+        with _LOCK:
+            return int(self._creations())
 
     def reset(self) -> None:
         """Drop this slot's FATROP solver; the next solve builds a fresh one (about 0.5 ms)."""

@@ -59,13 +59,18 @@ class MpcConfig:
     recovery_knots: int = 16  # funnel length when the tracker starts above level_max (see MpcNlp.ubg)
     view_distance_m: float = VIEW_DISTANCE_M.default  # r of the viewpoint cost
     solver: str = "fatrop"
-    tol: float = 1e-4  # FATROP's tolerance (IPOPT keeps its defaults unless ipopt_paper_defaults is False)
+    tol: float = 3e-4  # FATROP's tolerance (IPOPT keeps its defaults unless ipopt_paper_defaults is False)
     max_iter: int = 100
     mu_init: float = 1e-1  # FATROP's initial barrier parameter
     max_solve_time_s: float = 0.0  # wall-clock cap (0 = off: lockstep runs stay deterministic)
     ipopt_paper_defaults: bool = True
     codegen: bool = True  # compile the NLP functions to C (cached on disk, see `codegen`)
     compiled_solver: bool = True  # with FATROP and codegen: the whole solver in C via ctypes (False: casadi's nlpsol)
+    # FATROP: three ellipsoid rows per interval always (midpoint, knot, knot's second ellipsoid), each ellipsoid
+    # picked per solve by 0/1 factors (a zero row when off), so the rows per stage never change and FATROP's
+    # solver is not re-created (False: one row per point and ellipsoid, dropped by an infinite bound when off).
+    fixed_rows: bool = True
+    iterative_refinement: bool = False  # FATROP refines each linear solve (its default; same iterations, ~6 % slower)
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -122,6 +127,7 @@ class MpcNlp:
         self.stage_width = STATE_DIM + CONTROL_DIM + self.nz
         self.n_var = self.n * self.stage_width + STATE_DIM
         self.compiled = False
+        self.fixed_rows = config.fixed_rows and config.solver == "fatrop"  # see MpcConfig.fixed_rows
         self._spare: ca.Function | None = None
         self._direct: CompiledFatrop | None = None  # the whole FATROP solver in C, called through ctypes
         self._build()
@@ -141,6 +147,8 @@ class MpcNlp:
             ("etas", 2 * n),
             ("w_vp", n),
         ]
+        if self.fixed_rows:
+            sizes.append(("row_factors", 2 * n * (self.n_inner + 2)))  # per row: factor of M_1's and M_2's level
         out, off = {}, 0
         for name, size in sizes:
             out[name] = (off, size)
@@ -161,6 +169,7 @@ class MpcNlp:
         shapes = [ca.vertcat(ca.horzcat(sh[3 * i], sh[3 * i + 1]), ca.horzcat(sh[3 * i + 1], sh[3 * i + 2])) for i in range(2)]
         goals, w_wp, targets, etas, w_vp = par("goals"), par("w_wp"), par("targets"), par("etas"), par("w_vp")
         w_brake = par("w_brake")
+        factors = par("row_factors") if self.fixed_rows else None
         eps2, r2 = w.distance_smoothing_m**2, cfg.view_distance_m**2
 
         def level(pt: ca.SX, i: int) -> ca.SX:
@@ -179,7 +188,8 @@ class MpcNlp:
         us = [ca.SX.sym(f"u{k}", CONTROL_DIM) for k in range(n)]
         zs = [ca.SX.sym(f"z{k}", self.nz) for k in range(n)]
         g: list[ca.SX] = []
-        ell_rows: list[tuple[int, int, int, bool, float]] = []  # (row, ellipsoid, interval, is_end, time in intervals)
+        # (row, ellipsoid or -1 = picked per solve, interval, is_end, time in intervals)
+        ell_rows: list[tuple[int, int, int, bool, float]] = []
         n_rows = 0
         cost: Any = 0  # becomes a casadi expression
         variables = []
@@ -194,11 +204,19 @@ class MpcNlp:
             g.append(iv.defects)
             n_rows += self.nz
             points = [(pt, tau, False) for pt, tau in zip(iv.inner_points, self.scheme.inner_times)]
-            for pt, tau, is_end in points + [(iv.end_state[0:2], 1.0, True)]:
-                for i in range(2):
+            end = iv.end_state[0:2]
+            if factors is None:
+                slots = [(pt, tau, is_end, i, (i,)) for pt, tau, is_end in points + [(end, 1.0, True)] for i in range(2)]
+            else:  # midpoints and the knot in M_1 or M_2, then the knot in M_2 as well (knot h_e)
+                slots = [(pt, tau, False, -1, (0, 1)) for pt, tau, _ in points]
+                slots += [(end, 1.0, True, -1, (0, 1)), (end, 1.0, True, -1, (1,))]
+            for pt, tau, is_end, i, uses in slots:
+                if factors is None:
                     g.append(level(pt, i))
-                    ell_rows.append((n_rows, i, k, is_end, k + float(tau)))
-                    n_rows += 1
+                else:
+                    g.append(sum(factors[2 * len(ell_rows) + j] * level(pt, j) for j in uses))
+                ell_rows.append((n_rows, i, k, is_end, k + float(tau)))
+                n_rows += 1
             cost += w.control_a * us[k][0] ** 2 + w.control_alpha * us[k][1] ** 2
             nxt = xs[k + 1]
             cost += knot_cost(nxt[0:2], k)
@@ -235,7 +253,7 @@ class MpcNlp:
     def stage_structure(self) -> dict:
         """FATROP's manual OCP structure: N stages, state/control/path-constraint counts per stage."""
         n = self.n
-        ng_stage = self.nz + 2 * (self.n_inner + 1)
+        ng_stage = self.nz + (self.n_inner + 2 if self.fixed_rows else 2 * (self.n_inner + 1))
         return {
             "N": n,
             "nx": [STATE_DIM] * (n + 1),
@@ -243,7 +261,7 @@ class MpcNlp:
             "ng": [STATE_DIM + ng_stage] + [ng_stage] * (n - 1) + [0],
         }
 
-    def _solver_options(self) -> tuple[str, dict]:
+    def _solver_options(self, direct: bool = False) -> tuple[str, dict]:
         cfg = self.config
         common: dict = {"print_time": False, "expand": True, "oracle_options": {"cse": True}}
         if cfg.solver == "ipopt":
@@ -254,11 +272,14 @@ class MpcNlp:
                 ipopt["max_wall_time"] = float(cfg.max_solve_time_s)
             return "ipopt", {**common, "ipopt": ipopt}
         fatrop = {"print_level": 0, "tol": float(cfg.tol), "max_iter": int(cfg.max_iter), "mu_init": float(cfg.mu_init)}
+        if not cfg.iterative_refinement and not direct:  # the compiled solver gets it per slot (CompiledFatrop)
+            fatrop["linsol_it_ref"] = False
         return "fatrop", {**common, "structure_detection": "manual", **self.stage_structure(), "fatrop": fatrop}
 
     def _make_solver(self) -> ca.Function:
         plugin, opts = self._solver_options()
         if self.config.codegen and self.config.compiled_solver and plugin == "fatrop" and self._direct is None:
+            plugin, opts = self._solver_options(direct=True)
             name = f"mpc_fatrop_{self.config.collocation}_solver"  # also the C prefix of the compiled solver
             solver = ca.nlpsol(name, plugin, self._nlp, {**opts, "calc_lam_p": False})
             self._direct = self._compiled_fatrop(solver)
@@ -281,7 +302,7 @@ class MpcNlp:
         cfg = self.config
         try:
             direct = CompiledFatrop(library, solver.name(), self.n_var, self.n_param, self.n_g, cfg.tol,
-                                    cfg.mu_init, cfg.max_iter)
+                                    cfg.mu_init, cfg.max_iter, it_ref=-1 if cfg.iterative_refinement else 0)
         except (OSError, AttributeError, RuntimeError) as exc:
             log.warning("cannot load the compiled FATROP solver %s (%s); using casadi's", library, exc)
             return None
@@ -333,6 +354,9 @@ class MpcNlp:
         put("targets", prm.knot_targets)
         put("etas", prm.knot_etas)
         put("w_vp", prm.knot_viewpoint_weight)
+        if self.fixed_rows:
+            ell = self.row_ellipsoids(prm)
+            put("row_factors", np.stack([ell == 0, ell == 1], axis=1))
         return p
 
     def ubg(self, prm: NlpParameters) -> FloatArray:
@@ -345,15 +369,31 @@ class MpcNlp:
         knots, so the problem stays feasible.
         """
         ub = np.zeros(self.n_g)
-        i, k = self._ell_index[:, 0], self._ell_index[:, 1]
-        knot_on = np.asarray(prm.knot_active, dtype=bool)[i, k]
-        inner_on = np.asarray(prm.inner_active, dtype=bool)[i, k]
-        on = np.where(self._ell_is_end, knot_on, inner_on)
+        i = self.row_ellipsoids(prm)
+        on = i >= 0
         lmax, smooth = self._ell_lmax, self._ell_smooth
-        level0 = np.asarray(prm.start_levels, dtype=np.float64)[i]
+        level0 = np.asarray(prm.start_levels, dtype=np.float64)[np.maximum(i, 0)]
         start = np.where(level0 > lmax, level0 + FUNNEL_ALLOWANCE, lmax)
-        ub[self._ell_rows] = np.where(on, start - (start - lmax) * smooth, INF)
+        # A row switched off: no bound (casadi drops it), or with fixed_rows a zero row 0 <= 1 (always inactive).
+        ub[self._ell_rows] = np.where(on, start - (start - lmax) * smooth, 1.0 if self.fixed_rows else INF)
         return ub
+
+    def row_ellipsoids(self, prm: NlpParameters) -> NDArray[np.intp]:
+        """The ellipsoid (0 = M_1, 1 = M_2) each ellipsoid row bounds in this solve, -1 = off (knot rows from
+        knot_active, midpoint rows from inner_active)."""
+        knot = np.asarray(prm.knot_active, dtype=bool)
+        inner = np.asarray(prm.inner_active, dtype=bool)
+        if not self.fixed_rows:
+            i, k = self._ell_index[:, 0], self._ell_index[:, 1]
+            return np.where(np.where(self._ell_is_end, knot[i, k], inner[i, k]), i, -1)
+        if np.any(inner[0] & inner[1]):
+            bad = int(np.flatnonzero(inner[0] & inner[1])[0])
+            raise ValueError(f"inner_active: interval {bad} is in both ellipsoids, which fixed_rows cannot express "
+                             "(an interval lies in one convex set: switching.ellipsoid_activity)")
+        mid = np.where(inner[0], 0, np.where(inner[1], 1, -1))
+        first = np.where(knot[0], 0, np.where(knot[1], 1, -1))
+        second = np.where(knot[0] & knot[1], 1, -1)
+        return np.column_stack([mid] * self.n_inner + [first, second]).reshape(-1)
 
     def flatten(self, states: FloatArray, controls: FloatArray, helpers: FloatArray) -> FloatArray:
         n = self.n
@@ -416,7 +456,9 @@ class MpcNlp:
         )
         states, controls, helpers = self.unflatten(w)
         success = r.success and bool(np.all(np.isfinite(w)))
-        if not success or r.iterations > RENEW_AFTER_ITERATIONS:
+        # With fixed rows the solver object is never re-created for a new row count; a solve does not depend on
+        # the solves before it (tests/test_mpc_nlp.py), so only a failed one drops it (the old rule: also long ones).
+        if not success or (r.iterations > RENEW_AFTER_ITERATIONS and not self.fixed_rows):
             d.reset()
         return NlpSolution(success=success, status=str(r.return_status), iterations=r.iterations,
                            solve_time_s=elapsed, cpu_time_s=cpu, states=states, controls=controls, helpers=helpers,

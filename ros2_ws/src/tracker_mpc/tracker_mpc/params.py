@@ -39,7 +39,7 @@ PARAMS: tuple[Param, ...] = (
           choices=SCHEMES),
     Param("codegen", True, "Compile the NLP functions (with FATROP the whole solver) to C once (cached on disk)."),
     Param("horizon_steps", 40, "MPC horizon N in ticks (0.125 s each): 40 = 5 s as in the paper.", min=2),
-    Param("tol", 1e-4, "FATROP convergence tolerance (IPOPT keeps its defaults).", min=0.0, min_open=True),
+    Param("tol", 3e-4, "FATROP convergence tolerance (IPOPT keeps its defaults).", min=0.0, min_open=True),
     Param("max_iter", 100, "Solver iteration cap; reaching it is a 'max_iter' fallback.", min=1),
     Param("mu_init", 0.1, "FATROP initial barrier parameter."),
     Param("max_solve_time_s", 0.0,

@@ -15,7 +15,7 @@
     # MPC horizon N in ticks (0.125 s each): 40 = 5 s as in the paper. [>= 2]
     horizon_steps: 40
     # FATROP convergence tolerance (IPOPT keeps its defaults). [> 0]
-    tol: 0.0001
+    tol: 0.0003
     # Solver iteration cap; reaching it is a 'max_iter' fallback. [>= 1]
     max_iter: 100
     # FATROP initial barrier parameter.
