@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.unicycle import UnicycleLimits, integrate_unicycle
@@ -149,6 +151,58 @@ def test_upper_bounds_are_the_paper_d_values(fixed_rows: bool, fatrop: MpcNlp) -
             nlp.ubg(both)
 
 
+@settings(max_examples=60, deadline=None)
+@given(h_e=st.integers(1, N + 1), same=st.booleans(), start_level=st.floats(0.0, 1.3))
+def test_fixed_rows_bound_what_the_activity_masks_say(fatrop: MpcNlp, h_e: int, same: bool,
+                                                      start_level: float) -> None:
+    """Property: for every switch knot, the fixed rows bound exactly the (ellipsoid, point) pairs of
+    switching.ellipsoid_activity with the same bounds (funnel included) as one row per pair, and every other
+    row is a zero row (factors 0, bound 1: never binds); the rows per stage do not depend on h_e."""
+    switched = _switched_nlp()
+    knot_active, inner_active = ellipsoid_activity(h_e, N, same)
+    prm = params([math.sqrt(start_level) * 2.0, 0.0, 0.0, 0.0, 0.0], SMALL, SMALL if same else BIG)
+    prm.knot_active, prm.inner_active = knot_active, inner_active
+    ell_f, ell_s = fatrop.row_ellipsoids(prm), switched.row_ellipsoids(prm)
+    ub_f, ub_s = fatrop.ubg(prm), switched.ubg(prm)
+
+    def bounds(nlp: MpcNlp, ell: np.ndarray, ub: np.ndarray) -> dict:
+        on = ell >= 0
+        keys = zip(ell[on], nlp._ell_index[on, 1], nlp._ell_is_end[on])
+        return {(int(e), int(k), bool(end)): b for (e, k, end), b in zip(keys, ub[nlp._ell_rows[on]])}
+
+    assert bounds(fatrop, ell_f, ub_f) == bounds(switched, ell_s, ub_s)
+    off = fatrop._ell_rows[ell_f < 0]
+    assert (ub_f[off] == 1.0).all()
+    off0, size = fatrop._layout["row_factors"]
+    factors = fatrop.pack(prm)[off0 : off0 + size].reshape(-1, 2)
+    np.testing.assert_array_equal(factors, np.stack([ell_f == 0, ell_f == 1], axis=1).astype(float))
+    # casadi drops rows whose bounds are both infinite: none here, so FATROP sees the same rows every solve
+    assert np.isfinite(ub_f).all() and not np.isfinite(ub_s).all()
+
+
+_SWITCHED: list[MpcNlp] = []
+
+
+def _switched_nlp() -> MpcNlp:
+    """The rows-dropped transcription (fixed_rows off), built once."""
+    if not _SWITCHED:
+        _SWITCHED.append(MpcNlp(MpcConfig(codegen=False, fixed_rows=False)))
+    return _SWITCHED[0]
+
+
+def test_fixed_rows_and_dropped_rows_reach_the_same_optimum(fatrop: MpcNlp) -> None:
+    """The zero rows change nothing but the solver's path: same optimum as the rows-dropped NLP."""
+    switched = _switched_nlp()
+    for x0, prm in (([-1.0, 0.0, 0.0, 1.0, 0.0], params([-1.0, 0.0, 0.0, 1.0, 0.0], BIG, SMALL, he=12)),
+                    ([0.0, 0.0, 0.0, 0.0, 0.0], params([0.0, 0.0, 0.0, 0.0, 0.0], SMALL, BIG, goal=(5.0, 0.0), he=10)),
+                    ([0.5, 0.2, 1.0, 0.5, 0.2], params([0.5, 0.2, 1.0, 0.5, 0.2], SMALL, goal=(1.5, 0.5)))):
+        a = fatrop.solve(prm, rest_guess(fatrop, x0))
+        b = switched.solve(prm, rest_guess(switched, x0))
+        assert a.success and b.success and a.max_violation < 1e-4
+        assert a.objective == pytest.approx(b.objective, rel=1e-3, abs=1e-3)
+        np.testing.assert_allclose(a.states, b.states, atol=2e-2)
+
+
 def test_recovery_funnel_starts_at_the_trackers_level(fatrop: MpcNlp) -> None:
     x0 = [2.0 * math.sqrt(1.2), 0.0, math.pi, 0.0, 0.0]  # level 1.2: outside SMALL, at rest, facing inwards
     prm = params(x0, SMALL)
@@ -209,3 +263,25 @@ def test_compiled_fatrop_solver_matches_casadi_and_forgets_history(fatrop: MpcNl
     for a, b in zip(first, again):
         assert a.iterations == b.iterations
         np.testing.assert_array_equal(a.states, b.states)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fixed_rows", [True, False])
+def test_compiled_solver_is_never_recreated_with_fixed_rows(fixed_rows: bool) -> None:
+    """With fixed_rows a new switch knot keeps FATROP's solver object (no re-creation, ~0.5 ms each); without,
+    every change of the rows per stage makes a new one, and that one still gets the options (the solution and
+    iterations of a fresh casadi instance, whose first solve has them)."""
+    compiled = MpcNlp(MpcConfig(codegen=True, fixed_rows=fixed_rows))
+    if compiled._direct is None:
+        pytest.skip("no C compiler or no FATROP headers: the casadi solver is used")
+    x0 = [-1.0, 0.0, 0.0, 1.0, 0.0]
+    compiled.solve(params(x0, BIG, SMALL, he=12), rest_guess(compiled, x0))
+    before = compiled._direct.creations()
+    switch_knots = (11, 10, 9, 20)
+    sols = [compiled.solve(params(x0, BIG, SMALL, he=he), rest_guess(compiled, x0)) for he in switch_knots]
+    assert compiled._direct.creations() - before == (0 if fixed_rows else len(switch_knots))
+    for he, got in zip(switch_knots, sols):
+        fresh = MpcNlp(MpcConfig(codegen=False, fixed_rows=fixed_rows))
+        want = fresh.solve(params(x0, BIG, SMALL, he=he), rest_guess(fresh, x0))
+        assert got.success and got.iterations == want.iterations
+        np.testing.assert_allclose(got.states, want.states, atol=1e-9)
