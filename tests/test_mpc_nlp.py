@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from ellipsoid_map.ellipsoid import Ellipsoid
 from ellipsoid_map.unicycle import UnicycleLimits, integrate_unicycle
-from tracker_mpc.switching import ellipsoid_activity
 from tracker_mpc.nlp import FUNNEL_ALLOWANCE, KNOT_LEVEL_OFFSET, MpcConfig, MpcNlp, NlpParameters
+from tracker_mpc.switching import ellipsoid_activity
 
 N = 40
 BIG = Ellipsoid.from_axes(np.array([0.0, 0.0]), np.array([6.0, 3.0]))

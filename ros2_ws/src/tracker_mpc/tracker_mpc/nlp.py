@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import casadi as ca
 import numpy as np
@@ -205,6 +205,7 @@ class MpcNlp:
             n_rows += self.nz
             points = [(pt, tau, False) for pt, tau in zip(iv.inner_points, self.scheme.inner_times)]
             end = iv.end_state[0:2]
+            slots: list[tuple[Any, Any, bool, int, tuple[int, ...]]]  # (point, tau, is_end, ellipsoid, factors)
             if factors is None:
                 slots = [(pt, tau, is_end, i, (i,)) for pt, tau, is_end in points + [(end, 1.0, True)] for i in range(2)]
             else:  # midpoints and the knot in M_1 or M_2, then the knot in M_2 as well (knot h_e)
@@ -214,7 +215,7 @@ class MpcNlp:
                 if factors is None:
                     g.append(level(pt, i))
                 else:
-                    g.append(sum(factors[2 * len(ell_rows) + j] * level(pt, j) for j in uses))
+                    g.append(cast(ca.SX, sum(factors[2 * len(ell_rows) + j] * level(pt, j) for j in uses)))
                 ell_rows.append((n_rows, i, k, is_end, k + float(tau)))
                 n_rows += 1
             cost += w.control_a * us[k][0] ** 2 + w.control_alpha * us[k][1] ** 2
