@@ -76,12 +76,13 @@ def _result(reader, data: bytes):
        names=st.one_of(st.none(), st.lists(st.sampled_from(["tick", "targets", "tracker", "target", "live_trackers", "x"]),
                                            max_size=4)))
 def test_tick_readers_agree_with_decoding(tick: int, ids: list[int], names: list[str] | None) -> None:
-    messages = [cm.encode_assignment(tick, ids), wm.encode_live_trackers(tick, ids), cm.encode_visit(tick, 1, 2)]
+    messages = [cm.encode_assignment(tick, ids), wm.encode_live_trackers(tick, ids),
+                cm.encode_visits(tick, [(1, 2), *((0, i) for i in ids)])]
     if names is not None:  # relabelled / resized: the decoders' checks must decide the same way
         messages.append(Int32MultiArray(layout=_layout(names), data=[tick, *ids]))
     for msg in messages:
         data = serialize_message(msg)
-        for reader in (log_time._assignment_tick, log_time._visit_tick, log_time._live_trackers_tick):
+        for reader in (log_time._assignment_tick, log_time._visits_tick, log_time._live_trackers_tick):
             assert _result(reader, data) == _slow(reader, data)
 
 
@@ -101,6 +102,16 @@ def test_mpc_stats_tick_agrees_with_decoding(tick: int, causes: dict, poke) -> N
     assert _result(log_time._mpc_stats_tick, data) == _slow(log_time._mpc_stats_tick, data)
 
 
+@settings(max_examples=80, deadline=None)
+@given(tick=st.integers(0, 2**31 - 1), values=st.lists(st.integers(0, 1000), max_size=9),
+       names=st.lists(st.sampled_from(["tick", "tracker", "target", "targets"]), max_size=4))
+def test_visits_from_bytes_decode_like_the_message(tick: int, values: list[int], names: list[str]) -> None:
+    """decode_visits_cdr (the recorder's tick) and decode_visits (scoring) accept and reject alike."""
+    for msg in (Int32MultiArray(layout=_layout(names), data=[tick, *values]),
+                cm.encode_visits(tick, [(1, 2), *((0, v) for v in values)])):
+        assert _result(cm.decode_visits_cdr, serialize_message(msg)) == _result(cm.decode_visits, msg)
+
+
 def test_truncated_messages_fall_back() -> None:
     data = serialize_message(cm.encode_assignment(12, [3, 4, 5]))
     for cut in range(len(data)):
@@ -111,7 +122,7 @@ def test_truncated_messages_fall_back() -> None:
 
 @pytest.mark.parametrize("topic", ["/tracker_0/assignment", "/coordinator/visits", "/world/live_trackers"])
 def test_log_clock_files_by_tick(topic: str) -> None:
-    msg = {"/tracker_0/assignment": cm.encode_assignment(40, [1]), "/coordinator/visits": cm.encode_visit(40, 0, 1),
+    msg = {"/tracker_0/assignment": cm.encode_assignment(40, [1]), "/coordinator/visits": cm.encode_visits(40, [(0, 1), (2, 3)]),
            "/world/live_trackers": wm.encode_live_trackers(40, [0])}[topic]
     clock = log_time.LogClock()
     assert clock.log_time_ns(topic, "std_msgs/msg/Int32MultiArray", serialize_message(msg)) == 40 * 125_000_000

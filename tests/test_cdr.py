@@ -265,9 +265,10 @@ def test_tick_ids_bytes_are_the_messages(tick, ids):
         assert_same_bytes(raw, _pads_of(build_cdr, *args), msg)
     assert coordinator_msgs.decode_assignment_cdr(cases[0][1](tick, ids)) == (tick, ids)
     assert world_msgs.decode_live_trackers_cdr(cases[1][1](tick, ids)) == (tick, sorted(ids))
-    visit = coordinator_msgs.encode_visit_cdr(tick, 3, 7)
-    assert_same_bytes(visit, _pads_of(coordinator_msgs.encode_visit_cdr, tick, 3, 7),
-                      coordinator_msgs.encode_visit(tick, 3, 7))
+    visits = [(3, 7), *((i % 100, i) for i in ids)]
+    raw = coordinator_msgs.encode_visits_cdr(tick, visits)
+    assert_same_bytes(raw, _pads_of(coordinator_msgs.encode_visits_cdr, tick, visits),
+                      coordinator_msgs.encode_visits(tick, visits))
 
 
 @settings(max_examples=40, deadline=None)

@@ -60,8 +60,9 @@ def _cases() -> list[tuple[type, object, bytes]]:
         cases.append((Odometry, world_msgs.encode_odom(tracker, tick, state),
                       world_msgs.encode_odom_cdr(tracker, tick, state)))
         cases.append((AccelStamped, world_msgs.encode_cmd(tick, accel), world_msgs.encode_cmd_cdr(tick, accel)))
-        cases.append((Int32MultiArray, coordinator_msgs.encode_visit(tick, tracker, 4),
-                      coordinator_msgs.encode_visit_cdr(tick, tracker, 4)))
+        visits = [(tracker, 4), (tracker + 1, 5)][: 1 + tracker % 2]
+        cases.append((Int32MultiArray, coordinator_msgs.encode_visits(tick, visits),
+                      coordinator_msgs.encode_visits_cdr(tick, visits)))
         cases.append((Clock, sim_time.clock_of_tick(tick), sim_time.clock_cdr_of_tick(tick)))
     return cases
 

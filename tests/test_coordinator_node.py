@@ -34,7 +34,7 @@ from monitoring_common.codec.coordinator_msgs import (
     VisitEvent,
     decode_assignment,
     decode_partition,
-    decode_visit,
+    decode_visits,
 )
 from monitoring_common.codec.world_msgs import (
     encode_live_trackers,
@@ -70,6 +70,7 @@ class Feeder:
         self.executor.add_node(self.node)
         self.assignments: dict[tuple[int, int], list[int]] = {}
         self.visits: list[VisitEvent] = []
+        self.visit_messages: list[list[VisitEvent]] = []  # one per message: every visit of one tick
         self.partition: np.ndarray | None = None
         n = self.node
         self.odom_pubs = [n.create_publisher(Odometry, f"/tracker_{i}/odom", qos.LOCKSTEP) for i in range(num_trackers)]
@@ -99,7 +100,9 @@ class Feeder:
         self.assignments[(tracker, tick)] = ids
 
     def _on_visit(self, msg: Int32MultiArray) -> None:
-        self.visits.append(decode_visit(msg))
+        visits = decode_visits(msg)
+        self.visits.extend(visits)
+        self.visit_messages.append(visits)
 
     def _on_partition(self, msg: Int32MultiArray) -> None:
         self.partition = decode_partition(msg)
@@ -192,6 +195,7 @@ def test_liveness_visits_and_path_based_assignment(ros_env: dict[str, str]) -> N
         feeder.spin_until(lambda: any(v.tick == 11 for v in feeder.visits), 5, "visit event of tick 11")
         assert [v for v in feeder.visits if v.tick == 11] == [VisitEvent(tick=11, tracker=1, target=0)]
         assert all(v.tick == 11 for v in feeder.visits), "no visit before tracker 1 came below target 0"
+        assert feeder.visit_messages == [[VisitEvent(tick=11, tracker=1, target=0)]], "no message on ticks without visits"
         feeder.spin_until(lambda: proc.has("tracker_1 live at tick 11"), 5, "the live-again message")
     finally:
         feeder.close()

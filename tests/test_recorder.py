@@ -45,7 +45,7 @@ from monitoring_bringup.bag.writer import BagWriter
 from monitoring_bringup.record.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
 from monitoring_bringup.record.recording import read_status
 from monitoring_common.codec import qos
-from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visit
+from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visits
 from monitoring_common.codec.sim_time import DT_NS, clock_of_tick, stamp_of_tick
 from monitoring_common.codec.world_msgs import encode_odom
 from monitoring_common.contract import contract_topics
@@ -104,7 +104,7 @@ def test_log_time_rules() -> None:
     assert clock.log_time_ns("/tracker_0/odom", "nav_msgs/msg/Odometry", odom) == 5 * DT_NS  # header stamp
     assign = serialize_message(encode_assignment(4, [1, 2]))
     assert clock.log_time_ns("/tracker_1/assignment", "std_msgs/msg/Int32MultiArray", assign) == 4 * DT_NS
-    visit = serialize_message(encode_visit(3, 0, 2))
+    visit = serialize_message(encode_visits(3, [(0, 2), (1, 0)]))
     assert clock.log_time_ns("/coordinator/visits", "std_msgs/msg/Int32MultiArray", visit) == 3 * DT_NS
     assert clock.log_time_ns("/other", "std_msgs/msg/String", config) == 7 * DT_NS  # newest /clock
 

@@ -30,7 +30,7 @@ from monitoring_bringup.bag.schemas import message_class
 from monitoring_bringup.bag.writer import BagWriter
 from monitoring_bringup.record.replay import due_times, parse_rate, plan_replay
 from monitoring_common.codec import qos
-from monitoring_common.codec.coordinator_msgs import encode_visit
+from monitoring_common.codec.coordinator_msgs import encode_visits
 from monitoring_common.codec.sim_time import DT_NS, DT_S, clock_of_tick
 from monitoring_common.codec.world_msgs import encode_target_poses
 
@@ -68,7 +68,7 @@ def _write_bag(bag_dir: Path) -> None:
         poses = encode_target_poses(k, rng.uniform(-5, 5, (3, 2)), rng.uniform(-3, 3, 3))
         w.write("/targets/poses", k * DT_NS, serialize_message(poses))
         if k % 7 == 3:
-            w.write("/coordinator/visits", k * DT_NS, serialize_message(encode_visit(k, 0, k % 3)))
+            w.write("/coordinator/visits", k * DT_NS, serialize_message(encode_visits(k, [(0, k % 3)])))
     w.close()
 
 

@@ -148,7 +148,7 @@ def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int 
             world_msgs.encode_viewpoints(k, targets, headings, 1.0))
         if 5 <= k <= 8:  # the topic misses tick 9 on purpose: the comparison must see it
             put("/coordinator/visits", "std_msgs/msg/Int32MultiArray", qos.RELIABLE, k,
-                coordinator_msgs.encode_visit(k, 0, 0))
+                coordinator_msgs.encode_visits(k, [(0, 0)]))
     w.close()
 
 

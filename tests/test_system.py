@@ -92,7 +92,7 @@ def test_ticks_are_contiguous(bag: Bag) -> None:
 
 
 def test_at_least_one_visit_and_safe(bag: Bag, runs: dict[str, object]) -> None:
-    visits = [coordinator_msgs.decode_visit(m) for _, m in bag.decoded("/coordinator/visits")]
+    visits = [v for _, m in bag.decoded("/coordinator/visits") for v in coordinator_msgs.decode_visits(m)]
     assert len(visits) >= 1
     score = json.loads((Path(runs["first"]) / "score" / "score.json").read_text())  # type: ignore[arg-type]
     assert score["safety"]["samples_inside_obstacles"] == 0
@@ -102,7 +102,7 @@ def test_at_least_one_visit_and_safe(bag: Bag, runs: dict[str, object]) -> None:
 def test_score_is_consistent_with_the_bag(bag: Bag, runs: dict[str, object]) -> None:
     out = Path(runs["first"]) / "score"  # type: ignore[arg-type]
     score = json.loads((out / "score.json").read_text())
-    visits = [coordinator_msgs.decode_visit(m) for _, m in bag.decoded("/coordinator/visits")]
+    visits = [v for _, m in bag.decoded("/coordinator/visits") for v in coordinator_msgs.decode_visits(m)]
     events = {(v.tick, v.tracker, v.target) for v in visits}
     assert score["visits"]["topic_events"] == len(events)
     assert (score["first_tick"], score["last_tick"]) == (0, TICKS)

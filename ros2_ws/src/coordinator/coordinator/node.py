@@ -5,8 +5,8 @@ subscribes to /tracker_<i>/odom, /targets/poses, /targets/viewpoints and
 /world/live_trackers.  Decoded messages go to `coordinator.lockstep.TickAssembly`
 (which tick is processed when); for each processed tick the node publishes
 /tracker_<i>/assignment [k, ids in visit order...] for every tracker (empty for
-trackers not live) and one /coordinator/visits event per (tracker, target) in the
-viewing cone, logs liveness changes, and runs the one-shot odometry grace timer.
+trackers not live) and, on a tick with visits, one /coordinator/visits message holding every
+(tracker, target) pair in the viewing cone that counts, logs liveness changes, and runs the one-shot odometry grace timer.
 Every TICK_TIME_EVERY ticks it logs its tick time so far (`tick time over N ticks: median ...`): wall
 and CPU time of the callback that completed a tick, from the message's decoding to the last assignment
 published (scripts/bench_scale.py reads the last such line; the wall time includes waiting for a core).
@@ -30,7 +30,11 @@ from std_msgs.msg import Int32MultiArray
 from ellipsoid_map.free_space import FreeSpace
 from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
-from monitoring_common.codec.coordinator_msgs import encode_assignment_cdr, encode_partition, encode_visit_cdr
+from monitoring_common.codec.coordinator_msgs import (
+    encode_assignment_cdr,
+    encode_partition,
+    encode_visits_cdr,
+)
 from monitoring_common.codec.world_msgs import (
     decode_live_trackers_cdr,
     decode_odom_cdr,
@@ -205,8 +209,8 @@ class CoordinatorNode(Node):
     def _publish(self, result: TickResult) -> None:
         for pub, targets in zip(self._assignment_pubs, result.assignments):
             pub.publish(encode_assignment_cdr(result.tick, targets))
-        for tracker, target in result.visits:
-            self._visits_pub.publish(encode_visit_cdr(result.tick, tracker, target))
+        if result.visits:
+            self._visits_pub.publish(encode_visits_cdr(result.tick, result.visits))
 
     def _log_liveness(self, result: TickResult, fixes: list[TrackerFix | None]) -> None:
         log = self.get_logger()

@@ -29,7 +29,7 @@ MAP_ELLIPSOIDS = "/map/ellipsoids"
 MAP_GRAPH = "/map/graph"
 TARGET_POSES = "/targets/poses"
 TARGET_VIEWPOINTS = "/targets/viewpoints"
-VISITS = "/coordinator/visits"
+VISITS = "/coordinator/visits"  # every visit of one tick in one message (codec.coordinator_msgs)
 PARTITION = "/coordinator/partition"
 LIVE_TRACKERS = "/world/live_trackers"
 

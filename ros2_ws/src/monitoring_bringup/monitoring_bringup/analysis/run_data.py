@@ -154,7 +154,7 @@ def load_run(path: Path | str | Bag, *, with_plans: bool = True) -> RunData:
         ):
             assignment[i][tick] = ids
 
-    visits = [v for _, v in _decode(bag, c.VISITS, coordinator_msgs.decode_visit, required=False)]
+    visits = [v for _, vs in _decode(bag, c.VISITS, coordinator_msgs.decode_visits, required=False) for v in vs]
     obstacles = _latest(bag, c.MAP_OBSTACLES, map_msgs.decode_obstacles)
     ellipsoids = _latest(bag, c.MAP_ELLIPSOIDS, map_msgs.decode_ellipsoids)
     partition = _latest(bag, c.PARTITION, coordinator_msgs.decode_partition, required=False)

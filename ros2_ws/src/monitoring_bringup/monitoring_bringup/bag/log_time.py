@@ -1,7 +1,7 @@
 """The log time of a recorded message: the simulation time it belongs to.
 
 1. A message that starts with a stamp (std_msgs/Header first, or a Clock): that stamp.
-2. A contract message that carries its tick in the data (assignment, visit,
+2. A contract message that carries its tick in the data (assignment, visits,
    MPC statistics, live trackers): `stamp_of_tick(tick)`, so it is filed under the tick it answers.
 3. Anything else (latched map/config topics, unknown topics): the newest /clock
    received so far (0 before the first one).
@@ -27,13 +27,11 @@ from .schemas import first_field_is_stamp, message_class
 TickOf = Callable[[bytes], int]
 
 
-def _fast_tick(data: bytes, labels: tuple[str, ...], exact_len: int | None = None) -> int | None:
+def _fast_tick(data: bytes, labels: tuple[str, ...]) -> int | None:
     """data[0] of an Int32MultiArray read from its CDR (cdr_multiarray) when its layout labels are
-    `labels` and it has data (exactly `exact_len` values if given); None: decode it the usual way."""
+    `labels` and it has data; None: decode it the usual way."""
     parsed = multiarray(data, float64=False)
     if parsed is None or tuple(parsed[0]) != labels or not parsed[1]:
-        return None
-    if exact_len is not None and len(parsed[1]) != exact_len:
         return None
     return int(parsed[1][0])
 
@@ -49,15 +47,10 @@ def _assignment_tick(data: bytes) -> int:
     return decode_assignment(deserialize_message(data, Int32MultiArray))[0]
 
 
-def _visit_tick(data: bytes) -> int:
-    fast = _fast_tick(data, ("tick", "tracker", "target"), exact_len=3)
-    if fast is not None:
-        return fast
-    from std_msgs.msg import Int32MultiArray
+def _visits_tick(data: bytes) -> int:
+    from monitoring_common.codec.coordinator_msgs import decode_visits_cdr
 
-    from monitoring_common.codec.coordinator_msgs import decode_visit
-
-    return decode_visit(deserialize_message(data, Int32MultiArray)).tick
+    return decode_visits_cdr(data)[0].tick
 
 
 def _live_trackers_tick(data: bytes) -> int:
@@ -104,7 +97,7 @@ def _mpc_stats_tick(data: bytes) -> int:
 
 _TICK_IN_DATA: tuple[tuple[re.Pattern[str], TickOf], ...] = (
     (re.compile(r"^/tracker_\d+/assignment$"), _assignment_tick),
-    (re.compile(rf"^{re.escape(VISITS)}$"), _visit_tick),
+    (re.compile(rf"^{re.escape(VISITS)}$"), _visits_tick),
     (re.compile(r"^/tracker_\d+/mpc_stats$"), _mpc_stats_tick),
     (re.compile(rf"^{re.escape(LIVE_TRACKERS)}$"), _live_trackers_tick),
 )

@@ -2,7 +2,10 @@
 
 All three are std_msgs/Int32MultiArray whose layout labels name the fields:
   assignment  data = [tick, target ids in visit order...]   labels "tick", "targets"
-  visit       data = [tick, tracker, target]                labels "tick", "tracker", "target"
+  visits      data = [tick, tracker_1, target_1, ..., tracker_n, target_n]   labels "tick", "tracker", "target"
+              (every visit of one tick, n >= 1, in the core's order; sizes 1, n, n; strides
+              1 + 2n, 2n, 2n - 1: the values from each field's first one on, so n = 1 is the
+              single-visit message [tick, tracker, target] of older bags, byte for byte)
   partition   data = owner tracker of each ellipsoid (-1 = no static owner)   label "owner_of_ellipsoid"
 """
 
@@ -109,25 +112,56 @@ def decode_assignment_cdr(data: bytes) -> tuple[int, list[int]]:
     return decode_tick_ids_cdr(data, "targets", "assignment")
 
 
-_VISIT_DIMS = (("tick", 1, 3), ("tracker", 1, 2), ("target", 1, 1))
+def _visits_dims(n: int) -> tuple[cdr.Dimension, ...]:
+    return (("tick", 1, 1 + 2 * n), ("tracker", n, 2 * n), ("target", n, 2 * n - 1))
 
 
-def encode_visit(tick: int, tracker: int, target: int) -> Int32MultiArray:
-    layout = MultiArrayLayout(dim=[_dim(*d) for d in _VISIT_DIMS], data_offset=0)
-    return Int32MultiArray(layout=layout, data=array("i", (int(tick), int(tracker), int(target))))
+def _visits_data(tick: int, pairs: Sequence[tuple[int, int]]) -> list[int]:
+    if not pairs:
+        raise MessageError(f"visits message: no visits at tick {tick} (publish only ticks with visits)")
+    data = [int(tick)]
+    for tracker, target in pairs:
+        data += (int(tracker), int(target))
+    return data
 
 
-def encode_visit_cdr(tick: int, tracker: int, target: int) -> bytes:
-    """encode_visit's message as CDR bytes."""
-    return cdr.encode_int32_multiarray(_VISIT_DIMS, np.array([int(tick), int(tracker), int(target)], dtype=np.int64))
+def encode_visits(tick: int, pairs: Sequence[tuple[int, int]]) -> Int32MultiArray:
+    """Every (tracker, target) visit of tick `tick`, in order, as one message."""
+    data = _visits_data(tick, pairs)
+    layout = MultiArrayLayout(dim=[_dim(*d) for d in _visits_dims(len(pairs))], data_offset=0)
+    return Int32MultiArray(layout=layout, data=array("i", data))
 
 
-def decode_visit(msg: Int32MultiArray) -> VisitEvent:
-    _check_labels(msg, ("tick", "tracker", "target"), "visit")
-    data = list(msg.data)
-    if len(data) != 3:
-        raise MessageError(f"visit message: {len(data)} values, expected 3 [tick, tracker, target]")
-    return VisitEvent(tick=int(data[0]), tracker=int(data[1]), target=int(data[2]))
+def encode_visits_cdr(tick: int, pairs: Sequence[tuple[int, int]]) -> bytes:
+    """encode_visits's message as CDR bytes."""
+    data = _visits_data(tick, pairs)
+    return cdr.encode_int32_multiarray(_visits_dims(len(pairs)), np.array(data, dtype=np.int64))
+
+
+def decode_visits(msg: Int32MultiArray) -> list[VisitEvent]:
+    """The visits of one /coordinator/visits message (one visit in bags from before the batching)."""
+    dims = [(d.label, int(d.size), int(d.stride)) for d in msg.layout.dim]
+    return _visits_of(dims, [int(v) for v in msg.data])
+
+
+def decode_visits_cdr(data: bytes) -> list[VisitEvent]:
+    """decode_visits of the CDR bytes of an Int32MultiArray."""
+    dims, _offset, values = cdr.decode_int32_multiarray(data)
+    return _visits_of(dims, values.tolist())
+
+
+def _visits_of(dims: list[cdr.Dimension], data: list[int]) -> list[VisitEvent]:
+    _check_cdr_labels(dims, ("tick", "tracker", "target"), "visits")
+    if len(data) < 3 or len(data) % 2 == 0:
+        raise MessageError(
+            f"visits message: {len(data)} values, expected [tick, tracker, target, ...] with whole "
+            "(tracker, target) pairs"
+        )
+    n = (len(data) - 1) // 2
+    if tuple(dims) != _visits_dims(n):
+        raise MessageError(f"visits message: layout {dims}, expected {list(_visits_dims(n))} for {n} visits")
+    tick = int(data[0])
+    return [VisitEvent(tick=tick, tracker=int(data[i]), target=int(data[i + 1])) for i in range(1, len(data), 2)]
 
 
 def encode_partition(owner_of_ellipsoid: np.ndarray) -> Int32MultiArray:
