@@ -43,9 +43,9 @@ from monitoring_bringup.bag.recovery import recover_bag
 from monitoring_bringup.bag.schemas import SEPARATOR, ros2msg_schema, type_hash
 from monitoring_bringup.bag.writer import BagWriter
 from monitoring_bringup.record.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
-from monitoring_bringup.record.recording import read_status
+from monitoring_bringup.record.recording import RecordingSession, read_status
 from monitoring_common.codec import qos
-from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visits
+from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visits, encode_visits_cdr
 from monitoring_common.codec.sim_time import DT_NS, clock_of_tick, stamp_of_tick
 from monitoring_common.codec.world_msgs import encode_odom
 from monitoring_common.contract import contract_topics
@@ -107,6 +107,17 @@ def test_log_time_rules() -> None:
     visit = serialize_message(encode_visits(3, [(0, 2), (1, 0)]))
     assert clock.log_time_ns("/coordinator/visits", "std_msgs/msg/Int32MultiArray", visit) == 3 * DT_NS
     assert clock.log_time_ns("/other", "std_msgs/msg/String", config) == 7 * DT_NS  # newest /clock
+
+
+def test_status_counts_every_visit_of_a_batched_visits_message(tmp_path: Path) -> None:
+    """One /coordinator/visits message carries every visit of its tick; a malformed one is kept, counted 0."""
+    session = RecordingSession(BagWriter(tmp_path / "bag"))
+    int32 = "std_msgs/msg/Int32MultiArray"
+    session.record("/coordinator/visits", int32, encode_visits_cdr(3, [(0, 2), (1, 0), (2, 5)]), lambda: [])
+    session.record("/coordinator/visits", int32, encode_visits_cdr(4, [(1, 1)]), lambda: [])
+    session.record("/coordinator/visits", int32, serialize_message(encode_assignment(5, [1, 2])), lambda: [])
+    assert session.status.visits == 4 and session.status.messages == 3
+    assert session.close().message_count == 3
 
 
 def test_map_gate_opens_when_everything_is_matched_and_settled() -> None:

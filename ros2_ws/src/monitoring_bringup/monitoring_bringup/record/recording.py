@@ -11,6 +11,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from ellipsoid_map.errors import MessageError
+from monitoring_common.codec.coordinator_msgs import decode_visits_cdr
 from monitoring_common.contract import CLOCK, VISITS
 
 from ..bag.log_time import LogClock
@@ -58,7 +60,7 @@ class RecordingSession:
         if topic == CLOCK:
             self.status.sim_time_s = max(self.status.sim_time_s, log_time * 1e-9)
         elif topic == VISITS:
-            self.status.visits += 1
+            self.status.visits += _visit_count(data)
         return log_time
 
     def flush(self) -> None:
@@ -68,6 +70,15 @@ class RecordingSession:
         info = self.writer.close()
         self.status.closed = True
         return info
+
+
+def _visit_count(data: bytes) -> int:
+    """Visits in one /coordinator/visits message (every visit of a tick); 0 for one that does not decode
+    (it is still recorded as it came)."""
+    try:
+        return len(decode_visits_cdr(data))
+    except MessageError:
+        return 0
 
 
 def write_status(path: Path, status: RecordingStatus) -> None:
