@@ -10,6 +10,7 @@ for at a tick is the world's word (`awaited_odometry`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -32,7 +33,7 @@ def awaited_odometry(
     tick: int,
     world_live: dict[int, list[int]],
     world_reports_live: bool,
-    newest_before: np.ndarray,
+    newest_before: Callable[[], np.ndarray],
     timeout: int,
     first_tick: bool,
 ) -> np.ndarray | None:
@@ -42,7 +43,8 @@ def awaited_odometry(
     for exactly those, so with that topic the coordinator waits for nothing the world will not send
     (a tracker the world just lost no longer holds up the others).  Without it (a world that does not
     publish it), the coordinator's own rule: every tracker at the first tick, else the trackers live
-    at `tick - 1` by their newest odometry `newest_before` (ticks <= tick - 1, NEVER if none).
+    at `tick - 1` by their newest odometry, `newest_before()` (ticks <= tick - 1, NEVER if none; called only
+    then: the assembly asks on every odometry message, and that scan over every tracker is O(N) each).
     """
     if world_reports_live:
         if tick not in world_live:
@@ -53,4 +55,4 @@ def awaited_odometry(
         return mask
     if first_tick:
         return np.ones(num_trackers, dtype=bool)
-    return live_mask(newest_before, tick - 1, timeout)
+    return live_mask(newest_before(), tick - 1, timeout)

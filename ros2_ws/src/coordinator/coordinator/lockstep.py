@@ -122,7 +122,7 @@ class TickAssembly:
     def _odom_complete(self, tick: int) -> bool:
         expected = awaited_odometry(
             self._num_trackers, tick, self._world_live, self._world_reports_live,
-            self._newest_odom_ticks(tick - 1), self._timeout_ticks, self.last_tick < 0,
+            lambda: self._newest_odom_ticks(tick - 1), self._timeout_ticks, self.last_tick < 0,
         )
         return expected is not None and all(tick in self._odom[i].by_tick for i in np.flatnonzero(expected))
 
