@@ -89,7 +89,7 @@ class CdrWriter:
         data = np.asarray(values)
         if data.size:
             if data.dtype != np.dtype("<i4"):
-                if data.size and (data.min() < -(2**31) or data.max() >= 2**31):
+                if data.min() < -(2**31) or data.max() >= 2**31:
                     raise MessageError(f"CDR: int32 value out of range in {data.tolist()[:8]}")
                 data = data.astype("<i4")
             self.align(4)

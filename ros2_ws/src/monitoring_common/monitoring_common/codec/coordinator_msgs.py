@@ -36,10 +36,10 @@ def _dim(label: str, size: int, stride: int) -> MultiArrayDimension:
     return MultiArrayDimension(label=label, size=size, stride=stride)
 
 
-def _check_labels(msg: Int32MultiArray, expected: Sequence[str], what: str) -> None:
-    labels = [d.label for d in msg.layout.dim]
-    if labels != list(expected):
-        raise MessageError(f"{what} message: layout labels {labels}, expected {list(expected)}")
+def _check_labels(labels: Sequence[str], expected: Sequence[str], what: str) -> None:
+    """MessageError unless a message's layout labels (a message's or its CDR bytes') are `expected`."""
+    if list(labels) != list(expected):
+        raise MessageError(f"{what} message: layout labels {list(labels)}, expected {list(expected)}")
 
 
 def encode_tick_ids(
@@ -64,7 +64,7 @@ def encode_tick_ids(
 
 
 def decode_tick_ids(msg: Int32MultiArray, label: str, what: str) -> tuple[int, list[int]]:
-    _check_labels(msg, ("tick", label), what)
+    _check_labels([d.label for d in msg.layout.dim], ("tick", label), what)
     return _tick_and_ids(list(msg.data), what)
 
 
@@ -72,12 +72,6 @@ def _tick_and_ids(data: list[int], what: str) -> tuple[int, list[int]]:
     if not data:
         raise MessageError(f"{what} message: empty data (expected [tick, ids...])")
     return int(data[0]), [int(t) for t in data[1:]]
-
-
-def _check_cdr_labels(dims: list[cdr.Dimension], expected: Sequence[str], what: str) -> None:
-    labels = [d[0] for d in dims]
-    if labels != list(expected):
-        raise MessageError(f"{what} message: layout labels {labels}, expected {list(expected)}")
 
 
 def encode_tick_ids_cdr(tick: int, ids: Sequence[int], label: str) -> bytes:
@@ -90,7 +84,7 @@ def encode_tick_ids_cdr(tick: int, ids: Sequence[int], label: str) -> bytes:
 def decode_tick_ids_cdr(data: bytes, label: str, what: str) -> tuple[int, list[int]]:
     """decode_tick_ids of the CDR bytes of an Int32MultiArray."""
     dims, _offset, values = cdr.decode_int32_multiarray(data)
-    _check_cdr_labels(dims, ("tick", label), what)
+    _check_labels([d[0] for d in dims], ("tick", label), what)
     return _tick_and_ids(values.tolist(), what)
 
 
@@ -151,7 +145,7 @@ def decode_visits_cdr(data: bytes) -> list[VisitEvent]:
 
 
 def _visits_of(dims: list[cdr.Dimension], data: list[int]) -> list[VisitEvent]:
-    _check_cdr_labels(dims, ("tick", "tracker", "target"), "visits")
+    _check_labels([d[0] for d in dims], ("tick", "tracker", "target"), "visits")
     if len(data) < 3 or len(data) % 2 == 0:
         raise MessageError(
             f"visits message: {len(data)} values, expected [tick, tracker, target, ...] with whole "
@@ -171,5 +165,5 @@ def encode_partition(owner_of_ellipsoid: np.ndarray) -> Int32MultiArray:
 
 
 def decode_partition(msg: Int32MultiArray) -> np.ndarray:
-    _check_labels(msg, ("owner_of_ellipsoid",), "partition")
+    _check_labels([d.label for d in msg.layout.dim], ("owner_of_ellipsoid",), "partition")
     return np.asarray(list(msg.data), dtype=np.int64)
