@@ -12,17 +12,15 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import rclpy
 from geometry_msgs.msg import AccelStamped, PoseArray
 from nav_msgs.msg import Odometry, Path
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-from helpers.node_process import spin_until
+from helpers.node_process import local_node, spin_until
 from monitoring_common.codec import coordinator_msgs, sim_time, tracker_msgs, world_msgs
 
 pytestmark = pytest.mark.ros
@@ -69,17 +67,8 @@ def _cases() -> list[tuple[type, object, bytes]]:
 
 @pytest.fixture
 def node(ros_env: dict[str, str]) -> Iterator[tuple[Node, SingleThreadedExecutor]]:
-    context = Context()
-    rclpy.init(context=context)
-    node = Node("cdr_wire", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        yield node, executor
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+    with local_node("cdr_wire") as pair:
+        yield pair
 
 
 def test_our_bytes_are_the_published_bytes(node: tuple[Node, SingleThreadedExecutor]) -> None:

@@ -11,19 +11,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from geometry_msgs.msg import PoseArray
 from hypothesis import given
 from hypothesis import strategies as st
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Int32MultiArray, String
 
 from ellipsoid_map.errors import ConfigError
+from helpers.node_process import local_node
 from monitoring_bringup.bag.qos_yaml import profile_to_dict
 from monitoring_bringup.bag.reader import open_bag
 from monitoring_bringup.bag.schemas import message_class
@@ -86,21 +83,6 @@ def test_plan_orders_by_log_time_and_filters(tmp_path: Path) -> None:
 
 
 @contextlib.contextmanager
-def _listener(name: str) -> Iterator[tuple[Node, SingleThreadedExecutor]]:
-    """A node in its own context with an executor, shut down afterwards."""
-    context = Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node(name, context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        yield node, executor
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-
-
-@contextlib.contextmanager
 def _replay(args: list[str], env: dict[str, str]) -> Iterator[subprocess.Popen[str]]:
     """scripts/replay_bag.py ARGS, killed if still running at the end."""
     proc = subprocess.Popen([sys.executable, str(REPLAY), *args], env=env, stdout=subprocess.PIPE,
@@ -121,7 +103,7 @@ def test_replay_bag_into_a_subscriber(ros_env: dict[str, str], tmp_path: Path) -
     got: dict[str, list[bytes]] = {t: [] for t in bag.topics}
     arrival: list[float] = []
     late: list[bytes] = []
-    with _listener("replay_listener") as (node, executor):
+    with local_node("replay_listener") as (node, executor):
 
         def listen(topic: str, cls: type, profile: QoSProfile) -> None:
             def on(data: bytes) -> None:
@@ -170,7 +152,7 @@ def _replay_and_listen(ros_env: dict[str, str], bag_dir: Path, topics: list[str]
     """Run replay_bag.py --topics ... at full speed; what a subscriber to every bag topic received."""
     bag = open_bag(bag_dir)
     got: dict[str, list] = {t: [] for t in bag.topics}
-    with _listener("topics_listener") as (node, executor):
+    with local_node("topics_listener") as (node, executor):
         for name, topic in bag.topics.items():
             profile = qos.LATCHED if name == "/run/config" else QoSProfile(depth=1000)  # volatile: any writer
             node.create_subscription(message_class(topic.type_name), name, lambda m, n=name: got[n].append(m),

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 
 class NodeProcess:
@@ -54,3 +56,23 @@ def spin_until(executor, done, timeout_s: float, what: str, detail=None) -> None
             extra = detail() if detail is not None else ""
             raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{extra}")
         executor.spin_once(timeout_sec=0.02)
+
+
+@contextlib.contextmanager
+def local_node(name: str) -> Iterator[tuple[Any, Any]]:
+    """(node, executor): a node of this test process in its own context, shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
