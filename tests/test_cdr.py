@@ -269,6 +269,11 @@ def test_tick_ids_bytes_are_the_messages(tick, ids):
     raw = coordinator_msgs.encode_visits_cdr(tick, visits)
     assert_same_bytes(raw, _pads_of(coordinator_msgs.encode_visits_cdr, tick, visits),
                       coordinator_msgs.encode_visits(tick, visits))
+    rows = [ids[i::3] for i in range(3)]
+    raw = coordinator_msgs.encode_assignments_cdr(tick, rows)
+    assert_same_bytes(raw, _pads_of(coordinator_msgs.encode_assignments_cdr, tick, rows),
+                      coordinator_msgs.encode_assignments(tick, rows))
+    assert coordinator_msgs.decode_assignments_cdr(raw) == (tick, rows)
 
 
 @settings(max_examples=40, deadline=None)

@@ -1,4 +1,4 @@
-"""Round trips of monitoring_common.codec.coordinator_msgs (assignment, visits, partition)."""
+"""Round trips of monitoring_common.codec.coordinator_msgs (assignments, assignment, visits, partition)."""
 
 from __future__ import annotations
 
@@ -10,12 +10,18 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from ellipsoid_map.errors import EllipsoidGraphsError, MessageError
+from monitoring_common.codec import cdr
 from monitoring_common.codec.coordinator_msgs import (
     VisitEvent,
     decode_assignment,
+    decode_assignments,
+    decode_assignments_cdr,
     decode_partition,
+    decode_tracker_assignment_cdr,
     decode_visits,
     encode_assignment,
+    encode_assignments,
+    encode_assignments_cdr,
     encode_partition,
     encode_visits,
 )
@@ -95,3 +101,76 @@ def test_visits_reject_sizes_that_do_not_match_the_data() -> None:
         decode_visits(msg)
     with pytest.raises(MessageError, match="visits message: no visits at tick 7"):
         encode_visits(7, [])
+
+
+rows = st.lists(st.lists(st.integers(min_value=0, max_value=10_000), max_size=8), min_size=1, max_size=40)
+
+
+@given(ticks, rows)
+def test_assignments_round_trip_as_message_and_bytes(tick: int, assignments: list[list[int]]) -> None:
+    msg = encode_assignments(tick, assignments)
+    n, m = len(assignments), sum(map(len, assignments))
+    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [
+        ("tick", 1, 1), ("offsets", n + 1, n + 1), ("targets", m, m)]
+    assert list(msg.data)[: n + 2] == [tick, 0, *np.cumsum([len(r) for r in assignments]).tolist()]
+    assert decode_assignments(msg) == (tick, assignments)
+    raw = encode_assignments_cdr(tick, assignments)  # the same bytes as the message: tests/test_cdr.py
+    assert decode_assignments_cdr(raw) == (tick, assignments)
+    for i, row in enumerate(assignments):
+        assert decode_tracker_assignment_cdr(raw, i) == (tick, row)
+
+
+def _assignments_bytes(dims: list[tuple[str, int, int]], data: list[int]) -> bytes:
+    return cdr.encode_int32_multiarray(dims, np.array(data, dtype=np.int64))
+
+
+def test_assignments_reject_wrong_labels() -> None:
+    with pytest.raises(MessageError, match=r"assignments message: layout labels \['tick', 'targets'\], expected "
+                                           r"\['tick', 'offsets', 'targets'\]"):
+        decode_assignments(encode_assignment(3, [1, 2]))
+    relabelled = encode_assignments(3, [[1], [2]])
+    relabelled.layout.dim[1].label = "counts"
+    with pytest.raises(MessageError, match=r"assignments message: layout labels \['tick', 'counts', 'targets'\]"):
+        decode_assignments(relabelled)
+    with pytest.raises(MessageError, match=r"assignments message: layout labels \['tick', 'tracker', 'target'\]"):
+        decode_assignments_cdr(_assignments_bytes([("tick", 1, 3), ("tracker", 1, 2), ("target", 1, 1)], [1, 2, 3]))
+
+
+@pytest.mark.parametrize(
+    ("dims", "data", "match"),
+    [
+        # a size that does not match the data
+        ([("tick", 1, 1), ("offsets", 3, 3), ("targets", 2, 2)], [5, 0, 1, 3, 7, 8, 9],
+         r"layout .* expected .*for 2 trackers and 3 targets"),
+        ([("tick", 1, 1), ("offsets", 3, 3), ("targets", 3, 3)], [5, 0, 1], r"3 values with 3 offsets"),
+        ([("tick", 1, 1), ("offsets", 1, 1), ("targets", 0, 0)], [5, 0], r"2 values with 1 offsets"),
+        ([("tick", 2, 2), ("offsets", 2, 2), ("targets", 1, 1)], [5, 0, 1, 7], r"layout .* for 1 trackers"),
+        # offsets that do not split the targets
+        ([("tick", 1, 1), ("offsets", 3, 3), ("targets", 2, 2)], [5, 0, 2, 1, 7, 8], r"offsets \[0, 2, 1\] do not run"),
+        ([("tick", 1, 1), ("offsets", 2, 2), ("targets", 2, 2)], [5, 1, 2, 7, 8], r"offsets \[1, 2\] do not run"),
+        ([("tick", 1, 1), ("offsets", 2, 2), ("targets", 2, 2)], [5, 0, 1, 7, 8], r"offsets \[0, 1\] do not run"),
+    ],
+)
+def test_assignments_reject_wrong_sizes(dims: list[tuple[str, int, int]], data: list[int], match: str) -> None:
+    raw = _assignments_bytes(dims, data)
+    with pytest.raises(MessageError, match="assignments message: " + match):
+        decode_assignments_cdr(raw)
+    with pytest.raises(MessageError, match="assignments message: " + match):
+        decode_tracker_assignment_cdr(raw, 0)
+    msg = Int32MultiArray(layout=MultiArrayLayout(dim=[MultiArrayDimension(label=a, size=b, stride=c)
+                                                       for a, b, c in dims]), data=data)
+    with pytest.raises(MessageError, match="assignments message: " + match):
+        decode_assignments(msg)
+
+
+@pytest.mark.parametrize("tracker", [-1, 3, 100])
+def test_assignments_reject_a_tracker_index_out_of_range(tracker: int) -> None:
+    raw = encode_assignments_cdr(9, [[1], [], [2, 3]])
+    with pytest.raises(MessageError, match=rf"assignments message: tracker index {tracker} out of range "
+                                           r"\(the message has 3 trackers\)"):
+        decode_tracker_assignment_cdr(raw, tracker)
+
+
+def test_assignments_need_a_tracker() -> None:
+    with pytest.raises(MessageError, match="assignments message: no trackers at tick 4"):
+        encode_assignments_cdr(4, [])

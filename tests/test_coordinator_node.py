@@ -2,7 +2,8 @@
 
 The feeder publishes the map (latched /map/* via monitoring_common.codec.map_msgs),
 then plays the world's part of the lockstep: odometry, target poses and
-viewpoints per tick, and waits for the coordinator's assignments.
+viewpoints per tick, and waits for the coordinator's assignments (/coordinator/assignments, every
+tick; /tracker_<i>/assignment, the changes).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from monitoring_common.codec import map_msgs, qos
 from monitoring_common.codec.coordinator_msgs import (
     VisitEvent,
     decode_assignment,
+    decode_assignments,
     decode_partition,
     decode_visits,
 )
@@ -42,7 +44,7 @@ from monitoring_common.codec.world_msgs import (
     encode_target_poses,
     encode_viewpoints,
 )
-from monitoring_common.contract import LIVE_TRACKERS
+from monitoring_common.contract import ASSIGNMENTS, LIVE_TRACKERS
 
 pytestmark = pytest.mark.ros
 
@@ -68,7 +70,8 @@ class Feeder:
         self.node = rclpy.create_node("coordinator_test_feeder", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.assignments: dict[tuple[int, int], list[int]] = {}
+        self.assignments: dict[tuple[int, int], list[int]] = {}  # (tracker, tick) -> ids, /coordinator/assignments
+        self.changes: list[list[tuple[int, list[int]]]] = [[] for _ in range(num_trackers)]  # /tracker_<i>/assignment
         self.visits: list[VisitEvent] = []
         self.visit_messages: list[list[VisitEvent]] = []  # one per message: every visit of one tick
         self.partition: np.ndarray | None = None
@@ -77,9 +80,11 @@ class Feeder:
         self.poses_pub = n.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
         self.views_pub = n.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
         self.live_pub = n.create_publisher(Int32MultiArray, LIVE_TRACKERS, qos.LOCKSTEP)
+        n.create_subscription(Int32MultiArray, ASSIGNMENTS, self._on_assignments, qos.LOCKSTEP)
         for i in range(num_trackers):
             n.create_subscription(
-                Int32MultiArray, f"/tracker_{i}/assignment", lambda m, i=i: self._on_assignment(i, m), qos.LOCKSTEP
+                Int32MultiArray, f"/tracker_{i}/assignment", lambda m, i=i: self.changes[i].append(decode_assignment(m)),
+                qos.LATCHED,
             )
         n.create_subscription(Int32MultiArray, "/coordinator/visits", self._on_visit, qos.RELIABLE)
         n.create_subscription(Int32MultiArray, "/coordinator/partition", self._on_partition, qos.LATCHED)
@@ -95,9 +100,11 @@ class Feeder:
         graph.publish(map_msgs.encode_graph(fs.graph))
         return [obstacles, ellipsoids, graph]
 
-    def _on_assignment(self, tracker: int, msg: Int32MultiArray) -> None:
-        tick, ids = decode_assignment(msg)
-        self.assignments[(tracker, tick)] = ids
+    def _on_assignments(self, msg: Int32MultiArray) -> None:
+        tick, rows = decode_assignments(msg)
+        assert len(rows) == N_TRACKERS
+        for tracker, ids in enumerate(rows):
+            self.assignments[(tracker, tick)] = ids
 
     def _on_visit(self, msg: Int32MultiArray) -> None:
         visits = decode_visits(msg)
@@ -197,10 +204,34 @@ def test_liveness_visits_and_path_based_assignment(ros_env: dict[str, str]) -> N
         assert all(v.tick == 11 for v in feeder.visits), "no visit before tracker 1 came below target 0"
         assert feeder.visit_messages == [[VisitEvent(tick=11, tracker=1, target=0)]], "no message on ticks without visits"
         feeder.spin_until(lambda: proc.has("tracker_1 live at tick 11"), 5, "the live-again message")
+        _check_the_changes(feeder, 12)
     finally:
         feeder.close()
         code = proc.stop()
     assert code == 0, proc.output()
+
+
+def _check_the_changes(feeder: Feeder, ticks: int) -> None:
+    """/tracker_<i>/assignment carries tracker i's first tick and every tick its list changed (from
+    /coordinator/assignments), and a late subscriber gets the current one (latched, depth 1)."""
+    for i in range(N_TRACKERS):
+        _check_tracker_changes(feeder, i, ticks)
+
+
+def _check_tracker_changes(feeder: Feeder, i: int, ticks: int) -> None:
+    every = [(k, feeder.assignments[(i, k)]) for k in range(ticks)]
+    expected = [(k, ids) for j, (k, ids) in enumerate(every) if j == 0 or ids != every[j - 1][1]]
+    feeder.spin_until(lambda: len(feeder.changes[i]) >= len(expected), 5, f"tracker_{i}'s changes")
+    assert feeder.changes[i] == expected, i
+    assert 1 < len(expected) < ticks, "the test changes some assignments, not all"
+    late: list[tuple[int, list[int]]] = []
+    feeder.node.create_subscription(
+        Int32MultiArray, f"/tracker_{i}/assignment", lambda m: late.append(decode_assignment(m)), qos.LATCHED
+    )
+    feeder.spin_until(lambda: bool(late), 5, f"the latched assignment of tracker_{i}")
+    time.sleep(0.2)
+    feeder.executor.spin_once(timeout_sec=0.1)
+    assert late == expected[-1:], i
 
 
 def test_a_tracker_the_world_lost_holds_up_no_tick(ros_env: dict[str, str]) -> None:

@@ -7,6 +7,7 @@ import importlib.util
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -109,7 +110,11 @@ def tracker_positions(k: int) -> list[tuple[float, float]]:
 
 def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int = 1,
                   skip_topic: str | None = None, extra_targets_at: int | None = None, map_name: str = "box",
-                  visit_rule: str | None = None, assignments: tuple[list[int], list[int]] = ([0], [1])) -> None:
+                  visit_rule: str | None = None, assignments: tuple[list[int], list[int]] = ([0], [1]),
+                  assignment_of: Callable[[int], list[list[int]]] | None = None, old_layout: bool = False) -> None:
+    """A 2-tracker run bag.  Assignments as the coordinator records them: /coordinator/assignments every
+    tick and /tracker_<i>/assignment when tracker i's list changed; `old_layout`: as before the batching,
+    every tick on /tracker_<i>/assignment only.  `assignment_of(k)`: both trackers' lists at tick k."""
     omap = ObstacleMap("box", [[-5, 5], [-5, 5]], [OBSTACLE])
     w = BagWriter(bag_dir)
 
@@ -131,13 +136,20 @@ def write_run_bag(bag_dir: Path, *, method: str = "static-ellipsoid", seed: int 
         coordinator_msgs.encode_partition(np.array([0, 1])))
     targets = np.array([[0.0, 0.0], [3.0, 3.0]])
     headings = np.array([0.0, np.pi / 2])
+    sent: list[list[int] | None] = [None, None]
     for k in range(TICKS):
         put("/clock", "rosgraph_msgs/msg/Clock", CLOCK_QOS, k, clock_of_tick(k))
+        rows = assignment_of(k) if assignment_of is not None else [list(a) for a in assignments]
+        if not old_layout:
+            put("/coordinator/assignments", "std_msgs/msg/Int32MultiArray", qos.LOCKSTEP, k,
+                coordinator_msgs.encode_assignments(k, rows))
         for i, (x, y) in enumerate(tracker_positions(k)):
             put(f"/tracker_{i}/odom", "nav_msgs/msg/Odometry", qos.LOCKSTEP, k,
                 world_msgs.encode_odom(i, k, [x, y, 0.0, 0.0, 0.0]))
-            put(f"/tracker_{i}/assignment", "std_msgs/msg/Int32MultiArray", qos.LOCKSTEP, k,
-                coordinator_msgs.encode_assignment(k, assignments[i]))
+            if old_layout or rows[i] != sent[i]:
+                put(f"/tracker_{i}/assignment", "std_msgs/msg/Int32MultiArray",
+                    qos.LOCKSTEP if old_layout else qos.LATCHED, k, coordinator_msgs.encode_assignment(k, rows[i]))
+                sent[i] = rows[i]
         if k == extra_targets_at:  # a message of another run (3 targets) in the same domain
             put("/targets/poses", "geometry_msgs/msg/PoseArray", qos.LOCKSTEP, k,
                 world_msgs.encode_target_poses(k, np.zeros((3, 2)), np.zeros(3)))
@@ -258,6 +270,40 @@ def test_missing_dir_and_missing_topic(tmp_path: Path, capsys: pytest.CaptureFix
         other = tmp_path / "no_ell" / "bag"
         write_run_bag(other, skip_topic="/map/ellipsoids")
         load_run(other)
+
+
+def _changing_assignments(k: int) -> list[list[int]]:
+    """Both trackers' lists at tick k: tracker 0 swaps its order at 6 and drops target 1 at 15."""
+    first = [0, 1] if k < 6 else [1, 0] if k < 15 else [0]
+    return [first, [1] if k < 10 else [] if k < 12 else [1, 0]]
+
+
+@pytest.mark.parametrize("rule", ["any", "current", "assigned"])
+def test_old_and_batched_assignment_bags_score_the_same(tmp_path: Path, rule: str) -> None:
+    """A bag written before the batching (every tick on /tracker_<i>/assignment) and one written now
+    (/coordinator/assignments every tick, /tracker_<i>/assignment only the changes) of the same run give
+    the same assignments and the same score.json."""
+    old, new = tmp_path / "old" / "bag", tmp_path / "new" / "bag"
+    write_run_bag(old, visit_rule=rule, assignment_of=_changing_assignments, old_layout=True)
+    write_run_bag(new, visit_rule=rule, assignment_of=_changing_assignments)
+    old_run, new_run = load_run(old), load_run(new)
+    assert "/coordinator/assignments" not in old_run.bag.topics
+    assert new_run.bag.topics["/tracker_0/assignment"].message_count == 3  # ticks 0, 6 and 15
+    assert new_run.bag.topics["/tracker_1/assignment"].message_count == 3  # ticks 0, 10 and 12
+    expected = [{k: _changing_assignments(k)[i] for k in range(TICKS)} for i in range(2)]
+    assert old_run.assignment == new_run.assignment == expected
+    a = score_paths([old], tmp_path / "score_old", figures=False, animation=False)
+    b = score_paths([new], tmp_path / "score_new", figures=False, animation=False)
+    score_a, score_b = json.loads(a.json_path.read_text()), json.loads(b.json_path.read_text())
+    assert score_a.pop("bag").endswith("old/bag") and score_b.pop("bag").endswith("new/bag")
+    assert score_a == score_b
+
+
+def test_a_bad_batched_assignments_topic_is_one_line(tmp_path: Path) -> None:
+    bag = tmp_path / "three" / "bag"
+    write_run_bag(bag, assignment_of=lambda k: [[0], [1], []])
+    with pytest.raises(BagError, match=r"topic /coordinator/assignments: 3 trackers at tick 0, the run has 2"):
+        load_run(bag)
 
 
 def test_same_bag_twice_counts_once(run_bag: Path, tmp_path: Path) -> None:

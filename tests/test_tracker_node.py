@@ -2,7 +2,7 @@
 
 The feeder publishes the latched map topics and plays the world's and the
 coordinator's part of the lockstep: odometry, target poses, viewpoints and
-the assignment of each tick; it integrates the tracker's commands with the
+the assignments of each tick (/coordinator/assignments, the tracker takes its own row); it integrates the tracker's commands with the
 RK4 plant and checks that cmd_accel, plan and mpc_stats answer the right ticks.
 """
 
@@ -28,9 +28,10 @@ from ellipsoid_map.map_loading import load_map
 from ellipsoid_map.unicycle import integrate_unicycle
 from helpers.node_process import NodeProcess, spin_until
 from monitoring_common.codec import map_msgs, qos
-from monitoring_common.codec.coordinator_msgs import encode_assignment
+from monitoring_common.codec.coordinator_msgs import encode_assignments
 from monitoring_common.codec.tracker_msgs import MpcStats, decode_mpc_stats, decode_plan
 from monitoring_common.codec.world_msgs import decode_cmd, encode_odom, encode_target_poses, encode_viewpoints
+from monitoring_common.contract import ASSIGNMENTS
 from tracker_mpc import DEFAULT_PARAMS_FILE
 
 pytestmark = pytest.mark.ros
@@ -59,7 +60,7 @@ class Feeder:
         self.executor.add_node(self.node)
         n = self.node
         self.odom_pub = n.create_publisher(Odometry, f"{NS}/odom", qos.LOCKSTEP)
-        self.assign_pub = n.create_publisher(Int32MultiArray, f"{NS}/assignment", qos.LOCKSTEP)
+        self.assign_pub = n.create_publisher(Int32MultiArray, ASSIGNMENTS, qos.LOCKSTEP)
         self.poses_pub = n.create_publisher(PoseArray, "/targets/poses", qos.LOCKSTEP)
         self.views_pub = n.create_publisher(PoseArray, "/targets/viewpoints", qos.LOCKSTEP)
         self.cmds: list[tuple[int, np.ndarray]] = []
@@ -88,6 +89,10 @@ class Feeder:
         self.poses_pub.publish(encode_target_poses(tick, targets, headings))
         self.views_pub.publish(encode_viewpoints(tick, targets, eta, 1.0))
 
+    def assign(self, tick: int, ids: list[int]) -> None:
+        """/coordinator/assignments of tick k: `ids` in this tracker's row, target 0 in the others'."""
+        self.assign_pub.publish(encode_assignments(tick, [[0], ids, [0]]))
+
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
@@ -112,13 +117,13 @@ def test_lockstep_answers_every_tick(ros_env, free_space: FreeSpace) -> None:
         for tick in range(6):
             feeder.world_tick(tick, state, targets, headings, eta)
             if tick != 3:  # tick 3: no assignment; the tracker answers after the grace with the newest one
-                feeder.assign_pub.publish(encode_assignment(tick, [0]))
+                feeder.assign(tick, [0])
             feeder.spin_until(lambda t=tick: any(k == t for k, _ in feeder.cmds), 30, f"cmd_accel of tick {tick}")
             accel = next(a for k, a in feeder.cmds if k == tick)
             state = integrate_unicycle(state, accel, 0.125, 10)
         # a stale tick (older than the newest answered) gets no answer
         feeder.world_tick(2, state, targets, headings, eta)
-        feeder.assign_pub.publish(encode_assignment(2, [0]))
+        feeder.assign(2, [0])
         feeder.spin_until(lambda: len(feeder.plans) >= 6 and len(feeder.stats) >= 6, 10, "plans and stats")
         end = time.monotonic() + 0.5
         feeder.spin_until(lambda: time.monotonic() > end, 2, "a quiet moment")
@@ -149,15 +154,22 @@ def test_no_assignment_brakes(ros_env, free_space: FreeSpace) -> None:
         state = np.array([start[0], start[1], 0.0, 1.0, 0.0])
         for tick in range(3):
             feeder.world_tick(tick, state, np.zeros((1, 2)), np.zeros(1), np.zeros(1))
-            feeder.assign_pub.publish(encode_assignment(tick, []))
+            feeder.assign(tick, [])  # the others' rows name target 0: braking shows it read its own
             feeder.spin_until(lambda t=tick: any(k == t for k, _ in feeder.cmds), 30, f"cmd_accel of tick {tick}")
             state = integrate_unicycle(state, feeder.cmds[-1][1], 0.125, 10)
         feeder.spin_until(lambda: len(feeder.stats) >= 3, 10, "stats")
+        # a message without this tracker's row: one line, exit 2
+        feeder.assign_pub.publish(encode_assignments(3, [[0]]))
+        feeder.spin_until(lambda: proc.proc.poll() is not None, 10, "the tracker's exit", proc)
     finally:
         feeder.close()
-        proc.stop()
+        code = proc.stop()
     assert all(a[0] < 0 for _, a in feeder.cmds)  # braking
     assert {s.cost_mode for s in feeder.stats} == {"hold"}
+    assert code == 2, proc.output()
+    assert (f"error: assignments message: tracker index {INDEX} out of range (the message has 1 trackers)"
+            in proc.output()), proc.output()
+    assert "Traceback" not in proc.output()
 
 
 def test_bad_parameter_is_one_line_and_exit_2(ros_env) -> None:

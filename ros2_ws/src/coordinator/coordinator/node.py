@@ -3,12 +3,14 @@
 Waits for the map (MapListener), builds the core, logs "ready", then
 subscribes to /tracker_<i>/odom, /targets/poses, /targets/viewpoints and
 /world/live_trackers.  Decoded messages go to `coordinator.lockstep.TickAssembly`
-(which tick is processed when); for each processed tick the node publishes
-/tracker_<i>/assignment [k, ids in visit order...] for every tracker (empty for
-trackers not live) and, on a tick with visits, one /coordinator/visits message holding every
+(which tick is processed when); for each processed tick the node publishes one
+/coordinator/assignments message with every tracker's targets in visit order (empty for
+trackers not live; the trackers read theirs from it), /tracker_<i>/assignment [k, ids...] for each
+tracker whose list changed (and at its first tick; latched, so a late subscriber gets the current
+one) and, on a tick with visits, one /coordinator/visits message holding every
 (tracker, target) pair in the viewing cone that counts, logs liveness changes, and runs the one-shot odometry grace timer.
 Every TICK_TIME_EVERY ticks it logs its tick time so far (`tick time over N ticks: median ...`): wall
-and CPU time of the callback that completed a tick, from the message's decoding to the last assignment
+and CPU time of the callback that completed a tick, from the message's decoding to the last message
 published (scripts/bench_scale.py reads the last such line; the wall time includes waiting for a core).
 """
 
@@ -32,6 +34,7 @@ from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
 from monitoring_common.codec.coordinator_msgs import (
     encode_assignment_cdr,
+    encode_assignments_cdr,
     encode_partition,
     encode_visits_cdr,
 )
@@ -127,10 +130,12 @@ class CoordinatorNode(Node):
         self._assembly = TickAssembly(
             core, cfg.num_trackers, cfg.odom_timeout_ticks, self._grace_s, self._on_tick
         )
+        self._assignments_pub = self.create_publisher(Int32MultiArray, c.ASSIGNMENTS, qos.LOCKSTEP)
         self._assignment_pubs = [
-            self.create_publisher(Int32MultiArray, c.tracker_topic(i, c.ASSIGNMENT), qos.LOCKSTEP)
+            self.create_publisher(Int32MultiArray, c.tracker_topic(i, c.ASSIGNMENT), qos.LATCHED)
             for i in range(cfg.num_trackers)
         ]
+        self._last_sent: list[list[int] | None] = [None] * cfg.num_trackers  # per tracker, on its own topic
         self._visits_pub = self.create_publisher(Int32MultiArray, c.VISITS, qos.RELIABLE)
         partition_pub = self.create_publisher(Int32MultiArray, c.PARTITION, qos.LATCHED)
         partition_pub.publish(encode_partition(core.partition))
@@ -207,8 +212,11 @@ class CoordinatorNode(Node):
             self.get_logger().info(f"tick time over {len(ms)} ticks: {wall} (wall); CPU {cpu}")
 
     def _publish(self, result: TickResult) -> None:
-        for pub, targets in zip(self._assignment_pubs, result.assignments):
-            pub.publish(encode_assignment_cdr(result.tick, targets))
+        self._assignments_pub.publish(encode_assignments_cdr(result.tick, result.assignments))
+        for i, targets in enumerate(result.assignments):
+            if targets != self._last_sent[i]:
+                self._assignment_pubs[i].publish(encode_assignment_cdr(result.tick, targets))
+                self._last_sent[i] = list(targets)
         if result.visits:
             self._visits_pub.publish(encode_visits_cdr(result.tick, result.visits))
 

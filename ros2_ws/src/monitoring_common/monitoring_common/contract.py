@@ -29,6 +29,7 @@ MAP_ELLIPSOIDS = "/map/ellipsoids"
 MAP_GRAPH = "/map/graph"
 TARGET_POSES = "/targets/poses"
 TARGET_VIEWPOINTS = "/targets/viewpoints"
+ASSIGNMENTS = "/coordinator/assignments"  # every tracker's assignment of one tick (codec.coordinator_msgs)
 VISITS = "/coordinator/visits"  # every visit of one tick in one message (codec.coordinator_msgs)
 PARTITION = "/coordinator/partition"
 LIVE_TRACKERS = "/world/live_trackers"
@@ -38,7 +39,7 @@ ODOM = "odom"
 CMD_ACCEL = "cmd_accel"
 PLAN = "plan"
 MPC_STATS = "mpc_stats"
-ASSIGNMENT = "assignment"
+ASSIGNMENT = "assignment"  # published when the tracker's list changes; latched (the current one)
 
 
 def tracker_topic(tracker_index: int, leaf: str) -> str:
@@ -54,6 +55,7 @@ _SHARED: tuple[TopicSpec, ...] = (
     TopicSpec(MAP_GRAPH, "std_msgs/msg/Float64MultiArray", "latched"),
     TopicSpec(TARGET_POSES, "geometry_msgs/msg/PoseArray", "lockstep"),
     TopicSpec(TARGET_VIEWPOINTS, "geometry_msgs/msg/PoseArray", "lockstep"),
+    TopicSpec(ASSIGNMENTS, "std_msgs/msg/Int32MultiArray", "lockstep"),
     TopicSpec(VISITS, "std_msgs/msg/Int32MultiArray", "reliable"),
     TopicSpec(PARTITION, "std_msgs/msg/Int32MultiArray", "latched"),
     TopicSpec(LIVE_TRACKERS, "std_msgs/msg/Int32MultiArray", "lockstep"),
@@ -64,7 +66,7 @@ _PER_TRACKER: tuple[tuple[str, str, QosKind], ...] = (
     (CMD_ACCEL, "geometry_msgs/msg/AccelStamped", "lockstep"),
     (PLAN, "nav_msgs/msg/Path", "reliable"),
     (MPC_STATS, "std_msgs/msg/Float64MultiArray", "reliable"),
-    (ASSIGNMENT, "std_msgs/msg/Int32MultiArray", "lockstep"),
+    (ASSIGNMENT, "std_msgs/msg/Int32MultiArray", "latched"),
 )
 
 

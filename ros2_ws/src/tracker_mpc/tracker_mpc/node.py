@@ -2,8 +2,8 @@
 several in one `tracker_mpc.host` process.
 
 Waits for the map (MapListener), builds the controller (the NLP, compiled on
-first use), logs "tracker_<i> ready", then subscribes to its odom and
-assignment and to /targets/poses and /targets/viewpoints.  Decoded messages go
+first use), logs "tracker_<i> ready", then subscribes to its odom, to /coordinator/assignments
+(its own row: by tracker index) and to /targets/poses and /targets/viewpoints.  Decoded messages go
 to `tracker_mpc.lockstep.TrackerLockstep` (when tick k is solved, for which
 targets, when it is answered); the node publishes its answers as cmd_accel,
 plan and mpc_stats stamped k, and runs the one-shot assignment grace timer.
@@ -28,7 +28,7 @@ from ellipsoid_map.free_space import FreeSpace
 from ellipsoid_map.unicycle import braking_command
 from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time
-from monitoring_common.codec.coordinator_msgs import decode_assignment_cdr
+from monitoring_common.codec.coordinator_msgs import decode_tracker_assignment_cdr
 from monitoring_common.codec.tracker_msgs import MpcStats, encode_mpc_stats_cdr, encode_plan_cdr
 from monitoring_common.codec.world_msgs import decode_odom_cdr, decode_pose_array_cdr, encode_cmd_cdr
 from monitoring_common.map_listener import MapListener
@@ -70,7 +70,7 @@ class TrackerMpcNode(Node):
         self._stats_pub = self.create_publisher(Float64MultiArray, c.MPC_STATS, qos.RELIABLE)
         # Every input and output as CDR bytes (codec *_cdr): no rclpy message objects per tick.
         self.create_subscription(Odometry, c.ODOM, self._on_odom, qos.LOCKSTEP, raw=True)
-        self.create_subscription(Int32MultiArray, c.ASSIGNMENT, self._on_assignment, qos.LOCKSTEP, raw=True)
+        self.create_subscription(Int32MultiArray, c.ASSIGNMENTS, self._on_assignment, qos.LOCKSTEP, raw=True)
         self.create_subscription(PoseArray, c.TARGET_POSES, self._on_poses, qos.LOCKSTEP, raw=True)
         self.create_subscription(PoseArray, c.TARGET_VIEWPOINTS, self._on_viewpoints, qos.LOCKSTEP, raw=True)
         # One-shot, armed only while a complete tick waits for its assignment.
@@ -95,7 +95,7 @@ class TrackerMpcNode(Node):
         self._waiting(self._lockstep.on_viewpoints(tick, etas))
 
     def _on_assignment(self, data: bytes) -> None:
-        tick, ids = decode_assignment_cdr(data)
+        tick, ids = decode_tracker_assignment_cdr(data, self._index)
         self._waiting(self._lockstep.on_assignment(tick, ids))
 
     # ------------------------------------------------------------------ lockstep (tracker_mpc.lockstep)

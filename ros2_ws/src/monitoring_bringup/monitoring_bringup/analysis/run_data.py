@@ -111,6 +111,29 @@ def cmd_ticks_of(bag: Bag, num_trackers: int) -> list[list[int]]:
     ]
 
 
+def assignments_of(bag: Bag, num_trackers: int) -> list[dict[int, list[int]]]:
+    """Per tracker: tick -> its targets in visit order, every tick the coordinator processed.
+
+    From /coordinator/assignments (one message per tick); bags without it (before the batching) have
+    every tick on /tracker_<i>/assignment, which now carries only the changes."""
+    assignment: list[dict[int, list[int]]] = [dict() for _ in range(num_trackers)]
+    topic = bag.topics.get(c.ASSIGNMENTS)
+    if topic is not None and topic.message_count:
+        for _, (tick, rows) in _decode(bag, c.ASSIGNMENTS, coordinator_msgs.decode_assignments):
+            if len(rows) != num_trackers:
+                raise BagError(f"{bag.mcap_path}: topic {c.ASSIGNMENTS}: {len(rows)} trackers at tick {tick}, "
+                               f"the run has {num_trackers}")
+            for i, ids in enumerate(rows):
+                assignment[i][tick] = ids
+        return assignment
+    for i in range(num_trackers):
+        for _, (tick, ids) in _decode(
+            bag, c.tracker_topic(i, c.ASSIGNMENT), coordinator_msgs.decode_assignment, required=False
+        ):
+            assignment[i][tick] = ids
+    return assignment
+
+
 def load_run(path: Path | str | Bag, *, with_plans: bool = True) -> RunData:
     """Decode a bag (path or an opened Bag) into a RunData."""
     bag = path if isinstance(path, Bag) else open_bag(path)
@@ -144,15 +167,11 @@ def load_run(path: Path | str | Bag, *, with_plans: bool = True) -> RunData:
             view_xy[tick - first], eta[tick - first] = xy, e
 
     states = np.full((num_ticks, n, 5), np.nan)
-    assignment: list[dict[int, list[int]]] = [dict() for _ in range(n)]
     for i in range(n):
         for _, (tick, state) in _decode(bag, c.tracker_topic(i, "odom"), world_msgs.decode_odom, required=False):
             if first <= tick <= last:
                 states[tick - first, i] = state
-        for _, (tick, ids) in _decode(
-            bag, c.tracker_topic(i, "assignment"), coordinator_msgs.decode_assignment, required=False
-        ):
-            assignment[i][tick] = ids
+    assignment = assignments_of(bag, n)
 
     visits = [v for _, vs in _decode(bag, c.VISITS, coordinator_msgs.decode_visits, required=False) for v in vs]
     obstacles = _latest(bag, c.MAP_OBSTACLES, map_msgs.decode_obstacles)

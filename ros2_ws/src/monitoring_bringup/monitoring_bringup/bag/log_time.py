@@ -1,7 +1,7 @@
 """The log time of a recorded message: the simulation time it belongs to.
 
 1. A message that starts with a stamp (std_msgs/Header first, or a Clock): that stamp.
-2. A contract message that carries its tick in the data (assignment, visits,
+2. A contract message that carries its tick in the data (assignments, assignment, visits,
    MPC statistics, live trackers): `stamp_of_tick(tick)`, so it is filed under the tick it answers.
 3. Anything else (latched map/config topics, unknown topics): the newest /clock
    received so far (0 before the first one).
@@ -18,7 +18,7 @@ from rclpy.serialization import deserialize_message
 from ellipsoid_map.errors import EllipsoidGraphsError
 from ellipsoid_map.mpc_levels import COST_MODES
 from monitoring_common.codec.sim_time import DT_NS
-from monitoring_common.contract import CLOCK, LIVE_TRACKERS, VISITS
+from monitoring_common.contract import ASSIGNMENTS, CLOCK, LIVE_TRACKERS, VISITS
 
 from .cdr_multiarray import multiarray
 from .cdr_stamp import leading_stamp_ns
@@ -45,6 +45,15 @@ def _assignment_tick(data: bytes) -> int:
     from monitoring_common.codec.coordinator_msgs import decode_assignment
 
     return decode_assignment(deserialize_message(data, Int32MultiArray))[0]
+
+
+def _assignments_tick(data: bytes) -> int:
+    from monitoring_common.codec.coordinator_msgs import ASSIGNMENTS_LABELS, decode_assignments_cdr
+
+    fast = _fast_tick(data, ASSIGNMENTS_LABELS)
+    if fast is not None:
+        return fast
+    return decode_assignments_cdr(data)[0]
 
 
 def _visits_tick(data: bytes) -> int:
@@ -97,6 +106,7 @@ def _mpc_stats_tick(data: bytes) -> int:
 
 _TICK_IN_DATA: tuple[tuple[re.Pattern[str], TickOf], ...] = (
     (re.compile(r"^/tracker_\d+/assignment$"), _assignment_tick),
+    (re.compile(rf"^{re.escape(ASSIGNMENTS)}$"), _assignments_tick),
     (re.compile(rf"^{re.escape(VISITS)}$"), _visits_tick),
     (re.compile(r"^/tracker_\d+/mpc_stats$"), _mpc_stats_tick),
     (re.compile(rf"^{re.escape(LIVE_TRACKERS)}$"), _live_trackers_tick),

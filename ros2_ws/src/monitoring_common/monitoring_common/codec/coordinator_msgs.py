@@ -1,6 +1,10 @@
-"""Coordinator topics: /tracker_<i>/assignment, /coordinator/visits, /coordinator/partition.
+"""Coordinator topics: /coordinator/assignments, /tracker_<i>/assignment, /coordinator/visits,
+/coordinator/partition.
 
-All three are std_msgs/Int32MultiArray whose layout labels name the fields:
+All are std_msgs/Int32MultiArray whose layout labels name the fields:
+  assignments data = [tick, o_0, ..., o_N, ids...]   labels "tick", "offsets", "targets"
+              (every tracker's targets of one tick; tracker i's are ids[o_i:o_(i+1)], o_0 = 0,
+              o_N = len(ids); sizes and strides 1, N + 1, len(ids))
   assignment  data = [tick, target ids in visit order...]   labels "tick", "targets"
   visits      data = [tick, tracker_1, target_1, ..., tracker_n, target_n]   labels "tick", "tracker", "target"
               (every visit of one tick, n >= 1, in the core's order; sizes 1, n, n; strides
@@ -104,6 +108,89 @@ def encode_assignment_cdr(tick: int, target_ids: Sequence[int]) -> bytes:
 
 def decode_assignment_cdr(data: bytes) -> tuple[int, list[int]]:
     return decode_tick_ids_cdr(data, "targets", "assignment")
+
+
+ASSIGNMENTS_LABELS = ("tick", "offsets", "targets")
+
+
+def _assignments_dims(num_trackers: int, num_ids: int) -> tuple[cdr.Dimension, ...]:
+    return (("tick", 1, 1), ("offsets", num_trackers + 1, num_trackers + 1), ("targets", num_ids, num_ids))
+
+
+def _assignments_data(tick: int, rows: Sequence[Sequence[int]]) -> tuple[tuple[cdr.Dimension, ...], list[int]]:
+    if not rows:
+        raise MessageError(f"assignments message: no trackers at tick {tick}")
+    offsets: list[int] = [0]
+    ids: list[int] = []
+    for row in rows:
+        ids += (int(t) for t in row)
+        offsets.append(len(ids))
+    return _assignments_dims(len(rows), len(ids)), [int(tick), *offsets, *ids]
+
+
+def encode_assignments(tick: int, rows: Sequence[Sequence[int]]) -> Int32MultiArray:
+    """Every tracker's targets in visit order at tick `tick` (rows[i]: tracker i's) as one message."""
+    dims, data = _assignments_data(tick, rows)
+    layout = MultiArrayLayout(dim=[_dim(*d) for d in dims], data_offset=0)
+    return Int32MultiArray(layout=layout, data=array("i", data))
+
+
+def encode_assignments_cdr(tick: int, rows: Sequence[Sequence[int]]) -> bytes:
+    """encode_assignments's message as CDR bytes."""
+    dims, data = _assignments_data(tick, rows)
+    return cdr.encode_int32_multiarray(dims, np.array(data, dtype=np.int64))
+
+
+def _assignments_of(dims: list[cdr.Dimension], data: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """(tick, offsets, ids) of a checked /coordinator/assignments message."""
+    _check_labels([d[0] for d in dims], ASSIGNMENTS_LABELS, "assignments")
+    n = int(dims[1][1]) - 1
+    if n < 1 or len(data) < n + 2:
+        raise MessageError(
+            f"assignments message: {len(data)} values with {n + 1} offsets, expected [tick, offsets (one more "
+            "than the trackers, at least 2), targets...]"
+        )
+    offsets, ids = data[1 : n + 2], data[n + 2 :]
+    if tuple(dims) != _assignments_dims(n, len(ids)):
+        raise MessageError(
+            f"assignments message: layout {dims}, expected {list(_assignments_dims(n, len(ids)))} "
+            f"for {n} trackers and {len(ids)} targets"
+        )
+    if offsets[0] != 0 or offsets[-1] != len(ids) or (np.diff(offsets) < 0).any():
+        raise MessageError(
+            f"assignments message: offsets {offsets.tolist()[:12]} do not run from 0 up to {len(ids)} (the targets)"
+        )
+    return int(data[0]), offsets, ids
+
+
+def _rows(offsets: np.ndarray, ids: np.ndarray) -> list[list[int]]:
+    flat, bounds = ids.tolist(), offsets.tolist()
+    return [flat[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def decode_assignments(msg: Int32MultiArray) -> tuple[int, list[list[int]]]:
+    """(tick, every tracker's targets in visit order) of one /coordinator/assignments message."""
+    dims = [(d.label, int(d.size), int(d.stride)) for d in msg.layout.dim]
+    tick, offsets, ids = _assignments_of(dims, np.asarray(msg.data, dtype=np.int64))
+    return tick, _rows(offsets, ids)
+
+
+def decode_assignments_cdr(data: bytes) -> tuple[int, list[list[int]]]:
+    """decode_assignments of the CDR bytes of an Int32MultiArray."""
+    dims, _offset, values = cdr.decode_int32_multiarray(data)
+    tick, offsets, ids = _assignments_of(dims, values)
+    return tick, _rows(offsets, ids)
+
+
+def decode_tracker_assignment_cdr(data: bytes, tracker: int) -> tuple[int, list[int]]:
+    """(tick, tracker `tracker`'s targets in visit order) from the CDR bytes of /coordinator/assignments."""
+    dims, _offset, values = cdr.decode_int32_multiarray(data)
+    tick, offsets, ids = _assignments_of(dims, values)
+    if not 0 <= tracker < len(offsets) - 1:
+        raise MessageError(
+            f"assignments message: tracker index {tracker} out of range (the message has {len(offsets) - 1} trackers)"
+        )
+    return tick, ids[offsets[tracker] : offsets[tracker + 1]].tolist()
 
 
 def _visits_dims(n: int) -> tuple[cdr.Dimension, ...]:
