@@ -77,12 +77,13 @@ def _result(reader, data: bytes):
                                            max_size=4)))
 def test_tick_readers_agree_with_decoding(tick: int, ids: list[int], names: list[str] | None) -> None:
     messages = [cm.encode_assignment(tick, ids), wm.encode_live_trackers(tick, ids),
-                cm.encode_visits(tick, [(1, 2), *((0, i) for i in ids)])]
+                cm.encode_visits(tick, [(1, 2), *((0, i) for i in ids)]), cm.encode_assignments(tick, [ids, ids[:1]])]
     if names is not None:  # relabelled / resized: the decoders' checks must decide the same way
         messages.append(Int32MultiArray(layout=_layout(names), data=[tick, *ids]))
     for msg in messages:
         data = serialize_message(msg)
-        for reader in (log_time._assignment_tick, log_time._visits_tick, log_time._live_trackers_tick):
+        for reader in (log_time._assignment_tick, log_time._visits_tick, log_time._live_trackers_tick,
+                       log_time._assignments_tick):
             assert _result(reader, data) == _slow(reader, data)
 
 
@@ -120,9 +121,11 @@ def test_truncated_messages_fall_back() -> None:
     assert log_time._assignment_tick(data) == 12
 
 
-@pytest.mark.parametrize("topic", ["/tracker_0/assignment", "/coordinator/visits", "/world/live_trackers"])
+@pytest.mark.parametrize(
+    "topic", ["/tracker_0/assignment", "/coordinator/assignments", "/coordinator/visits", "/world/live_trackers"])
 def test_log_clock_files_by_tick(topic: str) -> None:
     msg = {"/tracker_0/assignment": cm.encode_assignment(40, [1]), "/coordinator/visits": cm.encode_visits(40, [(0, 1), (2, 3)]),
+           "/coordinator/assignments": cm.encode_assignments(40, [[1], [], [0, 2]]),
            "/world/live_trackers": wm.encode_live_trackers(40, [0])}[topic]
     clock = log_time.LogClock()
     assert clock.log_time_ns(topic, "std_msgs/msg/Int32MultiArray", serialize_message(msg)) == 40 * 125_000_000

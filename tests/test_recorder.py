@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
-from std_msgs.msg import Header, String
+from std_msgs.msg import Header, Int32MultiArray, String
 
 from ellipsoid_map.errors import BagError
 from monitoring_bringup.bag.cdr_stamp import leading_stamp_ns
@@ -45,7 +45,13 @@ from monitoring_bringup.bag.writer import BagWriter
 from monitoring_bringup.record.map_gate import MAP_TOPICS, MapGate, gated_name, logger_name
 from monitoring_bringup.record.recording import RecordingSession, read_status
 from monitoring_common.codec import qos
-from monitoring_common.codec.coordinator_msgs import encode_assignment, encode_visits, encode_visits_cdr
+from monitoring_common.codec.coordinator_msgs import (
+    encode_assignment,
+    encode_assignments,
+    encode_assignments_cdr,
+    encode_visits,
+    encode_visits_cdr,
+)
 from monitoring_common.codec.sim_time import DT_NS, clock_of_tick, stamp_of_tick
 from monitoring_common.codec.world_msgs import encode_odom
 from monitoring_common.contract import contract_topics
@@ -104,6 +110,8 @@ def test_log_time_rules() -> None:
     assert clock.log_time_ns("/tracker_0/odom", "nav_msgs/msg/Odometry", odom) == 5 * DT_NS  # header stamp
     assign = serialize_message(encode_assignment(4, [1, 2]))
     assert clock.log_time_ns("/tracker_1/assignment", "std_msgs/msg/Int32MultiArray", assign) == 4 * DT_NS
+    batched = encode_assignments_cdr(6, [[1, 2], []])
+    assert clock.log_time_ns("/coordinator/assignments", "std_msgs/msg/Int32MultiArray", batched) == 6 * DT_NS
     visit = serialize_message(encode_visits(3, [(0, 2), (1, 0)]))
     assert clock.log_time_ns("/coordinator/visits", "std_msgs/msg/Int32MultiArray", visit) == 3 * DT_NS
     assert clock.log_time_ns("/other", "std_msgs/msg/String", config) == 7 * DT_NS  # newest /clock
@@ -350,16 +358,25 @@ def test_recorder_records_contract_discovered_and_latched_topics(ros_env: dict[s
         extra.publish(String(data="published before the recorder started"))
         config = pub.node.create_publisher(String, "/run/config", qos.LATCHED)
         config.publish(String(data="seed: 1"))
+        # The coordinator's latched per-tracker assignment (changes only, depth 1): the current one
+        # reaches a late recorder, later changes in quick succession are all recorded.
+        assignment = pub.node.create_publisher(Int32MultiArray, "/tracker_0/assignment", qos.LATCHED)
+        assignment.publish(encode_assignment(0, [2]))
         bag_dir = tmp_path / "bag"
         status = tmp_path / "status.json"
         proc, _ = _start_recorder(ros_env, bag_dir, f"status_file:={status}", "expected_nodes:=['/recorder']")
         clock = pub.node.create_publisher(Clock, "/clock", 10)
         odom = pub.node.create_publisher(Odometry, "/tracker_0/odom", qos.LOCKSTEP)
-        _wait_matched(clock, odom)
+        batched = pub.node.create_publisher(Int32MultiArray, "/coordinator/assignments", qos.LOCKSTEP)
+        _wait_matched(clock, odom, batched, assignment)
         for k in range(30):
             clock.publish(clock_of_tick(k))
             odom.publish(encode_odom(0, k, [0.1 * k, 0, 0, 0, 0]))
-            time.sleep(0.01)
+            batched.publish(encode_assignments(k, [[2] if k < 5 else [k]]))
+            if k >= 5:
+                assignment.publish(encode_assignment(k, [k]))
+            if k % 10:
+                time.sleep(0.01)
         time.sleep(1.5)
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
@@ -370,6 +387,9 @@ def test_recorder_records_contract_discovered_and_latched_topics(ros_env: dict[s
     counts = {t: v.message_count for t, v in bag.topics.items()}
     assert counts["/clock"] == 30 and counts["/tracker_0/odom"] == 30
     assert counts["/extra/latched"] == 1 and counts["/run/config"] == 1
+    assert counts["/coordinator/assignments"] == 30
+    assert [m.log_time_ns // DT_NS for m in bag.messages("/tracker_0/assignment")] == [0, *range(5, 30)]
+    assert bag.topics["/tracker_0/assignment"].offered_qos_profiles[0]["depth"] == 1  # latched, from the contract
     assert {s.name for s in contract_topics(1)} <= set(counts)  # unpublished ones listed with 0
     assert counts["/tracker_0/plan"] == 0
     assert bag.topics["/extra/latched"].offered_qos_profiles[0]["durability"] == "transient_local"

@@ -88,7 +88,12 @@ def test_ticks_are_contiguous(bag: Bag) -> None:
         # Every tracker answered every tick (the last one too: the launcher waits for quiet).
         assert ticks_of(bag, f"/tracker_{i}/cmd_accel") == expected
         assert ticks_of(bag, f"/tracker_{i}/mpc_stats") == expected
-        assert ticks_of(bag, f"/tracker_{i}/assignment") == expected
+    # Every tick's assignments in one message; /tracker_<i>/assignment: the first tick and each change.
+    assert ticks_of(bag, "/coordinator/assignments") == expected
+    rows = [coordinator_msgs.decode_assignments(m) for _, m in bag.decoded("/coordinator/assignments")]
+    for i in range(TRACKERS):
+        changes = [(k, r[i]) for j, (k, r) in enumerate(rows) if j == 0 or r[i] != rows[j - 1][1][i]]
+        assert [coordinator_msgs.decode_assignment(m) for _, m in bag.decoded(f"/tracker_{i}/assignment")] == changes
 
 
 def test_at_least_one_visit_and_safe(bag: Bag, runs: dict[str, object]) -> None:

@@ -50,9 +50,10 @@ def test_two_trackers_per_process_keep_the_bag_and_the_contract(ros_env: dict[st
     for spec in contract_topics(TRACKERS):
         assert bag.topics[spec.name].message_count > 0, spec.name
     for i in range(TRACKERS):
-        for topic in ("odom", "cmd_accel", "mpc_stats", "assignment"):
+        for topic in ("odom", "cmd_accel", "mpc_stats"):
             ticks = [m.log_time_ns // DT_NS for m in bag.messages(f"/tracker_{i}/{topic}")]
             assert ticks == list(range(TICKS + 1)), (i, topic)
+    assert [m.log_time_ns // DT_NS for m in bag.messages("/coordinator/assignments")] == list(range(TICKS + 1))
 
 
 @pytest.mark.slow

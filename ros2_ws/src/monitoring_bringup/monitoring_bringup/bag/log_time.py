@@ -48,11 +48,9 @@ def _assignment_tick(data: bytes) -> int:
 
 
 def _assignments_tick(data: bytes) -> int:
-    from monitoring_common.codec.coordinator_msgs import ASSIGNMENTS_LABELS, decode_assignments_cdr
+    """Read from the CDR bytes (codec.cdr), with every check of the decoder: once per tick."""
+    from monitoring_common.codec.coordinator_msgs import decode_assignments_cdr
 
-    fast = _fast_tick(data, ASSIGNMENTS_LABELS)
-    if fast is not None:
-        return fast
     return decode_assignments_cdr(data)[0]
 
 
