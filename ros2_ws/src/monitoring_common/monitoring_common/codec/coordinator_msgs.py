@@ -110,7 +110,7 @@ def decode_assignment_cdr(data: bytes) -> tuple[int, list[int]]:
     return decode_tick_ids_cdr(data, "targets", "assignment")
 
 
-ASSIGNMENTS_LABELS = ("tick", "offsets", "targets")
+_ASSIGNMENTS_LABELS = ("tick", "offsets", "targets")
 
 
 def _assignments_dims(num_trackers: int, num_ids: int) -> tuple[cdr.Dimension, ...]:
@@ -143,7 +143,7 @@ def encode_assignments_cdr(tick: int, rows: Sequence[Sequence[int]]) -> bytes:
 
 def _assignments_of(dims: list[cdr.Dimension], data: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     """(tick, offsets, ids) of a checked /coordinator/assignments message."""
-    _check_labels([d[0] for d in dims], ASSIGNMENTS_LABELS, "assignments")
+    _check_labels([d[0] for d in dims], _ASSIGNMENTS_LABELS, "assignments")
     n = int(dims[1][1]) - 1
     if n < 1 or len(data) < n + 2:
         raise MessageError(
