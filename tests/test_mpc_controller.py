@@ -278,6 +278,23 @@ def test_second_target_shapes_the_plan_after_the_visit(spaces, nlp, near: bool) 
         assert ends[True] < 1.5, ends  # ... to its viewpoint (1 m from it)
 
 
+def test_second_target_behind_does_not_keep_the_tracker_from_the_visit(spaces, nlp) -> None:
+    # jagged, bench_mpc --second-target run 0: the tracker at rest 1.05 m from the first target, 38.5 degrees off
+    # its viewing direction, the second target's route leading away.  A plan that visits gives h_t <= N, l^2
+    # then pulls the next plan off the visit (h_t = N + 1 again): the tracker alternated between the two plans
+    # at rest for ever.  Once l^2 made a plan skip the visit it stays off for this approach.
+    fs = spaces["jagged"]
+    (_, goal, _, eta), (_, second, _, eta2) = start_goal_pairs(fs, seed=2, count=2)
+    both = lambda k: [*static_target(goal, eta)(k), *static_target(second, eta2)(k)]  # noqa: E731
+    a = eta + math.radians(38.5)
+    x0 = np.array([goal[0] + 1.05 * math.cos(a), goal[1] + 1.05 * math.sin(a), 9.635, 0.0, 0.0])
+    ctl = TrackerController(CONFIG, fs.planner, nlp)
+    log = run_closed_loop(ctl, x0, both, 40, stop_on_visit=True)
+    assert log.visit_tick is not None, f"h_t alternated: {[s.h_t for s in log.stats[:12]]}"
+    assert_safe(log, fs)
+    assert {s.cost_mode for s in log.stats} == {"viewpoint"} and ctl.fallbacks_total == 0
+
+
 def test_small_far_ellipsoid_is_entered(nlp) -> None:
     # a pursuit guess sweeps through a 0.3 x 0.17 m M_2 too fast to stop in it; its h_e is infeasible, so the
     # controller solves with the horizon kept in M_1 instead of braking every tick (spiral edges (46, 106), (48, 100))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 
 import numpy as np
@@ -73,6 +73,7 @@ class ControllerConfig:
     route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
     plan_match_tol_m: float = 0.3  # a shifted plan is reused only if it predicted the position this well
     second_target: bool = True  # l^2 after h_t steers for the second target of the visit order (paper Sec. V-C)
+    second_term_goal_tol_m: float = 0.25  # the same approach: the first target's route goal moved at most this per tick
     violation_tol: float = 1e-3  # largest bound/constraint violation accepted from a solve
     guess_substeps: int = 1  # RK4 substeps when extending or rolling out a guess (a guess need not be exact)
 
@@ -118,6 +119,8 @@ class _Setup:
     slot_viewpoint: FloatArray  # (2,) viewpoint-term weight
     brake: float
     aims: FloatArray  # (k, 2) where the costs pull, in order (waypoints / desired viewpoint): a pursuit guess's goals
+    second_target: bool = False  # viewpoint mode with l^2 = the second target's term
+    first_only: bool = False  # ... held off for this approach (h_t = N + 1): it made a plan skip the visit
 
 
 @dataclass
@@ -132,6 +135,8 @@ class _Applied:
     h_e: int
     waypoint: FloatArray  # waypoint 1 of the plan's cost
     solved: bool = False  # the plan is a solution of the NLP with these indices (so its knot h_e is in both)
+    second_term: bool = False  # solved with the second target's l^2 weighing from h_t <= N
+    first_only: bool = False  # solved with the second target's l^2 held off (_second_term_held_off)
 
 
 @dataclass(frozen=True)
@@ -205,6 +210,8 @@ class TrackerController:
         self._unreachable = unreachable
         attempts = 0
         for setup in setups:
+            if self._second_term_held_off(setup):
+                setup = replace(setup, first_only=True)
             start = guess
             at_aim = np.linalg.norm(x[:2] - setup.aims[-1]) <= self.config.waypoint_radius_m
             if setup.mode != "hold" and (self._applied is None or (is_stationary(guess.states) and not at_aim)):
@@ -231,7 +238,9 @@ class TrackerController:
                     self.retries += attempts - 1
                     traj, skipped = self._skip_idle_start(Trajectory(sol.states, sol.controls, sol.helpers))
                     applied = _Applied(traj, self.n - skipped, setup.mode, setup.ellipsoids, max(h_t - skipped, 1),
-                                       max(h_e - skipped, 1), setup.waypoints[0], solved=True)
+                                       max(h_e - skipped, 1), setup.waypoints[0], solved=True,
+                                       second_term=setup.second_target and not setup.first_only and h_t <= self.n,
+                                       first_only=setup.first_only)
                     if unreachable:  # holding instead of pursuing: a braking fallback by design
                         self.fallbacks_by_cause["unreachable_target"] += 1
                         return self._finish(x, applied, STATUS_BRAKE, "unreachable_target", solve_time, cpu_time,
@@ -244,8 +253,7 @@ class TrackerController:
         self.fallbacks_by_cause[cause] += 1
         prev = self._applied
         if prev is not None and prev.fresh_steps >= 1 and self._plan_matches(prev.traj, x):
-            shifted = _Applied(self._aligned(prev.traj, x), prev.fresh_steps, prev.mode, prev.ellipsoids,
-                               prev.h_t, prev.h_e, prev.waypoint, prev.solved)
+            shifted = replace(prev, traj=self._aligned(prev.traj, x))
             return self._finish(x, shifted, STATUS_SHIFTED, cause, solve_time, cpu_time, iterations)
         hold = self._hold_setup(x)
         prm, h_t, h_e, _ = self._parameters(x, hold, guess, False)
@@ -273,9 +281,8 @@ class TrackerController:
         # Indices refer to the horizon, which moves one step on: a switch that was due keeps its time.
         h_t_next = applied.h_t - 1 if applied.h_t <= self.n else applied.h_t
         h_e_next = applied.h_e - 1 if applied.h_e <= self.n else applied.h_e
-        self._applied = _Applied(self._shift(applied.traj), max(applied.fresh_steps - 1, 0), applied.mode,
-                                 applied.ellipsoids, max(h_t_next, 1), max(h_e_next, 1), applied.waypoint,
-                                 applied.solved)
+        self._applied = replace(applied, traj=self._shift(applied.traj), fresh_steps=max(applied.fresh_steps - 1, 0),
+                                h_t=max(h_t_next, 1), h_e=max(h_e_next, 1))
         return ControlResult(accel, predicted, stats)
 
     def _skip_idle_start(self, traj: Trajectory) -> tuple[Trajectory, int]:
@@ -418,7 +425,31 @@ class TrackerController:
         w_wp, w_vp = ([0.0, 0.0], [1.0, 1.0]) if near else ([0.0, 1.0], [1.0, 0.0])
         aim_view = pos2[0] + self.config.mpc.view_distance_m * etas2[0] if near else aim2
         return _Setup("viewpoint", (e1, e1), np.stack([goal1, aim2]), np.stack([pos, pos2]), np.stack([etas, etas2]),
-                      angles, np.array(w_wp), np.array(w_vp), 0.0, np.stack([viewpoint, aim_view]))
+                      angles, np.array(w_wp), np.array(w_vp), 0.0, np.stack([viewpoint, aim_view]), second_target=True)
+
+    def _second_term_held_off(self, setup: _Setup) -> bool:
+        """Whether the second target's l^2 stays off (h_t = N + 1) for this approach to the first target.
+
+        l^2 is meant to weigh only after the predicted trajectory visits the
+        first target (paper Sec. V-C).  When the previous plan was solved with
+        l^2 from its h_t and does not enter the first target's cone, l^2 made
+        the plan skip the visit: with h_t = N + 1 the next plan visits again,
+        then l^2 weighs again and the plan skips again, and the tracker
+        alternates between the two without moving (jagged, a second target
+        behind the tracker: at rest 1.05 m from the first, 38 degrees off).
+        So once that happens l^2 stays off while the approach lasts (the same
+        ellipsoid and route goal within `second_term_goal_tol_m`).
+        """
+        prev = self._applied
+        if not setup.second_target or prev is None or not prev.solved or prev.mode != "viewpoint" \
+                or prev.ellipsoids != setup.ellipsoids \
+                or np.linalg.norm(prev.waypoint - setup.waypoints[0]) > self.config.second_term_goal_tol_m:
+            return False
+        if prev.first_only:
+            return True
+        return prev.second_term and viewpoint_switch_index(
+            prev.traj.states[1:, :2], setup.targets[0], setup.eta_angles, self.config.visit_radius_m,
+            self.config.visit_half_angle_rad) > self.n
 
     def _hold_setup(self, x: FloatArray) -> _Setup:
         """Brake to rest: M_1 = the ellipsoid around the tracker that best holds its straight stopping point,
@@ -463,7 +494,9 @@ class TrackerController:
         if keep_switch_time and not same and prev is not None and prev.solved and prev.mode == setup.mode \
                 and prev.ellipsoids == setup.ellipsoids and prev.h_e < h_e:
             h_e, kept = prev.h_e, True
-        if setup.mode == "viewpoint":
+        if setup.first_only:
+            h_t = self.n + 1
+        elif setup.mode == "viewpoint":
             h_t = viewpoint_switch_index(knots, setup.targets[0], setup.eta_angles,
                                          self.config.visit_radius_m, self.config.visit_half_angle_rad)
         elif setup.mode == "hold":
