@@ -8,6 +8,7 @@ target and the fallbacks; the slow suite runs eight start-to-goal runs per map.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -34,6 +35,8 @@ from tracker_mpc.controller import (
     ControllerConfig,
     TargetObservation,
     TrackerController,
+    Trajectory,
+    _Applied,
 )
 from tracker_mpc.nlp import MpcConfig, MpcNlp, NlpSolution
 
@@ -250,7 +253,6 @@ def test_restore_undoes_a_discarded_step(spaces) -> None:
 @pytest.mark.parametrize("near", [True, False])
 def test_second_target_shapes_the_plan_after_the_visit(spaces, nlp, near: bool) -> None:
     """Paper Sec. V-C: l^1 (first target) before h_t, l^2 (second target) after; off -> the first only."""
-    import dataclasses
 
     fs = spaces["jagged"]
     ell = max(fs.graph.ellipsoids, key=lambda e: e.volume())  # the long corridor (30 m x 3 m)
@@ -293,6 +295,45 @@ def test_second_target_behind_does_not_keep_the_tracker_from_the_visit(spaces, n
     assert log.visit_tick is not None, f"h_t alternated: {[s.h_t for s in log.stats[:12]]}"
     assert_safe(log, fs)
     assert {s.cost_mode for s in log.stats} == {"viewpoint"} and ctl.fallbacks_total == 0
+
+
+class CapRecorder:
+    """Wraps MpcNlp.solve and records the iteration cap the controller asked for."""
+
+    def __init__(self, nlp: MpcNlp) -> None:
+        self.nlp, self.caps = nlp, []
+
+    def __call__(self, prm, guess, max_iter=None) -> NlpSolution:
+        self.caps.append(max_iter)
+        return MpcNlp.solve(self.nlp, prm, guess)
+
+
+@pytest.mark.parametrize("speed, heading, capped", [(3.0, 0.0, True), (3.0, math.pi, False), (0.5, 0.0, False)])
+def test_a_solve_that_cannot_stay_in_its_ellipsoid_gets_the_lower_cap(speed: float, heading: float,
+                                                                      capped: bool) -> None:
+    # one ellipsoid, the tracker 1 m from its right end: at 3 m/s towards it no braking stops it inside (4.5 m),
+    # and the plan it had (straight on) leaves it: a most likely infeasible solve, capped at hard_start_max_iter.
+    # Heading away, or slow, braking stops it inside: the configured cap.
+    room = Ellipsoid.from_axes(np.array([0.0, 0.0]), np.array([5.0, 2.0]))
+    planner = Planner(build_graph([room], warn=False))
+    nlp = MpcNlp(CONFIG.mpc)
+    recorder = CapRecorder(nlp)
+    nlp.solve = recorder  # type: ignore[method-assign]
+    ctl = TrackerController(CONFIG, planner, nlp)
+    x = np.array([4.0, 0.0, heading, speed, 0.0])
+    straight = np.array([[x[0] + math.cos(heading) * speed * DT * k, 0.0, heading, speed, 0.0] for k in range(41)])
+    traj = Trajectory(straight, np.zeros((40, 2)), np.vstack([nlp.scheme.helper_guess(s, np.zeros(2), 1)
+                                                               for s in straight[:-1]]).reshape(40, nlp.nz))
+    ctl._applied = _Applied(traj, 40, "viewpoint", (0, 0), 41, 41, np.zeros(2), solved=True)
+    result = ctl.step(x, static_target(np.array([-1.0, 0.0]), 0.0)(0))
+    assert recorder.caps[0] == (CONFIG.hard_start_max_iter if capped else None)
+    assert max(room.level(result.predicted_states[:2, :2])) <= 1.0 + 1e-9 or result.stats.status != STATUS_OK
+    off = dataclasses.replace(CONFIG, hard_start_max_iter=0)
+    recorder.caps.clear()
+    ctl = TrackerController(off, planner, nlp)
+    ctl._applied = _Applied(traj, 40, "viewpoint", (0, 0), 41, 41, np.zeros(2), solved=True)
+    ctl.step(x, static_target(np.array([-1.0, 0.0]), 0.0)(0))
+    assert recorder.caps[0] is None
 
 
 def test_small_far_ellipsoid_is_entered(nlp) -> None:

@@ -263,6 +263,13 @@ def test_compiled_fatrop_solver_matches_casadi_and_forgets_history(fatrop: MpcNl
     for a, b in zip(first, again):
         assert a.iterations == b.iterations
         np.testing.assert_array_equal(a.states, b.states)
+    # a lower cap for one solve (the controller's hard_start_max_iter), then the configured cap again
+    prm, x0 = problems[0]
+    capped = compiled.solve(prm, rest_guess(compiled, x0), max_iter=3)
+    assert not capped.success and 3 <= capped.iterations <= 4 < first[0].iterations  # FATROP counts iteration 0
+    after = compiled.solve(prm, rest_guess(compiled, x0))
+    assert after.iterations == first[0].iterations
+    np.testing.assert_array_equal(after.states, first[0].states)
 
 
 @pytest.mark.slow

@@ -70,7 +70,9 @@ class CompiledFatrop:
                               _INT, _INT, ctypes.c_void_p]
         set_options = getattr(lib, f"{prefix}_set_options")
         set_options.argtypes = [ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_int, ctypes.c_int]
-        set_options(self._mem, float(tol), float(mu_init), int(max_iter), int(print_level), int(it_ref))
+        self._set_options = set_options
+        self._options = [float(tol), float(mu_init), int(max_iter), int(print_level), int(it_ref)]
+        set_options(self._mem, *self._options)
         # inputs x0, p, lbx, ubx, lbg, ubg (lam_x0, lam_g0 left NULL = 0); outputs x, f, g (the rest NULL)
         self.x0, self.p = np.zeros(n_var), np.zeros(n_param)
         self.lbx, self.ubx = np.zeros(n_var), np.zeros(n_var)
@@ -93,6 +95,13 @@ class CompiledFatrop:
             self._run(*self._call)
         it, ok, status = self._stats.tolist()
         return FatropResult(self._x, float(self._f[0]), self._g, it, bool(ok), status)
+
+    def set_max_iter(self, max_iter: int) -> None:
+        """The iteration cap of the following solves (applied to the solver object at its next solve)."""
+        if int(max_iter) != self._options[2]:
+            self._options[2] = int(max_iter)
+            with _LOCK:
+                self._set_options(self._mem, *self._options)
 
     def timings(self) -> dict[str, float]:
         """FATROP's own timers of the last solve (s), named as `codegen.FATROP_TIMINGS` (profiling)."""

@@ -407,11 +407,13 @@ class MpcNlp:
         states = np.vstack([stages[:, :STATE_DIM], w[n * sw :].reshape(1, STATE_DIM)])
         return states, stages[:, STATE_DIM : STATE_DIM + CONTROL_DIM].copy(), stages[:, STATE_DIM + CONTROL_DIM :].copy()
 
-    def solve(self, prm: NlpParameters, guess: FloatArray) -> NlpSolution:
-        """One solve from the primal ``guess`` (flattened, see `flatten`)."""
+    def solve(self, prm: NlpParameters, guess: FloatArray, max_iter: int | None = None) -> NlpSolution:
+        """One solve from the primal ``guess`` (flattened, see `flatten`).  ``max_iter``: a lower iteration cap
+        for this solve than the configured one (the compiled solver only; casadi's nlpsol keeps its options)."""
         p = self.pack(prm)
         ubg = self.ubg(prm)
         if self._direct is not None:
+            self._direct.set_max_iter(self.config.max_iter if max_iter is None else min(max_iter, self.config.max_iter))
             return self._solve_direct(p, ubg, guess)
         t0, c0 = time.perf_counter(), time.thread_time()
         res = self._solver(x0=guess, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=ubg)
