@@ -295,6 +295,9 @@ def test_second_target_behind_does_not_keep_the_tracker_from_the_visit(spaces, n
     assert log.visit_tick is not None, f"h_t alternated: {[s.h_t for s in log.stats[:12]]}"
     assert_safe(log, fs)
     assert {s.cost_mode for s in log.stats} == {"viewpoint"} and ctl.fallbacks_total == 0
+    before = TrackerController(dataclasses.replace(CONFIG, second_term_hold=False), fs.planner, nlp)
+    stuck = run_closed_loop(before, x0, both, 40, stop_on_visit=True)  # the rule off: the defect is back
+    assert stuck.visit_tick is None and {s.h_t for s in stuck.stats[1::2]} == {41}
 
 
 class CapRecorder:

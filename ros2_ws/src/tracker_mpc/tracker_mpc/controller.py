@@ -73,6 +73,7 @@ class ControllerConfig:
     route_switch_margin_m: float = 1.0  # a fresh route replaces the current pair only if this much shorter
     plan_match_tol_m: float = 0.3  # a shifted plan is reused only if it predicted the position this well
     second_target: bool = True  # l^2 after h_t steers for the second target of the visit order (paper Sec. V-C)
+    second_term_hold: bool = True  # l^2 stays off for an approach once it made a plan skip the visit (False: as before)
     second_term_goal_tol_m: float = 0.25  # the same approach: the first target's route goal moved at most this per tick
     violation_tol: float = 1e-3  # largest bound/constraint violation accepted from a solve
     guess_substeps: int = 1  # RK4 substeps when extending or rolling out a guess (a guess need not be exact)
@@ -467,7 +468,8 @@ class TrackerController:
         ellipsoid and route goal within `second_term_goal_tol_m`).
         """
         prev = self._applied
-        if not setup.second_target or prev is None or not prev.solved or prev.mode != "viewpoint" \
+        if not self.config.second_term_hold or not setup.second_target or prev is None or not prev.solved \
+                or prev.mode != "viewpoint" \
                 or prev.ellipsoids != setup.ellipsoids \
                 or np.linalg.norm(prev.waypoint - setup.waypoints[0]) > self.config.second_term_goal_tol_m:
             return False
