@@ -27,6 +27,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import casadi
 import numpy as np
@@ -43,6 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "docs" / "benchmarks" / "tracker_mpc.md"
 
 PREVIOUS = "previous-default"
+BEFORE = "default-rules-before"
 BARS = {"median_ms": 2.0, "p99_ms": 8.0, "speedup": 8.0, "time_to_goal": 0.05}  # issue 14 section 2
 CONFIGS: dict[str, tuple[str, MpcConfig]] = {
     "ipopt-paper": (
@@ -63,7 +65,13 @@ CONFIGS: dict[str, tuple[str, MpcConfig]] = {
         "FATROP's iterative refinement, tol 1e-4",
         MpcConfig(fixed_rows=False, iterative_refinement=True, tol=1e-4),
     ),
+    BEFORE: (
+        "the default with the controller's solve rules before the hard-start iteration cap and the second-target "
+        "hold (`ControllerConfig(hard_start_max_iter=0, second_term_hold=False)`; docs/tracker_mpc.md)",
+        MpcConfig(),
+    ),
 }
+CONTROLLER_RULES: dict[str, dict[str, Any]] = {BEFORE: {"hard_start_max_iter": 0, "second_term_hold": False}}
 EXTRA_CONFIGS: dict[str, tuple[str, MpcConfig]] = {
     "casadi-nlpsol": ("the default through casadi's nlpsol on the NLP functions compiled to C (no ctypes)",
                       MpcConfig(compiled_solver=False)),
@@ -143,6 +151,25 @@ def summarize(runs: list[RunResult]) -> dict:
         "obstacle_hits": sum(r.obstacle_hits for r in runs),
         "fallbacks": sum(sum(r.fallbacks.values()) for r in runs),
     }
+
+
+def before_lines(results: dict) -> list[str]:
+    """The default against the same solver with the controller's solve rules before (same runs)."""
+    now = [r for pc in results.values() for r in pc["default"]]
+    old = [r for pc in results.values() for r in pc[BEFORE]]
+    d, b = summarize(now), summarize(old)
+    mean_it = (float(np.mean(np.concatenate([r.iterations for r in now]))),
+               float(np.mean(np.concatenate([r.iterations for r in old]))))
+    pairs = [(a, c) for a, c in zip(old, now) if a.visit_tick is not None and c.visit_tick is not None]
+    per_run = [100.0 * (c.visit_tick - a.visit_tick) / a.visit_tick for a, c in pairs]
+    return [
+        f"- against `{BEFORE}` (the same solver, the controller's rules before): median {d['median']:.2f} / "
+        f"{b['median']:.2f} ms, p99 {d['p99']:.2f} / {b['p99']:.2f} ms, CPU p99 {d['cpu_p99']:.2f} / "
+        f"{b['cpu_p99']:.2f} ms, iterations mean {mean_it[0]:.2f} / {mean_it[1]:.2f}, max {d['it_max']} / "
+        f"{b['it_max']}; goals {d['reached']}/{d['runs']} / {b['reached']}/{b['runs']}; time to goal per run "
+        f"{min(per_run, default=0):+.1f} % to {max(per_run, default=0):+.1f} % over the {len(pairs)} both reached, "
+        f"{sum(a.visit_tick == c.visit_tick for a, c in pairs)} at exactly the same tick",
+    ]
 
 
 def machine() -> str:
@@ -260,6 +287,8 @@ def report(results: dict, configs: dict, args: argparse.Namespace, command: str,
         f"{sum(a.visit_tick == b.visit_tick for a, b in both)} of {len(both)} at exactly the same tick (a run "
         "differs when, at a route or switching decision, the solvers land in different local optima)",
         "",
+        *before_lines(results),
+        "",
         "Per map (default; speed-up = IPOPT / default at the median and at the p99):",
         "",
     ]
@@ -315,7 +344,8 @@ def main(argv: list[str] | None = None) -> int:
     done = 0
     for map_name, fs in spaces.items():
         print(f"[bench] {map_name}: building the controllers (compiling on first use)", file=sys.stderr, flush=True)
-        controllers = {n: TrackerController(ControllerConfig(mpc=cfg, second_target=n != FIRST_ONLY), fs.planner)
+        controllers = {n: TrackerController(ControllerConfig(mpc=cfg, second_target=n != FIRST_ONLY,
+                                                             **CONTROLLER_RULES.get(n, {})), fs.planner)
                        for n, (_, cfg) in configs.items()}
         results[map_name] = {n: [] for n in configs}
         pairs = start_goal_pairs(fs, args.seed, args.runs)
