@@ -317,7 +317,7 @@ class TrackerController:
         ellipsoid) from inside it, whose warm start leaves M_1 (the previous
         plan followed another pair: a route or ellipsoid change) and whose
         straight braking rollout leaves M_1 too (a fast tracker that cannot
-        stop in it).  In the whole system such solves failed in 395 of 580 cases
+        stop in it).  In the whole system such solves failed in 385 of 570 cases
         after a median of 48-68 iterations, and the ones that succeed did so in
         at most ~30 (p90 28); a failed one goes on to the next candidate or to
         the shifted plan, as before (docs/tracker_mpc.md, "Solve, then fall back").
