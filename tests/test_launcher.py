@@ -83,9 +83,10 @@ def test_params_yaml_shared_and_world_sections() -> None:
     p = base_params(settings(realtime=True))
     shared = p["/**"]["ros__parameters"]
     assert shared == {"map_file": "jagged", "lattice_spacing": 0.0, "num_trackers": 2, "num_targets": 3,
-                      "seed": 1, "method": "dynamic-ellipsoid", "duration_s": 5.0, "use_sim_time": True,
+                      "seed": 1, "method": "dynamic-ellipsoid", "duration_s": 5.0,
                       "r_max_m": 2.0, "view_half_angle_deg": 30.0, "visit_rule": "any"}
     assert p["world"]["ros__parameters"]["realtime"] is True
+    assert p["world"]["ros__parameters"]["use_sim_time"] is True  # the world alone: nobody else reads /clock
     assert p["map_node"]["ros__parameters"]["strict"] is False
     assert base_params(settings(strict=True))["map_node"]["ros__parameters"]["strict"] is True
     assert "tracker_start_seed" not in p["world"]["ros__parameters"]

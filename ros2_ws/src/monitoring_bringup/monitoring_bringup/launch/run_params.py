@@ -87,7 +87,11 @@ def tracker_groups(num_trackers: int, per_process: int) -> list[list[int]]:
 
 
 def base_params(s: RunSettings) -> dict[str, Any]:
-    world: dict[str, Any] = {"realtime": bool(s.realtime)}
+    # use_sim_time for the world only (it records it in /run/config: the run's time is /clock). No node
+    # of the system reads ROS time (stamps come from ticks, timers run on steady clocks), and rclpy gives
+    # a node with use_sim_time a /clock subscription: a reader of every tick's /clock and an executor
+    # wake-up per tick in that node, for nothing (docs/benchmarks.md §3).
+    world: dict[str, Any] = {"realtime": bool(s.realtime), "use_sim_time": True}
     if s.fixed_tracker_starts:
         world["tracker_start_seed"] = FIXED_TRACKER_START_SEED
     graces: dict[str, Any] = {}
@@ -106,7 +110,6 @@ def base_params(s: RunSettings) -> dict[str, Any]:
                 "seed": int(s.seed),
                 "method": s.method,
                 "duration_s": float(s.duration_s),
-                "use_sim_time": True,
                 # viewing cone: read by the coordinator, recorded by the world in /run/config
                 R_MAX_M.name: R_MAX_M.default,
                 VIEW_HALF_ANGLE_DEG.name: VIEW_HALF_ANGLE_DEG.default,
@@ -159,7 +162,7 @@ def read_user_params(path: Path) -> dict[str, Any]:
 
 CLI_OWNED = {"map_file": "--map", "num_trackers": "--trackers", "num_targets": "--targets", "seed": "--seed",
              "method": "--method", "duration_s": "--duration",
-             "visit_rule": "--visit-rule", "use_sim_time": "(always true)"}
+             "visit_rule": "--visit-rule", "use_sim_time": "(the launcher's: true for the world only)"}
 
 
 def merge_params(base: dict[str, Any], user: dict[str, Any], source: str = "--params") -> dict[str, Any]:
