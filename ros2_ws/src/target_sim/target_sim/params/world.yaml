@@ -1,7 +1,7 @@
 # Defaults of the `world` node's own parameters (generated from target_sim/node.py PARAMS by
 # scripts/gen_params.py; a test keeps them current). The run parameters (map_file, lattice_spacing,
-# num_trackers, num_targets, seed, method, duration_s, use_sim_time) come from the launcher's params
-# YAML under `/**`. Unset array parameters: eta_offsets_rad (-> 0), tracker_initial_poses /
+# num_trackers, num_targets, seed, method, duration_s) come from the launcher's params YAML under
+# `/**`, use_sim_time (true) from its world section. Unset array parameters: eta_offsets_rad (-> 0), tracker_initial_poses /
 # target_initial_poses (-> random free poses from the seed); give them as flat lists,
 # e.g. [x0, y0, th0, x1, y1, th1].
 world:
