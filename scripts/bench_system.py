@@ -66,9 +66,12 @@ class Sampler(threading.Thread):
             world = self.mission.children.get("world")
             if world is not None and not self.world_start:
                 self.world_start = time.monotonic()
-                # CPU spent before the world started (start-up, solver build) is not run time.
-                self.start_cpu = {n: {t: c for t, (_, c) in thread_cpu(ch.pid).items()}
-                                  for n, ch in self.mission.children.items()}
+                # CPU spent before the world started (start-up, solver build) is not run time: also
+                # that of threads and processes already gone (a compiler of the MPC code cache).
+                self.start_cpu = {n: {t: c for t, (_, c) in self.cpu[n].items()}
+                                  for n in self.mission.children}
+                for n, ch in self.mission.children.items():
+                    self.start_cpu[n].update((t, c) for t, (_, c) in thread_cpu(ch.pid).items())
             for name, child in list(self.mission.children.items()):
                 if child.poll() is None:
                     self.cpu[name].update(thread_cpu(child.pid))
@@ -112,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--map", default="jagged")
     parser.add_argument("--out", type=Path, default=Path("/tmp/bench_system"))
     parser.add_argument("--trackers-per-process", type=int, default=None, metavar="K",
-                        help="tracker nodes per process (default: the launcher's choice, 1 for 4 trackers)")
+                        help="tracker nodes per process (default: the launcher's choice, one process per core: "
+                             "2 for 4 trackers on 2 cores)")
     args = parser.parse_args(argv)
     out = args.out / f"run_{int(time.time())}"
     settings = RunSettings(map_file=args.map, method="dynamic-ellipsoid", num_trackers=4, num_targets=15,

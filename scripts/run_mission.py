@@ -19,7 +19,6 @@ from coordinator.visits import DEFAULT_VISIT_RULE, VISIT_RULES
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import MissionConfig, MissionResult, run_mission
 from monitoring_bringup.launch.run_params import (
-    AUTO_HOST_ABOVE,
     AUTO_TRACKERS_PER_PROCESS,
     METHODS,
     RunSettings,
@@ -51,9 +50,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--allow-unknown-params", action="store_true",
                         help="warn about unknown --params keys instead of refusing the run")
     parser.add_argument("--trackers-per-process", type=int, default=None, metavar="K",
-                        help="K tracker nodes per process on one executor (default: 1 up to "
-                             f"{AUTO_HOST_ABOVE} trackers, else at least one process per core, at most "
-                             f"{AUTO_TRACKERS_PER_PROCESS} trackers each); bags are the same for any K")
+                        help="K tracker nodes per process on one executor (default: one process per "
+                             f"core, at most {AUTO_TRACKERS_PER_PROCESS} trackers each; K = 1 gives every "
+                             "tracker its own process); bags are the same for any K")
     return parser.parse_args(argv)
 
 

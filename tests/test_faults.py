@@ -346,7 +346,8 @@ def test_one_failed_tracker_never_disturbs_the_others(ros_env: dict[str, str], c
     code is 1, or 0 with --tolerate-lost (used for the hung case)."""
     out = cleanup / "run"
     extra = ["--tolerate-lost"] if how == "SIGSTOP" else []
-    run = Launcher(out, ros_env, *extra, trackers=3, targets=4, duration=16.0)
+    # One process per tracker (the default shares a process per core): isolation is what is tested.
+    run = Launcher(out, ros_env, *extra, "--trackers-per-process", "1", trackers=3, targets=4, duration=16.0)
     run.wait_sim(3.0)
     victim = pid_of(out, "tracker_index:=1")
     os.kill(victim, getattr(signal, how))

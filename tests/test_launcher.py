@@ -156,10 +156,12 @@ def test_node_processes_run_one_blas_thread_unless_told(monkeypatch: pytest.Monk
 
 
 def test_trackers_per_process_choice() -> None:
-    from monitoring_bringup.launch.run_params import AUTO_HOST_ABOVE, tracker_groups, trackers_per_process
+    from monitoring_bringup.launch.run_params import tracker_groups, trackers_per_process
 
-    assert trackers_per_process(4, None) == 1 and trackers_per_process(AUTO_HOST_ABOVE, None) == 1
-    for n in (AUTO_HOST_ABOVE + 1, 16, 64, 100, 1000):
+    cores = os.cpu_count() or 1
+    assert trackers_per_process(1, None) == 1 and trackers_per_process(cores, None) == 1
+    assert trackers_per_process(2 * cores, None) == 2  # the 4-tracker run on 2 cores: two hosts of 2
+    for n in (3, 4, 9, 16, 64, 100, 1000):
         k = trackers_per_process(n, None)
         groups = tracker_groups(n, k)
         assert len(groups) >= min(n, os.cpu_count() or 1) and k <= 25, (n, k)

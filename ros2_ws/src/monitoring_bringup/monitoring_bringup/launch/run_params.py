@@ -60,20 +60,18 @@ TRACKER_SECTION = "/**/tracker_mpc"  # every tracker, whatever its /tracker_<i> 
 
 FIXED_TRACKER_START_SEED = 0
 
-# Trackers per process (--trackers-per-process K; docs/run_tools.md).  Unset: one process per tracker
-# up to AUTO_HOST_ABOVE trackers; above, the trackers share at least one process per core, each of
-# at most AUTO_TRACKERS_PER_PROCESS nodes, in even blocks (docs/benchmarks.md §5: memory and speed by K).
-AUTO_HOST_ABOVE = 8
+# Trackers per process (--trackers-per-process K; docs/run_tools.md).  Unset: the trackers share one
+# process per core (one per tracker when there are no more trackers than cores), or more processes
+# when a process would get more than AUTO_TRACKERS_PER_PROCESS nodes, in even blocks (docs/benchmarks.md
+# §3: the 4-tracker run on 2 cores with K = 2; §5: memory and speed by K).
 AUTO_TRACKERS_PER_PROCESS = 25
 
 
 def trackers_per_process(num_trackers: int, wanted: int | None) -> int:
     """K for a run: `wanted` checked against the run's trackers (ConfigError, one line), or the automatic choice."""
     if wanted is None:
-        if num_trackers <= AUTO_HOST_ABOVE:
-            return 1
         hosts = max(os.cpu_count() or 1, math.ceil(num_trackers / AUTO_TRACKERS_PER_PROCESS))
-        return math.ceil(num_trackers / hosts)
+        return max(1, math.ceil(num_trackers / hosts))
     if wanted < 1:
         raise ConfigError(f"--trackers-per-process {wanted}: need at least 1")
     if wanted > num_trackers:
