@@ -60,20 +60,18 @@ TRACKER_SECTION = "/**/tracker_mpc"  # every tracker, whatever its /tracker_<i> 
 
 FIXED_TRACKER_START_SEED = 0
 
-# Trackers per process (--trackers-per-process K; docs/run_tools.md).  Unset: one process per tracker
-# up to AUTO_HOST_ABOVE trackers; above, the trackers share at least one process per core, each of
-# at most AUTO_TRACKERS_PER_PROCESS nodes, in even blocks (docs/benchmarks.md §5: memory and speed by K).
-AUTO_HOST_ABOVE = 8
+# Trackers per process (--trackers-per-process K; docs/run_tools.md).  Unset: the trackers share one
+# process per core (one per tracker when there are no more trackers than cores), or more processes
+# when a process would get more than AUTO_TRACKERS_PER_PROCESS nodes, in even blocks (docs/benchmarks.md
+# §3: the 4-tracker run on 2 cores with K = 2; §5: memory and speed by K).
 AUTO_TRACKERS_PER_PROCESS = 25
 
 
 def trackers_per_process(num_trackers: int, wanted: int | None) -> int:
     """K for a run: `wanted` checked against the run's trackers (ConfigError, one line), or the automatic choice."""
     if wanted is None:
-        if num_trackers <= AUTO_HOST_ABOVE:
-            return 1
         hosts = max(os.cpu_count() or 1, math.ceil(num_trackers / AUTO_TRACKERS_PER_PROCESS))
-        return math.ceil(num_trackers / hosts)
+        return max(1, math.ceil(num_trackers / hosts))
     if wanted < 1:
         raise ConfigError(f"--trackers-per-process {wanted}: need at least 1")
     if wanted > num_trackers:
@@ -87,7 +85,11 @@ def tracker_groups(num_trackers: int, per_process: int) -> list[list[int]]:
 
 
 def base_params(s: RunSettings) -> dict[str, Any]:
-    world: dict[str, Any] = {"realtime": bool(s.realtime)}
+    # use_sim_time for the world only (it records it in /run/config: the run's time is /clock). No node
+    # of the system reads ROS time (stamps come from ticks, timers run on steady clocks), and rclpy gives
+    # a node with use_sim_time a /clock subscription: a reader of every tick's /clock and an executor
+    # wake-up per tick in that node, for nothing (docs/benchmarks.md §3).
+    world: dict[str, Any] = {"realtime": bool(s.realtime), "use_sim_time": True}
     if s.fixed_tracker_starts:
         world["tracker_start_seed"] = FIXED_TRACKER_START_SEED
     graces: dict[str, Any] = {}
@@ -106,7 +108,6 @@ def base_params(s: RunSettings) -> dict[str, Any]:
                 "seed": int(s.seed),
                 "method": s.method,
                 "duration_s": float(s.duration_s),
-                "use_sim_time": True,
                 # viewing cone: read by the coordinator, recorded by the world in /run/config
                 R_MAX_M.name: R_MAX_M.default,
                 VIEW_HALF_ANGLE_DEG.name: VIEW_HALF_ANGLE_DEG.default,
@@ -159,7 +160,7 @@ def read_user_params(path: Path) -> dict[str, Any]:
 
 CLI_OWNED = {"map_file": "--map", "num_trackers": "--trackers", "num_targets": "--targets", "seed": "--seed",
              "method": "--method", "duration_s": "--duration",
-             "visit_rule": "--visit-rule", "use_sim_time": "(always true)"}
+             "visit_rule": "--visit-rule", "use_sim_time": "(the launcher's: true for the world only)"}
 
 
 def merge_params(base: dict[str, Any], user: dict[str, Any], source: str = "--params") -> dict[str, Any]:
