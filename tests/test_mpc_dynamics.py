@@ -101,3 +101,18 @@ def test_braking_command_never_overshoots(v: float, omega: float) -> None:
 
 def test_wrap_angle() -> None:
     np.testing.assert_allclose(wrap_angle([0.0, math.pi, 3 * math.pi / 2, -7.0]), [0.0, -math.pi, -math.pi / 2, -7.0 + 2 * math.pi])
+
+
+edge = st.sampled_from([0.0, -0.0, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0, math.nan, math.inf, -math.inf])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(finite, edge), st.one_of(finite, edge), st.one_of(finite, edge), st.one_of(finite, edge))
+def test_clipping_is_np_clip_bit_for_bit(a: float, alpha: float, v: float, omega: float) -> None:
+    # The scalar clip must give exactly np.clip's bits (signed zeros on a tie, NaN): same-seed bags stay identical.
+    want_u = np.array([np.clip(a, -LIM.a_max, LIM.a_max), np.clip(alpha, -LIM.alpha_max, LIM.alpha_max)])
+    assert LIM.clip_control([a, alpha]).tobytes() == want_u.tobytes()
+    w = np.array([0.5, -1.0, 0.3, v, omega])
+    want_w = w.copy()
+    want_w[3], want_w[4] = np.clip(v, LIM.v_min, LIM.v_max), np.clip(omega, -LIM.omega_max, LIM.omega_max)
+    assert LIM.clip_state(w).tobytes() == want_w.tobytes()

@@ -26,6 +26,13 @@ STATE_NAMES = ("x", "y", "theta", "v", "omega")
 CONTROL_NAMES = ("a", "alpha")
 
 
+def _clip(x: float, lo: float, hi: float) -> float:
+    """np.clip(x, lo, hi) of one float, bit for bit (NaN and, on a tie, x kept as numpy does), without its
+    per-call overhead (the plant and the controller clip every substep)."""
+    m = lo if x < lo else x
+    return hi if m > hi else m
+
+
 @dataclass(frozen=True)
 class UnicycleLimits:
     """Box bounds of the paper (SI units): v in [0, 3] m/s, |omega| <= 3 rad/s, |a| <= 1 m/s^2, |alpha| <= 2 rad/s^2."""
@@ -42,13 +49,14 @@ class UnicycleLimits:
 
     def clip_control(self, accel: ArrayLike) -> FloatArray:
         u = np.asarray(accel, dtype=np.float64).reshape(CONTROL_DIM)
-        return np.array([np.clip(u[0], -self.a_max, self.a_max), np.clip(u[1], -self.alpha_max, self.alpha_max)])
+        return np.array([_clip(float(u[0]), -self.a_max, self.a_max),
+                         _clip(float(u[1]), -self.alpha_max, self.alpha_max)])
 
     def clip_state(self, state: FloatArray) -> FloatArray:
         """Velocities clipped to their bounds (in place on a copy)."""
         w = np.array(state, dtype=np.float64)
-        w[3] = np.clip(w[3], self.v_min, self.v_max)
-        w[4] = np.clip(w[4], -self.omega_max, self.omega_max)
+        w[3] = _clip(float(w[3]), self.v_min, self.v_max)
+        w[4] = _clip(float(w[4]), -self.omega_max, self.omega_max)
         return w
 
     def state_within(self, state: ArrayLike, tol: float = 1e-9) -> bool:
