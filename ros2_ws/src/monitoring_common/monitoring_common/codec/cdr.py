@@ -253,18 +253,23 @@ def decode_path(data: bytes) -> PathData:
     return PathData(stamp, frame, stamps, frames, poses)
 
 
+def _fixed_floats(values: ArrayLike, size: int, what: str) -> FloatArray:
+    """``values`` as a flat float64 array of exactly ``size`` entries (a fixed-size message body)."""
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    if flat.size != size:
+        raise MessageError(f"{what}: {flat.size} floats, expected {size}")
+    return flat
+
+
 # ------------------------------------------------------------------ nav_msgs/Odometry
 def encode_odometry(
     stamp: Stamp, frame_id: str, child_frame_id: str, floats: ArrayLike, pads: list | None = None
 ) -> bytes:
     """Odometry bytes; ``floats`` (85,): pose (7), pose covariance (36), twist (6), twist covariance (36)."""
-    values = np.asarray(floats, dtype=np.float64).reshape(-1)
-    if values.size != ODOM_FLOATS:
-        raise MessageError(f"Odometry: {values.size} floats, expected {ODOM_FLOATS}")
     w = CdrWriter(pads)
     w.header(stamp, frame_id)
     w.string(child_frame_id)
-    w.float64s(values)
+    w.float64s(_fixed_floats(floats, ODOM_FLOATS, "Odometry"))
     return w.bytes()
 
 
@@ -281,12 +286,9 @@ def decode_odometry(data: bytes) -> tuple[Stamp, str, str, FloatArray]:
 # ------------------------------------------------------------------ geometry_msgs/AccelStamped
 def encode_accel_stamped(stamp: Stamp, frame_id: str, accel: ArrayLike, pads: list | None = None) -> bytes:
     """AccelStamped bytes; ``accel`` (6,): linear x y z, angular x y z."""
-    values = np.asarray(accel, dtype=np.float64).reshape(-1)
-    if values.size != TWIST_FIELDS:
-        raise MessageError(f"AccelStamped: {values.size} floats, expected {TWIST_FIELDS}")
     w = CdrWriter(pads)
     w.header(stamp, frame_id)
-    w.float64s(values)
+    w.float64s(_fixed_floats(accel, TWIST_FIELDS, "AccelStamped"))
     return w.bytes()
 
 
