@@ -128,8 +128,8 @@ class FailingSolves:
     def __init__(self, nlp: MpcNlp, ticks: set[int], raise_error: bool = False, spare_braking: bool = False):
         self.nlp, self.ticks, self.raise_error, self.spare_braking, self.tick = nlp, ticks, raise_error, spare_braking, -1
 
-    def __call__(self, prm, guess) -> NlpSolution:
-        sol = MpcNlp.solve(self.nlp, prm, guess)
+    def __call__(self, prm, guess, max_iter=None) -> NlpSolution:
+        sol = MpcNlp.solve(self.nlp, prm, guess, max_iter)
         if self.tick in self.ticks and not (self.spare_braking and prm.brake > 0):
             if self.raise_error:
                 raise RuntimeError("injected solver crash")

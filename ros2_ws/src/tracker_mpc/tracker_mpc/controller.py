@@ -337,7 +337,7 @@ class TrackerController:
         """(solution, None) if usable, else (solution or None, fallback cause)."""
         try:
             flat = self.nlp.flatten(guess.states, guess.controls, guess.helpers)
-            sol = self.nlp.solve(prm, flat) if max_iter is None else self.nlp.solve(prm, flat, max_iter)
+            sol = self.nlp.solve(prm, flat, max_iter)
         except Exception as exc:  # noqa: BLE001 - any solver crash must fall back, never stop the tracker
             log.warning("MPC solver raised: %s", exc)
             return None, "solver_exception"
