@@ -211,7 +211,11 @@ def test_odom_bytes_are_the_message(tick, tracker, state):
 
 
 def _pads_of(encode, *args):
-    """The padding ranges of the bytes `encode(*args)` builds (collected by a CdrWriter)."""
+    """The padding ranges of the bytes `encode(*args)` builds (collected by a CdrWriter; the codecs'
+    cached templates are built again for it)."""
+    for template in (world_msgs._odom_template, world_msgs._cmd_template, world_msgs._pose_array_template,
+                     coordinator_msgs._int32_layout):
+        template.cache_clear()
     pads: list = []
     original = cdr.CdrWriter.__init__
 

@@ -11,10 +11,15 @@ All are std_msgs/Int32MultiArray whose layout labels name the fields:
               1 + 2n, 2n, 2n - 1: the values from each field's first one on, so n = 1 is the
               single-visit message [tick, tracker, target] of older bags, byte for byte)
   partition   data = owner tracker of each ellipsoid (-1 = no static owner)   label "owner_of_ellipsoid"
+
+The *_cdr encoders append the packed data to the cached bytes of the message's layout (`_int32_cdr`):
+the bytes of `cdr.encode_int32_multiarray` (tests/test_codec_fast.py checks them byte for byte).
 """
 
 from __future__ import annotations
 
+import functools
+import struct
 from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -78,11 +83,28 @@ def _tick_and_ids(data: list[int], what: str) -> tuple[int, list[int]]:
     return int(data[0]), [int(t) for t in data[1:]]
 
 
+@functools.lru_cache(maxsize=512)
+def _int32_layout(dims: tuple[cdr.Dimension, ...], count: int) -> tuple[bytes, struct.Struct]:
+    """The bytes of an Int32MultiArray with layout ``dims`` (data_offset 0) up to its ``count`` values,
+    which end the message, and their packer."""
+    data = cdr.encode_int32_multiarray(dims, np.zeros(count, dtype=np.int64))
+    return data[: len(data) - 4 * count], struct.Struct(f"<{count}i")
+
+
+def _int32_cdr(dims: tuple[cdr.Dimension, ...], values: list[int]) -> bytes:
+    """cdr.encode_int32_multiarray(dims, values) for a list of ints (its MessageError if one is out of int32)."""
+    layout, packer = _int32_layout(dims, len(values))
+    try:
+        return layout + packer.pack(*values)
+    except struct.error:  # out of range: the generic encoder names the value
+        return cdr.encode_int32_multiarray(dims, np.array(values, dtype=np.int64))
+
+
 def encode_tick_ids_cdr(tick: int, ids: Sequence[int], label: str) -> bytes:
     """encode_tick_ids's message as CDR bytes."""
     data = [int(tick)] + [int(t) for t in ids]
     count = len(data) - 1
-    return cdr.encode_int32_multiarray((("tick", 1, 1), (label, count, count)), np.array(data, dtype=np.int64))
+    return _int32_cdr((("tick", 1, 1), (label, count, count)), data)
 
 
 def decode_tick_ids_cdr(data: bytes, label: str, what: str) -> tuple[int, list[int]]:
@@ -138,7 +160,7 @@ def encode_assignments(tick: int, rows: Sequence[Sequence[int]]) -> Int32MultiAr
 def encode_assignments_cdr(tick: int, rows: Sequence[Sequence[int]]) -> bytes:
     """encode_assignments's message as CDR bytes."""
     dims, data = _assignments_data(tick, rows)
-    return cdr.encode_int32_multiarray(dims, np.array(data, dtype=np.int64))
+    return _int32_cdr(dims, data)
 
 
 def _assignments_of(dims: list[cdr.Dimension], data: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
@@ -216,7 +238,7 @@ def encode_visits(tick: int, pairs: Sequence[tuple[int, int]]) -> Int32MultiArra
 def encode_visits_cdr(tick: int, pairs: Sequence[tuple[int, int]]) -> bytes:
     """encode_visits's message as CDR bytes."""
     data = _visits_data(tick, pairs)
-    return cdr.encode_int32_multiarray(_visits_dims(len(pairs)), np.array(data, dtype=np.int64))
+    return _int32_cdr(_visits_dims(len(pairs)), data)
 
 
 def decode_visits(msg: Int32MultiArray) -> list[VisitEvent]:

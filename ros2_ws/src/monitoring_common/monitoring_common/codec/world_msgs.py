@@ -5,11 +5,18 @@ Every stamp is `sim_time.stamp_of_tick(tick)` and every frame is "map"
 (docs/architecture.md §4).  2D states are float64 numpy arrays:
 tracker state = [x, y, theta, v, omega], command = [a, alpha].
 Headings travel as yaw quaternions, so decoded angles are wrapped to (-pi, pi].
+
+The *_cdr functions of the lockstep topics fill a template of the message's bytes with
+`struct.pack_into` and read the fields of the usual layout (little-endian, frame "map") directly;
+their bytes and values are those of the generic `cdr` encoders and decoders (tests/test_codec_fast.py
+checks this byte for byte), and bytes of any other layout take the generic decoder.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import struct
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -91,21 +98,77 @@ _ODOM_V = cdr.POSE_FIELDS + cdr.COVARIANCE
 _ODOM_OMEGA = _ODOM_V + 5
 
 
+_STAMP = struct.Struct("<iI")  # header.stamp, right after the encapsulation
+_U32 = struct.Struct("<I")
+_LE = b"\x00\x01\x00\x00"  # little-endian plain CDR encapsulation
+_FRAME_AT = cdr.ENCAPSULATION + _STAMP.size  # header.frame_id's length, then its bytes
+_FRAME = _U32.pack(len(FRAME_ID) + 1) + FRAME_ID.encode() + b"\x00"  # FRAME_ID as a CDR string
+_AFTER_FRAME = _FRAME_AT + len(_FRAME)
+_ODOM_POSE = struct.Struct("<2d24x2d")  # pose x, y, (z, qx, qy,) qz, qw
+_ODOM_TWIST = struct.Struct("<d32xd")  # twist linear x, (y, z, angular x, y,) angular z
+_ODOM_READ = struct.Struct("<2d8x4d")  # pose x, y, (z,) qx, qy, qz, qw
+_F64 = struct.Struct("<d")
+
+
+@functools.lru_cache(maxsize=256)
+def _odom_template(tracker_index: int) -> tuple[bytes, int]:
+    """Tracker ``tracker_index``'s Odometry bytes at stamp 0 with every float 0, and where the floats start."""
+    data = cdr.encode_odometry((0, 0), FRAME_ID, tracker_frame(tracker_index), np.zeros(cdr.ODOM_FLOATS))
+    return data, len(data) - 8 * cdr.ODOM_FLOATS
+
+
 def encode_odom_cdr(tracker_index: int, tick: int, state: ArrayLike) -> bytes:
     """encode_odom's message as CDR bytes (Publisher.publish takes them as they are)."""
-    x, y, theta, v, omega = (float(s) for s in np.asarray(state, dtype=np.float64).reshape(5))
-    floats = np.zeros(cdr.ODOM_FLOATS)
+    x, y, theta, v, omega = np.asarray(state, dtype=np.float64).reshape(5).tolist()
+    template, at = _odom_template(int(tracker_index))
+    buf = bytearray(template)
+    _STAMP.pack_into(buf, cdr.ENCAPSULATION, *pair_of_tick(tick))
     half = 0.5 * theta
-    floats[0], floats[1], floats[5], floats[6] = x, y, math.sin(half), math.cos(half)
-    floats[_ODOM_V], floats[_ODOM_OMEGA] = v, omega
-    return cdr.encode_odometry(pair_of_tick(tick), FRAME_ID, tracker_frame(tracker_index), floats)
+    _ODOM_POSE.pack_into(buf, at, x, y, math.sin(half), math.cos(half))
+    _ODOM_TWIST.pack_into(buf, at + 8 * _ODOM_V, v, omega)
+    return bytes(buf)
+
+
+@functools.lru_cache(maxsize=256)
+def _utf8_string(raw: bytes) -> bool:
+    """Whether ``raw`` (a CDR string's bytes without the NUL) decodes as UTF-8 and holds no NUL."""
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return b"\x00" not in raw
+
+
+def _odom_floats_at(data: bytes) -> int | None:
+    """Where the 85 floats of an Odometry in the usual layout (little-endian, frame FRAME_ID, a UTF-8
+    child frame, nothing after the floats but alignment) start; None: read it with cdr.decode_odometry."""
+    if type(data) is not bytes or data[: cdr.ENCAPSULATION] != _LE or data[_FRAME_AT:_AFTER_FRAME] != _FRAME:
+        return None
+    if len(data) < _AFTER_FRAME + 4:
+        return None
+    child = _U32.unpack_from(data, _AFTER_FRAME)[0]
+    end = _AFTER_FRAME + 4 + child  # past the child frame's NUL
+    if child < 1 or end > len(data) or data[end - 1] != 0 or not _utf8_string(data[_AFTER_FRAME + 4 : end - 1]):
+        return None
+    at = end + (-(end - cdr.ENCAPSULATION) % 8)
+    if not 0 <= len(data) - (at + 8 * cdr.ODOM_FLOATS) < 8:
+        return None
+    return at
 
 
 def decode_odom_cdr(data: bytes) -> tuple[int, FloatArray]:
     """decode_odom of the CDR bytes of an Odometry."""
-    stamp, _frame, _child, f = cdr.decode_odometry(data)
-    qx, qy, qz, qw = f[3:7].tolist()
-    state = np.array([f[0], f[1], yaw_of(qx, qy, qz, qw), f[_ODOM_V], f[_ODOM_OMEGA]], dtype=np.float64)
+    at = _odom_floats_at(data)
+    if at is None:
+        stamp, _frame, _child, f = cdr.decode_odometry(data)
+        qx, qy, qz, qw = f[3:7].tolist()
+        x, y, v, omega = f[0], f[1], f[_ODOM_V], f[_ODOM_OMEGA]
+    else:
+        stamp = _STAMP.unpack_from(data, cdr.ENCAPSULATION)
+        x, y, qx, qy, qz, qw = _ODOM_READ.unpack_from(data, at)
+        v = _F64.unpack_from(data, at + 8 * _ODOM_V)[0]
+        omega = _F64.unpack_from(data, at + 8 * _ODOM_OMEGA)[0]
+    state = np.array([x, y, yaw_of(qx, qy, qz, qw), v, omega], dtype=np.float64)
     return int(tick_of_pair(stamp)), state
 
 
@@ -142,28 +205,58 @@ def decode_cmd(msg: AccelStamped) -> tuple[int, FloatArray]:
     return int(tick_of_stamp(msg.header.stamp)), accel
 
 
+_CMD_FLOATS = struct.Struct("<d32xd")  # linear x, (y, z, angular x, y,) angular z
+
+
+@functools.lru_cache(maxsize=1)
+def _cmd_template() -> bytes:
+    """AccelStamped bytes with frame FRAME_ID at stamp 0 and zero accel (its 6 floats end the message)."""
+    return cdr.encode_accel_stamped((0, 0), FRAME_ID, np.zeros(cdr.TWIST_FIELDS))
+
+
 def encode_cmd_cdr(tick: int, accel: ArrayLike) -> bytes:
     """encode_cmd's message as CDR bytes."""
-    a, alpha = (float(u) for u in np.asarray(accel, dtype=np.float64).reshape(2))
-    return cdr.encode_accel_stamped(pair_of_tick(tick), FRAME_ID, np.array([a, 0.0, 0.0, 0.0, 0.0, alpha]))
+    a, alpha = np.asarray(accel, dtype=np.float64).reshape(2).tolist()
+    buf = bytearray(_cmd_template())
+    _STAMP.pack_into(buf, cdr.ENCAPSULATION, *pair_of_tick(tick))
+    _CMD_FLOATS.pack_into(buf, len(buf) - 8 * cdr.TWIST_FIELDS, a, alpha)
+    return bytes(buf)
 
 
 def decode_cmd_cdr(data: bytes) -> tuple[int, FloatArray]:
     """decode_cmd of the CDR bytes of an AccelStamped."""
-    stamp, _frame, values = cdr.decode_accel_stamped(data)
-    return int(tick_of_pair(stamp)), np.array([values[0], values[5]], dtype=np.float64)
+    size = len(_cmd_template())
+    if (type(data) is bytes and len(data) == size and data[: cdr.ENCAPSULATION] == _LE
+            and data[_FRAME_AT:_AFTER_FRAME] == _FRAME):
+        stamp = _STAMP.unpack_from(data, cdr.ENCAPSULATION)
+        a, alpha = _CMD_FLOATS.unpack_from(data, size - 8 * cdr.TWIST_FIELDS)
+    else:
+        stamp, _frame, values = cdr.decode_accel_stamped(data)
+        a, alpha = values[0], values[5]
+    return int(tick_of_pair(stamp)), np.array([a, alpha], dtype=np.float64)
 
 
-def _pose_rows(positions: FloatArray, yaws: FloatArray) -> FloatArray:
-    """(n, 7) pose rows of _pose_array's message (the quaternion through math.sin/cos, as _set_yaw)."""
+@functools.lru_cache(maxsize=64)
+def _pose_array_template(n: int) -> tuple[bytes, struct.Struct]:
+    """A PoseArray of ``n`` poses (frame FRAME_ID, stamp 0, zero poses) and the packer of its poses'
+    x, y, qz, qw (the rest stays 0), which end the message."""
+    data = cdr.encode_pose_array((0, 0), FRAME_ID, np.zeros((n, cdr.POSE_FIELDS)))
+    return data, struct.Struct("<" + "2d24x2d" * n)
+
+
+def _pose_array_cdr(tick: int, positions: FloatArray, yaws: FloatArray) -> bytes:
+    """The CDR bytes of _pose_array's message: pose i at positions[i] (n, 2) with yaw yaws[i] (the
+    quaternion through math.sin/cos, as _set_yaw)."""
     if len(yaws) != len(positions):
         raise ValueError(f"{len(positions)} positions but {len(yaws)} yaws")
-    rows = np.zeros((len(positions), cdr.POSE_FIELDS))
-    rows[:, 0:2] = positions[:, 0:2]
-    halves = (0.5 * yaws).tolist()
-    rows[:, 5] = [math.sin(h) for h in halves]
-    rows[:, 6] = [math.cos(h) for h in halves]
-    return rows
+    template, packer = _pose_array_template(len(positions))
+    buf = bytearray(template)
+    _STAMP.pack_into(buf, cdr.ENCAPSULATION, *pair_of_tick(tick))
+    values: list[float] = []
+    for (x, y), half in zip(positions[:, 0:2].tolist(), (0.5 * yaws).tolist()):
+        values += (x, y, math.sin(half), math.cos(half))
+    packer.pack_into(buf, len(template) - packer.size, *values)
+    return bytes(buf)
 
 
 def _pose_array(tick: int, positions: FloatArray, yaws: FloatArray, reuse: PoseArray | None = None) -> PoseArray:
@@ -216,13 +309,26 @@ def encode_target_poses_cdr(tick: int, positions: ArrayLike, headings: ArrayLike
     """encode_target_poses's message as CDR bytes."""
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     yaws = np.asarray(headings, dtype=np.float64).reshape(pos.shape[0])
-    return cdr.encode_pose_array(pair_of_tick(tick), FRAME_ID, _pose_rows(pos, yaws))
+    return _pose_array_cdr(tick, pos, yaws)
+
+
+# Where the poses of a PoseArray with frame FRAME_ID start (after the pose count at _AFTER_FRAME, aligned to 8).
+_POSES_AT = len(_pose_array_template(1)[0]) - 8 * cdr.POSE_FIELDS
 
 
 def decode_pose_array_cdr(data: bytes) -> tuple[int, FloatArray, FloatArray]:
     """decode_target_poses / decode_viewpoints of the CDR bytes of a PoseArray: (tick, (M, 2), yaws (M,))."""
-    stamp, _frame, poses = cdr.decode_pose_array(data)
-    return int(tick_of_pair(stamp)), poses[:, 0:2].copy(), _yaws_of_rows(poses)
+    n = 0
+    if (type(data) is bytes and len(data) > _POSES_AT and data[: cdr.ENCAPSULATION] == _LE
+            and data[_FRAME_AT:_AFTER_FRAME] == _FRAME):
+        n = _U32.unpack_from(data, _AFTER_FRAME)[0]
+    if n and 0 <= len(data) - (_POSES_AT + 8 * cdr.POSE_FIELDS * n) < 8:
+        stamp = _STAMP.unpack_from(data, cdr.ENCAPSULATION)
+        poses = np.frombuffer(data, dtype="<f8", count=n * cdr.POSE_FIELDS, offset=_POSES_AT)
+        poses = poses.reshape(n, cdr.POSE_FIELDS)
+    else:
+        stamp, _frame, poses = cdr.decode_pose_array(data)
+    return int(tick_of_pair(stamp)), poses[:, 0:2].astype(np.float64), _yaws_of_rows(poses)
 
 
 def encode_viewpoints(
@@ -246,7 +352,7 @@ def encode_viewpoints_cdr(
 ) -> bytes:
     """encode_viewpoints's message as CDR bytes."""
     view, eta = _viewpoints(target_positions, eta_angles, view_distance_m)
-    return cdr.encode_pose_array(pair_of_tick(tick), FRAME_ID, _pose_rows(view, eta))
+    return _pose_array_cdr(tick, view, eta)
 
 
 def decode_viewpoints(msg: PoseArray) -> tuple[int, FloatArray, FloatArray]:
