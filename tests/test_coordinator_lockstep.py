@@ -269,3 +269,23 @@ def test_any_message_order_gives_the_in_order_outcome(
     deliver_in_random_causal_order(_messages(num_ticks, n_trackers, live), available,
                                    lambda msg: _deliver(h, msg, live), data)
     assert h.core.calls == reference.core.calls and h.sunk == reference.sunk
+
+
+def test_the_deadline_stays_while_the_same_tick_waits() -> None:
+    """The node arms its grace timer again only when `deadline` changes (a timer reset wakes the executor)."""
+    h = Harness()
+    assert h.a.poll() is None and h.a.deadline is None
+    start = h.now
+    h.targets(0)  # tick 0 now waits for every tracker's odometry
+    assert h.a.deadline == start + GRACE_S
+    h.now += GRACE_S / 4
+    assert h.odom(0, 0) == pytest.approx(3 * GRACE_S / 4) and h.a.deadline == start + GRACE_S
+    h.now += GRACE_S / 4
+    assert h.odom(0, 1) == pytest.approx(GRACE_S / 2) and h.a.deadline == start + GRACE_S
+    h.odom(0, 2)
+    assert h.ticks() == [0] and h.a.deadline is None
+    h.now += 1.0
+    h.targets(1)
+    assert h.a.deadline == h.now + GRACE_S
+    h.now += GRACE_S
+    assert h.a.poll() is None and h.a.deadline is None and h.ticks() == [0, 1]

@@ -86,6 +86,9 @@ class TickAssembly:
         self.last_tick = -1
         self._world_live: dict[int, list[int]] = {}  # tick -> trackers the world holds live
         self._world_reports_live = False
+        # When the tick that `poll` last said waits stops waiting for its odometry (wall time, the clock's);
+        # None: no tick waits.  The same for every poll while the same tick waits.
+        self.deadline: float | None = None
 
     # -- inputs: each records the message and returns what `poll` returns -------------------------
 
@@ -120,6 +123,10 @@ class TickAssembly:
         return np.array([n[0] if n is not None else NEVER for n in newest], dtype=np.int64)
 
     def _odom_complete(self, tick: int) -> bool:
+        if self._world_reports_live:  # awaited_odometry's answer: the world's live set of `tick`
+            ids = self._world_live.get(tick)
+            n = self._num_trackers
+            return ids is not None and all(tick in self._odom[i].by_tick for i in ids if 0 <= i < n)
         expected = awaited_odometry(
             self._num_trackers, tick, self._world_live, self._world_reports_live,
             lambda: self._newest_odom_ticks(tick - 1), self._timeout_ticks, self.last_tick < 0,
@@ -142,8 +149,10 @@ class TickAssembly:
             superseded = any(self._odom_complete(t) for t in complete[k + 1 :])
             waited_out = now - inputs.complete_since >= self._grace_s
             if not (superseded or waited_out or self._odom_complete(tick)):
+                self.deadline = inputs.complete_since + self._grace_s
                 return self._grace_s - (now - inputs.complete_since)
             self._process(tick, inputs)
+        self.deadline = None
         return None
 
     def _process(self, tick: int, inputs: _TickInputs) -> None:

@@ -143,6 +143,7 @@ class CoordinatorNode(Node):
         self._subscribe_lockstep()
         # One-shot, armed only while a tick waits for the odometry of a live tracker.
         self._grace_timer = self.create_timer(1.0, self._on_grace, clock=self._wall, autostart=False)
+        self._armed_for: float | None = None  # the TickAssembly deadline the grace timer is armed for
         regions = core.assigner.regions
         centres = "" if regions is None else f", k-center ellipsoids {regions.centers.tolist()}"
         self.get_logger().info(
@@ -186,7 +187,13 @@ class CoordinatorNode(Node):
     # -- processing (coordinator.lockstep) --------------------------------------------------------
 
     def _waiting(self, left_s: float | None) -> None:
-        """Arm the one-shot grace timer while a tick waits for the odometry of a live tracker."""
+        """Arm the one-shot grace timer while a tick waits for the odometry of a live tracker.
+
+        Armed again only for a new deadline (a reset also wakes the executor's wait once)."""
+        deadline = self._assembly.deadline if left_s is not None else None
+        if deadline == self._armed_for:
+            return
+        self._armed_for = deadline
         if left_s is None:
             self._grace_timer.cancel()
             return
@@ -196,6 +203,7 @@ class CoordinatorNode(Node):
     @_measured
     def _on_grace(self) -> None:
         self._grace_timer.cancel()
+        self._armed_for = None
         self._waiting(self._assembly.poll())
 
     def _on_tick(self, result: TickResult, fixes: list[TrackerFix | None]) -> None:

@@ -7,11 +7,12 @@ several times per 0.125 s tick, that bookkeeping cost more CPU than the
 nodes' own work (docs/benchmarks/system.md).  This executor keeps its wait
 set and entity lists between wake-ups (rebuilt only when rclpy signals that
 entities were created or destroyed, which it does by calling `wake`), runs
-every ready entity of one wait, and calls callbacks directly.  QoS-event handlers (two per publisher and subscription, for
-incompatible-QoS and -type warnings) join the wait set only every
-`EVENT_POLL_S` seconds: such events stay pending in the middleware until
-taken, so they are reported at most that late, and the many waits of a tick
-skip them.
+every ready entity of one wait, and calls callbacks directly (the entities' rcl handles read once
+per rebuild, ready ones looked up by pointer).  QoS-event handlers (two per publisher and subscription, for
+incompatible-QoS and -type warnings) and services (each node's parameter services, which nothing
+in a run calls) join the wait set only every `EVENT_POLL_S` seconds: such events and requests stay
+pending in the middleware until taken, so they are handled at most that late, and the many waits
+of a tick skip them.
 
 Semantics kept from rclpy: one message is taken per ready subscription per
 wait (the rest wake the next wait), timers are checked with
@@ -91,7 +92,7 @@ def make_executor(context: Context, choice: str | None = None) -> Executor:
 
 def _run_to_completion(result: Any) -> Any:
     """The value of a callback; a coroutine must finish without suspending."""
-    if not inspect.iscoroutine(result):
+    if result is None or not inspect.iscoroutine(result):
         return result
     coro: Coroutine[Any, Any, Any] = result
     try:
@@ -104,7 +105,9 @@ def _run_to_completion(result: Any) -> Any:
 
 @dataclass
 class _Entities:
-    """What the nodes have, in the order the wait set holds it."""
+    """What the nodes have, in the order the wait set holds it, with each kind's rcl handles (read once
+    per rebuild: rclpy's ``handle`` properties cost a Python call each) and, per handle pointer, the
+    entity (the wait set reports ready ones by pointer)."""
 
     subscriptions: list[Any] = field(default_factory=list)
     timers: list[Any] = field(default_factory=list)
@@ -113,6 +116,28 @@ class _Entities:
     guards: list[Any] = field(default_factory=list)
     waitables: list[Any] = field(default_factory=list)  # other than QoS-event handlers
     event_handlers: list[Any] = field(default_factory=list)
+    sub_handles: list[Any] = field(default_factory=list)
+    timer_handles: list[Any] = field(default_factory=list)
+    client_handles: list[Any] = field(default_factory=list)
+    service_handles: list[Any] = field(default_factory=list)
+    guard_handles: list[Any] = field(default_factory=list)
+    by_pointer: dict[str, dict[int, Any]] = field(default_factory=dict)  # kind -> pointer -> entity
+
+    def index(self) -> None:
+        """Fill the handle lists and the pointer maps from the entity lists."""
+        self.sub_handles = [e.handle for e in self.subscriptions]
+        self.timer_handles = [e.handle for e in self.timers]
+        self.client_handles = [e.handle for e in self.clients]
+        self.service_handles = [e.handle for e in self.services]
+        self.guard_handles = [e.handle for e in self.guards]
+        for kind, entities, handles in (
+            ("subscription", self.subscriptions, self.sub_handles),
+            ("timer", self.timers, self.timer_handles),
+            ("client", self.clients, self.client_handles),
+            ("service", self.services, self.service_handles),
+            ("guard_condition", self.guards, self.guard_handles),
+        ):
+            self.by_pointer[kind] = {h.pointer: e for e, h in zip(entities, handles)}
 
 
 class LeanExecutor(Executor):
@@ -151,6 +176,7 @@ class LeanExecutor(Executor):
             ents.guards.extend(node.guards)
             for w in node.waitables:
                 (ents.event_handlers if isinstance(w, EventHandler) else ents.waitables).append(w)
+        ents.index()
         extra = [w.get_num_entities() for w in ents.waitables + ents.event_handlers]
         self._wait_set = _rclpy.WaitSet(
             len(ents.subscriptions) + sum(e.num_subscriptions for e in extra),
@@ -179,33 +205,36 @@ class LeanExecutor(Executor):
     def _spin_once(self, timeout_sec: float | None) -> None:
         if self._is_shutdown:
             return
-        self._run_tasks()
+        if self._tasks:  # create_task appends under its lock and wakes the wait set
+            self._run_tasks()
         ents = self._refresh()
         ws = self._wait_set
         timeout_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
         with self._context.handle:  # type: ignore[union-attr]
             ws.clear_entities()
-            for sub in ents.subscriptions:
-                ws.add_subscription(sub.handle)
-            for cli in ents.clients:
-                ws.add_client(cli.handle)
-            for srv in ents.services:
-                ws.add_service(srv.handle)
-            for tmr in ents.timers:
-                ws.add_timer(tmr.handle)
-            for gc in ents.guards:
-                ws.add_guard_condition(gc.handle)
+            for handle in ents.sub_handles:
+                ws.add_subscription(handle)
+            for handle in ents.client_handles:
+                ws.add_client(handle)
+            now = time.monotonic()
+            poll = now >= self._next_event_poll
+            if poll:  # services (the parameter services, which no run calls) and QoS events: every EVENT_POLL_S
+                for handle in ents.service_handles:
+                    ws.add_service(handle)
+            for handle in ents.timer_handles:
+                ws.add_timer(handle)
+            for handle in ents.guard_handles:
+                ws.add_guard_condition(handle)
             ws.add_guard_condition(self._guard.handle)
             ws.add_guard_condition(self._sigint_gc.handle)
             for wt in ents.waitables:
                 wt.add_to_wait_set(ws)
-            now = time.monotonic()
-            events = ents.event_handlers if now >= self._next_event_poll else []
+            events = ents.event_handlers if poll else []
             for wt in events:
                 wt.add_to_wait_set(ws)
-            if events:
+            if poll:
                 self._next_event_poll = now + EVENT_POLL_S
-            if ents.event_handlers:  # wake for the next poll even if nothing else happens
+            if ents.event_handlers or ents.services:  # wake for the next poll even if nothing else happens
                 poll_ns = max(int((self._next_event_poll - now) * 1e9), 0)
                 timeout_ns = poll_ns if timeout_ns < 0 else min(timeout_ns, poll_ns)
             ws.wait(timeout_ns)
@@ -213,30 +242,47 @@ class LeanExecutor(Executor):
                 raise ShutdownException()
             if not self._context.ok():
                 raise ExternalShutdownException()
-            ready_waitables = [wt for wt in ents.waitables + events if wt.is_ready(ws)]
-            subs_ready = set(ws.get_ready_entities("subscription"))
-            timers_ready = set(ws.get_ready_entities("timer"))
-            guards_ready = set(ws.get_ready_entities("guard_condition"))
-            clients_ready = set(ws.get_ready_entities("client"))
-            services_ready = set(ws.get_ready_entities("service"))
+            ready_waitables = [wt for wt in ents.waitables + events if wt.is_ready(ws)] if ents.waitables or events else ()
+            # Ready pointers come in wait-set order, which is the entity order.
+            timers_ready = ws.get_ready_entities("timer") if ents.timers else ()
+            subs_ready = ws.get_ready_entities("subscription") if ents.subscriptions else ()
+            guards_ready = ws.get_ready_entities("guard_condition") if ents.guards else ()
+            clients_ready = ws.get_ready_entities("client") if ents.clients else ()
+            services_ready = ws.get_ready_entities("service") if poll and ents.services else ()
         for wt in ready_waitables:
             _run_to_completion(wt.execute(wt.take_data()))
-        for tmr in ents.timers:
-            if tmr.handle.pointer in timers_ready and tmr.handle.is_timer_ready():
-                tmr.handle.call_timer()
-                _run_to_completion(tmr.callback())
-        for sub in ents.subscriptions:
-            if sub.handle.pointer in subs_ready:
-                self._take_and_call(sub)
-        for gc in ents.guards:
-            if gc.handle.pointer in guards_ready and gc.callback is not None:
-                _run_to_completion(gc.callback())
-        for cli in ents.clients:
-            if cli.handle.pointer in clients_ready:
-                self._resolve(cli)
-        for srv in ents.services:
-            if srv.handle.pointer in services_ready:
-                self._answer(srv)
+        by_pointer = ents.by_pointer
+        if timers_ready:
+            timers = by_pointer["timer"]
+            for pointer in timers_ready:
+                tmr = timers.get(pointer)
+                if tmr is not None and tmr.handle.is_timer_ready():
+                    tmr.handle.call_timer()
+                    _run_to_completion(tmr.callback())
+        if subs_ready:
+            subs = by_pointer["subscription"]
+            for pointer in subs_ready:
+                sub = subs.get(pointer)
+                if sub is not None:
+                    self._take_and_call(sub)
+        if guards_ready:
+            guards = by_pointer["guard_condition"]
+            for pointer in guards_ready:
+                gc = guards.get(pointer)
+                if gc is not None and gc.callback is not None:
+                    _run_to_completion(gc.callback())
+        if clients_ready:
+            clients = by_pointer["client"]
+            for pointer in clients_ready:
+                cli = clients.get(pointer)
+                if cli is not None:
+                    self._resolve(cli)
+        if services_ready:
+            services = by_pointer["service"]
+            for pointer in services_ready:
+                srv = services.get(pointer)
+                if srv is not None:
+                    self._answer(srv)
 
     @staticmethod
     def _take_and_call(sub: Any) -> None:

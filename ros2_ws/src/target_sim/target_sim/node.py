@@ -7,6 +7,7 @@ uses a steady wall clock (never ROS time: this node is the source of simulation 
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Mapping
@@ -256,7 +257,8 @@ class WorldNode(Node):
 
     def _on_cmd(self, tracker: int, data: bytes) -> None:
         tick, accel = world_msgs.decode_cmd_cdr(data)
-        if not np.all(np.isfinite(accel)):
+        a, alpha = accel.tolist()
+        if not (math.isfinite(a) and math.isfinite(alpha)):
             self.get_logger().warning(f"tracker_{tracker}: non-finite cmd_accel for tick {tick} ignored")
             return
         if self._finished or self._world is None:

@@ -125,7 +125,8 @@ class BagWriter:
         self._written = 0
         self._closed = False
         self.failed = ""  # the write error, once one happened (the bag is then closed)
-        self._on_disk = (0, BagInfo(mcap_name=self.mcap_path.name))  # (bytes, content) after the last flush
+        # After the last flush: (bytes, start_ns, end_ns, message count per topic); see _flushed_info
+        self._on_disk: tuple[int, int, int, list[int]] = (0, 0, 0, [])
         self._guarded(lambda: self._writer.start(profile=PROFILE, library=LIBRARY))
         self._mark_flushed()
 
@@ -185,7 +186,7 @@ class BagWriter:
     def close(self, custom_data: dict[str, str] | None = None) -> BagInfo:
         """Finish the MCAP (summary, rosbag2 metadata record) and write metadata.yaml."""
         if self._closed:
-            return self._on_disk[1] if self.failed else self.info
+            return self._flushed_info() if self.failed else self.info
 
         def finish() -> None:
             self._writer.add_metadata("rosbag2", {"serialized_metadata": dump_inner(self.info, custom_data)})
@@ -200,8 +201,15 @@ class BagWriter:
 
     # -- write errors ------------------------------------------------------------------------------
     def _mark_flushed(self) -> None:
-        info = replace(self.info, topics=[replace(t) for t in self.info.topics])
-        self._on_disk = (self._stream.tell(), info)
+        """Remember what is on disk now (numbers only: the recorder flushes a few times a second)."""
+        info = self.info
+        self._on_disk = (self._stream.tell(), info.start_ns, info.end_ns, [t.message_count for t in info.topics])
+
+    def _flushed_info(self) -> BagInfo:
+        """The bag's content as of the last flush (topics added since then left out)."""
+        _, start_ns, end_ns, counts = self._on_disk
+        topics = [replace(t, message_count=n) for t, n in zip(self.info.topics, counts)]
+        return replace(self.info, topics=topics, start_ns=start_ns, end_ns=end_ns)
 
     def _guarded(self, action: Callable[[], object]) -> None:
         """Run a write; on an OSError close the bag at the last flush and raise BagWriteError."""
@@ -214,7 +222,7 @@ class BagWriter:
             raise BagWriteError(self.failed) from None
 
     def _close_after_error(self, exc: OSError) -> None:
-        good, info = self._on_disk
+        good, info = self._on_disk[0], self._flushed_info()
         self._closed = True
         disk = disk_of(self.bag_dir)  # before the reserve is freed
         self._reserve.unlink(missing_ok=True)  # room for the footer and metadata.yaml
