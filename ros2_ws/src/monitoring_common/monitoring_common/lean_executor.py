@@ -259,30 +259,21 @@ class LeanExecutor(Executor):
                 if tmr is not None and tmr.handle.is_timer_ready():
                     tmr.handle.call_timer()
                     _run_to_completion(tmr.callback())
-        if subs_ready:
-            subs = by_pointer["subscription"]
-            for pointer in subs_ready:
-                sub = subs.get(pointer)
-                if sub is not None:
-                    self._take_and_call(sub)
-        if guards_ready:
-            guards = by_pointer["guard_condition"]
-            for pointer in guards_ready:
-                gc = guards.get(pointer)
-                if gc is not None and gc.callback is not None:
-                    _run_to_completion(gc.callback())
-        if clients_ready:
-            clients = by_pointer["client"]
-            for pointer in clients_ready:
-                cli = clients.get(pointer)
-                if cli is not None:
-                    self._resolve(cli)
-        if services_ready:
-            services = by_pointer["service"]
-            for pointer in services_ready:
-                srv = services.get(pointer)
-                if srv is not None:
-                    self._answer(srv)
+        for kind, ready, run in (("subscription", subs_ready, self._take_and_call),
+                                 ("guard_condition", guards_ready, self._call_guard),
+                                 ("client", clients_ready, self._resolve),
+                                 ("service", services_ready, self._answer)):
+            if ready:
+                entities = by_pointer[kind]
+                for pointer in ready:
+                    entity = entities.get(pointer)
+                    if entity is not None:
+                        run(entity)
+
+    @staticmethod
+    def _call_guard(gc: Any) -> None:
+        if gc.callback is not None:
+            _run_to_completion(gc.callback())
 
     @staticmethod
     def _take_and_call(sub: Any) -> None:
