@@ -161,20 +161,25 @@ class BagWriter:
         channel = self._channel_ids.get(topic)
         if channel is None:
             raise BagError(f"{self.mcap_path}: write to unregistered topic {topic}")
+        t = int(log_time_ns)
+        info = self.info
         if self._written == 0:
-            self.info.start_ns = self.info.end_ns = int(log_time_ns)
-        else:
-            self.info.start_ns = min(self.info.start_ns, int(log_time_ns))
-            self.info.end_ns = max(self.info.end_ns, int(log_time_ns))
+            info.start_ns = info.end_ns = t
+        elif t < info.start_ns:
+            info.start_ns = t
+        elif t > info.end_ns:
+            info.end_ns = t
         self._written += 1
-        self._sequence[topic] += 1
-        self._guarded(lambda: self._writer.add_message(
-            channel_id=channel,
-            log_time=int(log_time_ns),
-            data=bytes(data),
-            publish_time=int(log_time_ns),
-            sequence=self._sequence[topic] % 2**32,
-        ))
+        sequence = self._sequence[topic] + 1
+        self._sequence[topic] = sequence
+        if self.failed:
+            raise BagWriteError(self.failed)
+        try:  # _guarded, written out: once per message
+            self._writer.add_message(channel_id=channel, log_time=t, data=bytes(data), publish_time=t,
+                                     sequence=sequence % 2**32)
+        except OSError as exc:
+            self._close_after_error(exc)
+            raise BagWriteError(self.failed) from None
         self._records[topic].message_count += 1
 
     def flush(self) -> None:
