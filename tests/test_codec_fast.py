@@ -9,6 +9,9 @@ frames, big-endian, trailing alignment) must still decode as the generic reader 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -210,3 +213,14 @@ def test_decoders_take_big_endian_and_buffers_as_the_generic_one_does():
     cmd = world_msgs.encode_cmd_cdr(41, [0.1, -0.2])
     tick, accel = world_msgs.decode_cmd_cdr(memoryview(cmd))
     assert tick == 41 and same(accel, np.array([0.1, -0.2]))
+
+
+def test_the_codec_benchmark_runs_and_rejects_bad_counts():
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "scripts" / "bench_codecs.py")]
+    bad = subprocess.run([*script, "--calls", "0"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and bad.stderr == "error: --calls and --repeat must be at least 1\n"
+    ok = subprocess.run([*script, "--calls", "1", "--repeat", "1"], capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0, ok.stderr
+    assert [line.split()[0] for line in ok.stdout.splitlines()][:3] == [
+        "encode_odom_cdr", "encode_target_poses_cdr", "encode_viewpoints_cdr"]
+    assert all(line.endswith(" us") for line in ok.stdout.splitlines()) and len(ok.stdout.splitlines()) == 13
