@@ -107,6 +107,26 @@ def test_path(stamp, frame, data):
         assert _rows_equal(got.poses, arr)
 
 
+@settings(max_examples=150, deadline=None)
+@given(stamps, frames, frames, st.integers(0, 45), st.data())
+def test_path_of_one_frame_is_the_writers_bytes(stamp, frame, pose_frame, n, data):
+    """encode_path's record-array path for poses of one frame (the tracker's plan) writes byte for byte
+    what the per-field CdrWriter calls write (the path taken when pads are collected)."""
+    rows = np.array(data.draw(st.lists(st.lists(floats, min_size=7, max_size=7), min_size=n, max_size=n)),
+                    dtype=np.float64).reshape(n, 7)
+    pose_stamps = data.draw(st.lists(stamps, min_size=n, max_size=n))
+    fast = cdr.encode_path(stamp, frame, pose_stamps, [pose_frame] * n, rows)
+    assert fast == cdr.encode_path(stamp, frame, pose_stamps, [pose_frame] * n, rows, pads=[])
+
+
+def test_path_stamp_out_of_range_raises():
+    rows = np.zeros((3, 7))
+    with pytest.raises(MessageError, match="stamp out of range"):
+        cdr.encode_path((0, 0), "map", [(0, 0), (0, 0), (2**31, 0)], ["map"] * 3, rows)
+    with pytest.raises(MessageError, match="stamp out of range"):
+        cdr.encode_path((0, 0), "map", [(0, 0), (0, -1), (0, 0)], ["map"] * 3, rows)
+
+
 @settings(max_examples=100, deadline=None)
 @given(stamps, frames, frames, st.lists(floats, min_size=cdr.ODOM_FLOATS, max_size=cdr.ODOM_FLOATS))
 def test_odometry(stamp, frame, child, values):

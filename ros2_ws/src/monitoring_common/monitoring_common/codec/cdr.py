@@ -18,6 +18,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -233,10 +234,52 @@ def encode_path(
     w = CdrWriter(pads)
     w.header(stamp, frame_id)
     w.u32(rows.shape[0])
-    for j, (s, f) in enumerate(zip(pose_stamps, pose_frames)):
-        w.header(s, f)
+    n = rows.shape[0]
+    if n == 0:
+        return w.bytes()
+    w.header(pose_stamps[0], pose_frames[0])
+    w.float64s(rows[0])
+    frame = pose_frames[0]
+    if w.pads is None and n > 1 and all(f == frame for f in pose_frames):
+        w.buf += _same_frame_poses(pose_stamps[1:], frame, rows[1:])  # the tracker's plan: one frame
+        return w.bytes()
+    for j in range(1, n):
+        w.header(pose_stamps[j], pose_frames[j])
         w.float64s(rows[j])
     return w.bytes()
+
+
+def _pose_record(frame_id: str) -> np.dtype:
+    """One PoseStamped with header frame ``frame_id`` as a record starting 8-aligned (stamp, frame, pose):
+    the same bytes CdrWriter.header + float64s write there, padding zero."""
+    size = len(frame_id.encode("utf-8")) + 1
+    poses_at = -(-(12 + size) // 8) * 8
+    return np.dtype({"names": ["sec", "nanosec", "length", "frame", "pose"],
+                     "formats": ["<i4", "<u4", "<u4", f"S{size}", ("<f8", POSE_FIELDS)],
+                     "offsets": [0, 4, 8, 12, poses_at], "itemsize": poses_at + 8 * POSE_FIELDS})
+
+
+_RECORDS: dict[str, np.dtype] = {}
+_STAMP_LOW = np.array([-(2**31), 0], dtype=np.int64)
+
+
+def _same_frame_poses(stamps: Sequence[Stamp], frame_id: str, rows: FloatArray) -> bytes:
+    """The bytes of PoseStamped elements that follow an earlier one (so each starts 8-aligned, after its
+    float64s), all with header frame ``frame_id``: one numpy record array instead of writer calls per field."""
+    record = _RECORDS.get(frame_id)  # (the frame passed CdrWriter.string with the first pose)
+    if record is None:
+        record = _RECORDS.setdefault(frame_id, _pose_record(frame_id))
+    pairs = np.fromiter(chain.from_iterable(stamps), dtype=np.int64, count=2 * len(stamps)).reshape(-1, 2)
+    if ((pairs - _STAMP_LOW).view(np.uint64) >= 2**32).any():  # sec an int32, nanosec a uint32
+        raise MessageError(f"CDR: stamp out of range in {pairs.tolist()[:4]}")
+    out = np.zeros(rows.shape[0], dtype=record)
+    out["sec"] = pairs[:, 0]
+    out["nanosec"] = pairs[:, 1]
+    raw = frame_id.encode("utf-8")
+    out["length"] = len(raw) + 1
+    out["frame"] = raw
+    out["pose"] = rows
+    return out.tobytes()
 
 
 def decode_path(data: bytes) -> PathData:
