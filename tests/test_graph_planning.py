@@ -163,3 +163,69 @@ def test_distance_matrix_over_anchors_equals_the_dense_minimum(jagged: FreeSpace
     rng = np.random.default_rng(seed)
     a, b = rng.uniform(-15, 15, (na, 2)), rng.uniform(-15, 15, (nb, 2))
     assert np.array_equal(jagged.planner.distance_matrix(a, b), _dense_distance_matrix(jagged.planner, a, b))
+
+
+# ------------------------------------------------------------------ the single-point fast paths, bit for bit
+def _bits(values: np.ndarray) -> bytes:
+    return np.asarray(values, dtype=np.float64).tobytes()
+
+
+points_2d = st.tuples(st.floats(-3.0, 30.0), st.floats(-3.0, 30.0))  # inside and outside jagged's ellipsoids
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=points_2d, b=points_2d)
+def test_single_point_queries_equal_the_batch_formulas_bit_for_bit(jagged: FreeSpace, a: tuple, b: tuple) -> None:
+    """point_levels, _anchors, plan's shared ellipsoid and distance give exactly the values of the
+    formulas they replace (levels of a (1, d) batch, the finite entries of _anchor_costs, np.intersect1d,
+    distance_matrix)."""
+    planner = jagged.planner
+    pa, pb = np.array(a), np.array(b)
+    row = planner.point_levels(pa)
+    assert _bits(row) == _bits(planner.levels(pa[None])[0]) and not row.flags.writeable
+    assert planner.point_levels(pa) is row  # remembered
+    assert np.array_equal(planner.containing(pa), np.flatnonzero(planner.levels(pa)[0] <= 1.0 + 1e-9))
+    assert planner.nearest_ellipsoid(pa) == int(np.argmin(planner.levels(pa)[0]))
+    costs = planner._anchor_costs(pa[None])[0]
+    idx, w = planner._anchors(pa)
+    assert np.array_equal(idx, np.flatnonzero(np.isfinite(costs))) and _bits(w) == _bits(costs[idx])
+    ib, _ = planner._anchors(pb)
+    common = np.intersect1d(idx, ib)
+    plan_first = planner.plan(pa, pb).ellipsoids if np.isfinite(planner.distance(pa, pb)) else None
+    if common.size:
+        assert plan_first == [int(common[0])]
+    assert _bits(planner.distance(pa, pb)) == _bits(planner.distance_matrix(pa[None], pb[None])[0, 0])
+
+
+def test_point_levels_remembers_a_bounded_number_of_points(jagged: FreeSpace) -> None:
+    from ellipsoid_map.planning import RECENT_POINTS
+
+    planner = Planner(jagged.graph)
+    for k in range(3 * RECENT_POINTS):
+        planner.point_levels(np.array([0.1 * k, 1.0]))
+        assert len(planner._recent) <= RECENT_POINTS
+
+
+def test_distance_outside_without_snapping_raises(jagged: FreeSpace) -> None:
+    strict = Planner(jagged.graph, snap_outside=False)
+    inside = jagged.graph.ellipsoids[0].center
+    with pytest.raises(PlanningError, match="outside every free-space ellipsoid"):
+        strict.distance(inside, np.array([-50.0, -50.0]))
+    with pytest.raises(PlanningError, match="outside every free-space ellipsoid"):
+        strict.plan(np.array([-50.0, -50.0]), inside)
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=st.sets(st.integers(0, 20)), b=st.sets(st.integers(0, 20)))
+def test_shares_is_the_first_of_intersect1d(a: set, b: set) -> None:
+    from ellipsoid_map.planning import _shares
+
+    ia, ib = np.array(sorted(a), dtype=np.int64), np.array(sorted(b), dtype=np.int64)
+    common = np.intersect1d(ia, ib)
+    assert _shares(ia, ib) == (int(common[0]) if common.size else None)
+
+
+def test_distance_where_the_shared_ellipsoid_is_index_0(jagged: FreeSpace) -> None:
+    c = jagged.graph.ellipsoids[0].center
+    a, b = c + 1e-3, c - 1e-3
+    assert jagged.planner.distance(a, b) == jagged.planner.distance_matrix(a[None], b[None])[0, 0]

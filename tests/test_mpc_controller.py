@@ -370,3 +370,16 @@ def test_viewpoint_out_of_reach_routes_to_a_reachable_cone_point(nlp) -> None:
                           stop_on_visit=True)
     assert log.visit_tick is not None, f"cone not reached (fallbacks {ctl.fallbacks_by_cause})"
     assert ctl.fallbacks_total == 0 and max(log.max_level) <= 1.0 + 1e-9
+
+
+def test_cone_offsets_are_remembered_with_the_same_bits(spaces, nlp) -> None:
+    """_cone_offsets from its cache is the fresh formula's array, bit for bit, and read-only."""
+    ctl = TrackerController(CONFIG, spaces["jagged"].planner, nlp)
+    d, a = ctl._cone_polar[:, 0], ctl._cone_polar[:, 1]
+    rng = np.random.default_rng(3)
+    etas = list(rng.uniform(-4.0, 4.0, 20)) + [0.0, -0.0, math.pi]
+    for eta in etas + etas[::-1]:
+        got = ctl._cone_offsets(float(eta))
+        fresh = np.stack([d * np.cos(eta + a), d * np.sin(eta + a)], axis=1)
+        assert got.tobytes() == fresh.tobytes() and not got.flags.writeable
+        assert len(ctl._recent_cones) <= 8

@@ -26,6 +26,7 @@ from .graph import EllipsoidGraph
 
 FloatArray = NDArray[np.float64]
 INSIDE_LEVEL = 1.0 + 1e-9  # a point is in an ellipsoid when its level is at most this
+RECENT_POINTS = 32  # Planner.point_levels remembers at most this many points
 log = logging.getLogger(__name__)
 
 
@@ -46,6 +47,12 @@ class Planner:
         self._centers = np.stack([e.center for e in graph.ellipsoids])
         self._shapes = np.stack([e.shape for e in graph.ellipsoids])
         self._warned = False
+        self._recent: dict[bytes, FloatArray] = {}  # point_levels of the last few points
+
+    @property
+    def centers(self) -> FloatArray:
+        """(n, d) the ellipsoids' centres, stacked (read, do not change)."""
+        return self._centers
 
     # ------------------------------------------------------------------ queries
     def levels(self, points: ArrayLike) -> FloatArray:
@@ -54,12 +61,26 @@ class Planner:
         diff = p[:, None, :] - self._centers[None, :, :]
         return np.einsum("pei,eij,pej->pe", diff, self._shapes, diff)
 
+    def point_levels(self, x: ArrayLike) -> FloatArray:
+        """levels(x)[0], the same values, remembered (read-only) for the last few points: a tracker's tick
+        asks for its position and its goals several times."""
+        p = np.asarray(x, dtype=np.float64)
+        key = p.tobytes()
+        row = self._recent.get(key)
+        if row is None:
+            row = self.levels(p)[0]
+            row.flags.writeable = False
+            if len(self._recent) >= RECENT_POINTS:
+                self._recent.clear()
+            self._recent[key] = row
+        return row
+
     def containing(self, x: ArrayLike) -> NDArray[np.int64]:
         """Indices of the ellipsoids that contain x (possibly empty)."""
-        return np.flatnonzero(self.levels(x)[0] <= INSIDE_LEVEL)
+        return np.flatnonzero(self.point_levels(x) <= INSIDE_LEVEL)
 
     def nearest_ellipsoid(self, x: ArrayLike) -> int:
-        return int(np.argmin(self.levels(x)[0]))
+        return int(np.argmin(self.point_levels(x)))
 
     def _anchor_costs(self, points: FloatArray) -> FloatArray:
         """Augmented edge weights ||x - e_j|| from each point to the ellipsoids it joins (inf elsewhere).
@@ -87,14 +108,30 @@ class Planner:
         return np.where(inside, dist, np.inf)
 
     def _anchors(self, x: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
-        """Ellipsoids x attaches to and the augmented edge weights ||x - e_j||."""
-        costs = self._anchor_costs(x[None])[0]
-        idx = np.flatnonzero(np.isfinite(costs))
-        return idx, costs[idx]
+        """Ellipsoids the point x attaches to and the augmented edge weights ||x - e_j||: `_anchor_costs`
+        of one point, its finite entries (the same values, computed for the anchors only)."""
+        levels = self.point_levels(x)
+        idx = np.flatnonzero(levels <= INSIDE_LEVEL)
+        if not idx.size:
+            if not self.snap_outside:
+                raise PlanningError(f"point {np.round(x, 3).tolist()} lies outside every free-space ellipsoid")
+            idx = np.array([np.argmin(levels)])
+            if not self._warned:
+                log.warning("point %s lies outside every ellipsoid; joined to the nearest (%d)",
+                            np.round(x, 3).tolist(), int(idx[0]))
+                self._warned = True
+        return idx, np.linalg.norm(x - self._centers[idx], axis=1)
 
     def distance(self, x1: ArrayLike, x2: ArrayLike) -> float:
-        """D-hat(x1, x2): length of the augmented-graph shortest path (inf if unreachable)."""
-        return float(self.distance_matrix(np.atleast_2d(x1), np.atleast_2d(x2))[0, 0])
+        """D-hat(x1, x2): length of the augmented-graph shortest path (inf if unreachable); the value
+        distance_matrix gives for the pair."""
+        a = np.asarray(x1, dtype=np.float64).reshape(-1)
+        b = np.asarray(x2, dtype=np.float64).reshape(-1)
+        ia, wa = self._anchors(a)
+        ib, wb = self._anchors(b)
+        if _shares(ia, ib) is not None:
+            return float(np.linalg.norm(a - b, axis=-1))  # as distance_matrix (no axis: a dot, other bits)
+        return float(((wa[:, None] + self.graph.dist[ia][:, ib]) + wb[None, :]).min())
 
     def distance_matrix(self, points_a: ArrayLike, points_b: ArrayLike) -> FloatArray:
         """D-hat between every point of A and every point of B: array (len(A), len(B)).
@@ -113,10 +150,10 @@ class Planner:
         g = np.asarray(goal, dtype=np.float64)
         ia, wa = self._anchors(s)
         ib, wb = self._anchors(g)
-        shared = np.intersect1d(ia, ib)
-        if shared.size:
-            return Plan([int(shared[0])], g[None].copy(), float(np.linalg.norm(g - s)))
-        total = wa[:, None] + self.graph.dist[np.ix_(ia, ib)] + wb[None, :]
+        shared = _shares(ia, ib)
+        if shared is not None:
+            return Plan([shared], g[None].copy(), float(np.linalg.norm(g - s)))
+        total = wa[:, None] + self.graph.dist[ia][:, ib] + wb[None, :]
         r, c = np.unravel_index(int(np.argmin(total)), total.shape)
         if not np.isfinite(total[r, c]):
             raise PlanningError(
@@ -127,6 +164,12 @@ class Planner:
         points = [self.graph.edge_point(u, v) for u, v in zip(seq[:-1], seq[1:])]
         waypoints = np.vstack(points + [g]) if points else g[None].copy()
         return Plan(seq, waypoints, float(total[r, c]))
+
+
+def _shares(ia: NDArray[np.int64], ib: NDArray[np.int64]) -> int | None:
+    """The smallest index in both ascending index arrays (np.intersect1d(ia, ib)[0]), None if none."""
+    inb = set(ib.tolist())
+    return next((i for i in ia.tolist() if i in inb), None)
 
 
 def _padded_anchors(costs: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:

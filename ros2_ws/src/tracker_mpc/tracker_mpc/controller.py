@@ -166,6 +166,7 @@ class TrackerController:
         self._unreachable = False  # the target was unreachable last tick (log once per episode)
         self._cone_polar = self._cone_candidates(config.mpc.view_distance_m, config.visit_radius_m,
                                                  config.visit_half_angle_rad)
+        self._recent_cones: dict[float, FloatArray] = {}  # _cone_offsets by viewing direction
         self._component = np.empty(planner.graph.size, dtype=int)  # free-space component of each ellipsoid
         for c, members in enumerate(planner.graph.components()):
             self._component[members] = c
@@ -377,17 +378,26 @@ class TrackerController:
         mine = self._component == self._component[here]
         lmax = self.config.mpc.level_max
         offsets = self._cone_offsets(target.eta_rad)
-        if (self.planner.levels(pos + offsets[:1]).T[mine, 0] <= lmax).any():  # the usual case: one point to test
-            return pos + offsets[0]
+        desired = pos + offsets[0]
+        if (self.planner.point_levels(desired)[mine] <= lmax).any():  # the usual case: one point to test
+            return desired
         cands = pos + offsets[1:]
         levels = self.planner.levels(cands).T[mine]
         hits: NDArray[np.intp] | list[int] = np.flatnonzero(levels.min(axis=0) <= lmax) if levels.size else []
         return cands[hits[0]] if len(hits) else pos
 
     def _cone_offsets(self, eta_rad: float) -> FloatArray:
-        """Candidate viewing positions relative to the target, the desired viewpoint (r, eta) first."""
-        d, a = self._cone_polar[:, 0], self._cone_polar[:, 1]
-        return np.stack([d * np.cos(eta_rad + a), d * np.sin(eta_rad + a)], axis=1)
+        """Candidate viewing positions relative to the target, the desired viewpoint (r, eta) first
+        (read-only, remembered for the last few directions: a tick asks for each target's more than once)."""
+        offsets = self._recent_cones.get(eta_rad)
+        if offsets is None:
+            d, a = self._cone_polar[:, 0], self._cone_polar[:, 1]
+            offsets = np.stack([d * np.cos(eta_rad + a), d * np.sin(eta_rad + a)], axis=1)
+            offsets.flags.writeable = False
+            if len(self._recent_cones) >= 8:
+                self._recent_cones.clear()
+            self._recent_cones[eta_rad] = offsets
+        return offsets
 
     @staticmethod
     def _cone_candidates(r: float, r_max: float, half: float) -> FloatArray:

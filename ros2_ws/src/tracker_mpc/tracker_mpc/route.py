@@ -46,7 +46,7 @@ def route_from(planner: Planner, start: ArrayLike, first: int, goal: ArrayLike) 
         anchors = np.array([planner.nearest_ellipsoid(g)])
     if first in anchors:
         return Route([first], g[None].copy(), float(np.linalg.norm(g - s)))
-    centers = np.stack([graph.ellipsoids[j].center for j in anchors])
+    centers = planner.centers[anchors]
     head = float(np.linalg.norm(s - graph.ellipsoids[first].center))
     totals = head + graph.dist[first, anchors] + np.linalg.norm(centers - g, axis=1)
     best = int(np.argmin(totals))
@@ -73,11 +73,12 @@ def choose_route(
     ells = planner.graph.ellipsoids
     prev1, prev2 = previous_pair
     first: int | None = None
-    if ells[prev2].level(s)[0] <= level_max:
+    level2 = ells[prev2].level(s)[0]
+    if level2 <= level_max:
         first = prev2
     elif ells[prev1].level(s)[0] <= 1.0:
         first = prev1
-    elif ells[prev2].level(s)[0] <= 1.0:
+    elif level2 <= 1.0:
         first = prev2
     if first is None or fresh.ellipsoids[0] == first:
         return fresh, None
