@@ -167,6 +167,11 @@ class TrackerController:
         self._cone_polar = self._cone_candidates(config.mpc.view_distance_m, config.visit_radius_m,
                                                  config.visit_half_angle_rad)
         self._recent_cones: dict[float, FloatArray] = {}  # _cone_offsets by viewing direction
+        # h_e and h_t take at most N + 1 values each: these stay small
+        self._recent_activity: dict[tuple[int, bool], tuple[NDArray[np.bool_], NDArray[np.bool_]]] = {}
+        self._recent_slots: dict[int, NDArray[np.intp]] = {}
+        self._knots = np.arange(self.n)
+        self._braking_path: tuple[bytes, FloatArray] | None = None  # (state, positions) for _iteration_cap
         self._component = np.empty(planner.graph.size, dtype=int)  # free-space component of each ellipsoid
         for c, members in enumerate(planner.graph.components()):
             self._component[members] = c
@@ -329,7 +334,10 @@ class TrackerController:
         m1 = self.planner.graph.ellipsoids[setup.ellipsoids[0]]
         if float(m1.level(guess.states[1:, :2]).max()) <= 1.0:
             return None
-        if float(m1.level(self._brake_rollout(x, helpers=False).states[1:, :2]).max()) <= 1.0:
+        key = x.tobytes()
+        if self._braking_path is None or self._braking_path[0] != key:  # retries and re-solves ask again
+            self._braking_path = (key, self._brake_rollout(x, helpers=False).states[1:, :2])
+        if float(m1.level(self._braking_path[1]).max()) <= 1.0:
             return None
         return cap
 
@@ -546,14 +554,14 @@ class TrackerController:
             h_t = 1
         else:
             h_t = waypoint_switch_index(knots, setup.waypoints[0], self.config.waypoint_radius_m)
-        knot_active, inner_active = ellipsoid_activity(h_e, self.n, same)
+        knot_active, inner_active = self._activity(h_e, same)
         start_levels = np.array([m1.level(x[:2])[0], m2.level(x[:2])[0]])
         # The recovery funnel may loosen ellipsoid 2 only while the tracker is inside it (else it could admit
         # points outside both); ellipsoid 1 is the tracker's own (or, outside all, the nearest) one.
         if start_levels[1] > 1.0:
             start_levels[1] = lmax
-        slot = np.where(cost_selector(h_t, self.n) > 0.5, 0, 1)  # cost l^1 before h_t, l^2 from it on
-        knot = np.arange(self.n)
+        slot = self._slots(h_t)
+        knot = self._knots
         prm = NlpParameters(
             x_init=x,
             ellipsoid_centers=np.stack([m1.center, m2.center]),
@@ -569,6 +577,26 @@ class TrackerController:
             brake=setup.brake,
         )
         return prm, h_t, h_e, kept
+
+    def _activity(self, h_e: int, same: bool) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """switching.ellipsoid_activity(h_e, N, same), remembered (read-only: NlpParameters only read it)."""
+        key = (h_e, same)
+        masks = self._recent_activity.get(key)
+        if masks is None:
+            masks = ellipsoid_activity(h_e, self.n, same)
+            for m in masks:
+                m.flags.writeable = False
+            self._recent_activity[key] = masks
+        return masks
+
+    def _slots(self, h_t: int) -> NDArray[np.intp]:
+        """The cost slot of each knot (0 = l^1 before h_t, 1 = l^2 from it on), remembered (read-only)."""
+        slot = self._recent_slots.get(h_t)
+        if slot is None:
+            slot = np.where(cost_selector(h_t, self.n) > 0.5, 0, 1)
+            slot.flags.writeable = False
+            self._recent_slots[h_t] = slot
+        return slot
 
     # ------------------------------------------------------------------ guesses and plans
     def _aligned(self, traj: Trajectory, x: FloatArray) -> Trajectory:

@@ -337,8 +337,8 @@ class MpcNlp:
             self._spare = self._new_instance()
 
     # ------------------------------------------------------------------ per solve
-    def pack(self, prm: NlpParameters) -> FloatArray:
-        """The parameter vector p of one solve."""
+    def pack(self, prm: NlpParameters, rows: NDArray[np.intp] | None = None) -> FloatArray:
+        """The parameter vector p of one solve (``rows``: row_ellipsoids(prm) if the caller has it)."""
         p = np.zeros(self.n_param)
 
         def put(name: str, values: object) -> None:
@@ -356,11 +356,11 @@ class MpcNlp:
         put("etas", prm.knot_etas)
         put("w_vp", prm.knot_viewpoint_weight)
         if self.fixed_rows:
-            ell = self.row_ellipsoids(prm)
+            ell = self.row_ellipsoids(prm) if rows is None else rows
             put("row_factors", np.stack([ell == 0, ell == 1], axis=1))
         return p
 
-    def ubg(self, prm: NlpParameters) -> FloatArray:
+    def ubg(self, prm: NlpParameters, rows: NDArray[np.intp] | None = None) -> FloatArray:
         """Upper bounds: equality rows 0; ellipsoid rows the paper's d_k^i (a level bound where active, +inf off).
 
         The level bound is ``level_max``, except that an ellipsoid whose
@@ -370,7 +370,7 @@ class MpcNlp:
         knots, so the problem stays feasible.
         """
         ub = np.zeros(self.n_g)
-        i = self.row_ellipsoids(prm)
+        i = self.row_ellipsoids(prm) if rows is None else rows
         on = i >= 0
         lmax, smooth = self._ell_lmax, self._ell_smooth
         level0 = np.asarray(prm.start_levels, dtype=np.float64)[np.maximum(i, 0)]
@@ -410,8 +410,9 @@ class MpcNlp:
     def solve(self, prm: NlpParameters, guess: FloatArray, max_iter: int | None = None) -> NlpSolution:
         """One solve from the primal ``guess`` (flattened, see `flatten`).  ``max_iter``: a lower iteration cap
         for this solve than the configured one (the compiled solver only; casadi's nlpsol keeps its options)."""
-        p = self.pack(prm)
-        ubg = self.ubg(prm)
+        rows = self.row_ellipsoids(prm)
+        p = self.pack(prm, rows)
+        ubg = self.ubg(prm, rows)
         if self._direct is not None:
             self._direct.set_max_iter(self.config.max_iter if max_iter is None else min(max_iter, self.config.max_iter))
             return self._solve_direct(p, ubg, guess)
