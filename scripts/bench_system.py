@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Whole-system speed: 4 trackers, 15 targets, lockstep, simulated seconds per wall second.
 
-  python scripts/bench_system.py [--duration 625] [--seed 1] [--map jagged] [--out DIR]
+  python scripts/bench_system.py [--duration 625] [--seed 1] [--map jagged] [--out DIR] \\
+      [--trackers-per-process K] [--separate-world-coordinator]
 
 Runs the launcher (no scoring) and samples the CPU time of every thread of every node from
 /proc while the world runs.  Split of the run's time:
@@ -63,7 +64,7 @@ class Sampler(threading.Thread):
 
     def run(self) -> None:
         while not self.stop_flag.is_set():
-            world = self.mission.children.get("world")
+            world = self.mission.world
             if world is not None and not self.world_start:
                 self.world_start = time.monotonic()
                 # CPU spent before the world started (start-up, solver build) is not run time: also
@@ -117,12 +118,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trackers-per-process", type=int, default=None, metavar="K",
                         help="tracker nodes per process (default: the launcher's choice, one process per core: "
                              "2 for 4 trackers on 2 cores)")
+    parser.add_argument("--separate-world-coordinator", action="store_true",
+                        help="map, coordinator and world each in its own process (default: one shared process)")
     args = parser.parse_args(argv)
     out = args.out / f"run_{int(time.time())}"
     settings = RunSettings(map_file=args.map, method="dynamic-ellipsoid", num_trackers=4, num_targets=15,
                            duration_s=args.duration, seed=args.seed)
     mission = Mission(MissionConfig(settings=settings, out_dir=out, score=False,
-                                    trackers_per_process=args.trackers_per_process), io.StringIO())
+                                    trackers_per_process=args.trackers_per_process,
+                                    separate_world_coordinator=args.separate_world_coordinator), io.StringIO())
     sampler = Sampler(mission)
     sampler.start()
     result = mission.run()
@@ -152,15 +156,18 @@ def main(argv: list[str] | None = None) -> int:
     mw_all = sum(r[3] for r in rows)
     waiting = cores * wall - total_cpu
     print(f"# system benchmark: {args.map}, 4 trackers, 15 targets, lockstep, seed {args.seed}, "
-          f"trackers per process {args.trackers_per_process or 'auto'}")
+          f"trackers per process {args.trackers_per_process or 'auto'}, map/coordinator/world "
+          f"{'separate' if args.separate_world_coordinator else 'in one process'}")
     k = f" --trackers-per-process {args.trackers_per_process}" if args.trackers_per_process else ""
+    k += " --separate-world-coordinator" if args.separate_world_coordinator else ""
     print(f"command: python scripts/bench_system.py --duration {args.duration:g} --seed {args.seed} --map {args.map}{k}")
     print(f"simulated {sim:.1f} s ({ticks} ticks) in {wall:.1f} s wall -> {rtf:.2f}x real time "
           f"(bar {BAR_RTF:g}x: {'PASS' if rtf >= BAR_RTF else 'FAIL'}); {1e3 * wall / ticks:.1f} ms wall per tick")
-    print(f"{'node':<12}{'MPC solve s':>12}{'Python s':>10}{'middleware s':>14}   (CPU seconds during the run)")
+    w = max(12, *(len(r[0]) + 1 for r in rows))
+    print(f"{'process':<{w}}{'MPC solve s':>12}{'Python s':>10}{'middleware s':>14}   (CPU seconds during the run)")
     for name, mpc, py, mw in rows:
-        print(f"{name:<12}{mpc:>12.1f}{py:>10.1f}{mw:>14.1f}")
-    print(f"{'all':<12}{mpc_all:>12.1f}{py_all:>10.1f}{mw_all:>14.1f}")
+        print(f"{name:<{w}}{mpc:>12.1f}{py:>10.1f}{mw:>14.1f}")
+    print(f"{'all':<{w}}{mpc_all:>12.1f}{py_all:>10.1f}{mw_all:>14.1f}")
     budget = cores * wall
     print(f"share of {cores} cores x {wall:.1f} s = {budget:.1f} core-s: MPC {100 * mpc_all / budget:.0f}%, "
           f"Python {100 * py_all / budget:.0f}%, middleware {100 * mw_all / budget:.0f}%, "

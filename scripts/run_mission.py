@@ -2,7 +2,8 @@
 """Run the whole system (map, world, coordinator, trackers, recorder), record it, score it.
 
   python scripts/run_mission.py --map jagged --method dynamic-ellipsoid --trackers 4 --targets 15 \\
-      --duration 625 --seed 1 --out runs/demo [--realtime] [--params FILE] [--trackers-per-process K]
+      --duration 625 --seed 1 --out runs/demo [--realtime] [--params FILE] [--trackers-per-process K] \\
+      [--separate-world-coordinator]
 
 OUT gets params.yaml, logs/<node>.log, bag/ (rosbag2 MCAP), score/ (score.json, score.txt, figures,
 animation.gif).  Ctrl-C stops every node and leaves a closed bag.
@@ -53,6 +54,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="K tracker nodes per process on one executor (default: one process per "
                              f"core, at most {AUTO_TRACKERS_PER_PROCESS} trackers each; K = 1 gives every "
                              "tracker its own process); bags are the same for any K")
+    parser.add_argument("--separate-world-coordinator", action="store_true",
+                        help="the map node, the coordinator and the world each in its own process (default: "
+                             "the three in one process, one executor); bags are the same either way")
     return parser.parse_args(argv)
 
 
@@ -65,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = MissionConfig(settings=settings, out_dir=a.out, params_file=a.params, domain_id=a.domain_id,
                         score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite,
                         tolerate_lost=a.tolerate_lost, allow_unknown_params=a.allow_unknown_params,
-                        trackers_per_process=a.trackers_per_process)
+                        trackers_per_process=a.trackers_per_process,
+                        separate_world_coordinator=a.separate_world_coordinator)
     result = run_mission(cfg)
     try:
         _print_summary(result)

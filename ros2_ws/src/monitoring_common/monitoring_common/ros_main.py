@@ -7,19 +7,23 @@ started by the launcher also watches it and stops when it is gone (monitoring_co
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from ellipsoid_map.errors import EllipsoidGraphsError
+from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 
 from .lean_executor import make_executor
-from .supervision import forward_hangup_as_interrupt, watch_supervisor
+from .supervision import START_LATER_SIGNAL, forward_hangup_as_interrupt, watch_supervisor
+
+MakeNodes = Callable[[Context], list[Node]]
 
 
 def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
@@ -27,9 +31,14 @@ def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = 
     return run_nodes(lambda context: [make_node(context)], args)
 
 
-def run_nodes(make_nodes: Callable[[Context], list[Node]], args: Sequence[str] | None = None) -> int:
+def run_nodes(make_nodes: MakeNodes, args: Sequence[str] | None = None, later: MakeNodes | None = None) -> int:
     """`run_node` for several nodes in one process: one Context, one executor spinning them all
-    (a component container; `tracker_mpc.host`)."""
+    (a component container; `tracker_mpc.host`, `monitoring_bringup.node_host`).  `later` makes more
+    nodes once the process gets START_LATER_SIGNAL from its launcher (the world of a shared process,
+    started only when every other node of the run is ready)."""
+    if later is not None:
+        # Before any thread exists, so that every thread inherits the mask and only _wait_for_start takes it.
+        signal.pthread_sigmask(signal.SIG_BLOCK, {START_LATER_SIGNAL})
     forward_hangup_as_interrupt()
     watch_supervisor()
     context = Context()
@@ -47,6 +56,8 @@ def run_nodes(make_nodes: Callable[[Context], list[Node]], args: Sequence[str] |
         nodes = make_nodes(context)
         for node in nodes:
             executor.add_node(node)
+        if later is not None:
+            _start_later(context, executor, nodes, later)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -59,3 +70,31 @@ def run_nodes(make_nodes: Callable[[Context], list[Node]], args: Sequence[str] |
         if context.ok():
             rclpy.shutdown(context=context)
     return code
+
+
+def _start_later(context: Context, executor: Executor, nodes: list[Node], later: MakeNodes) -> None:
+    """Make `later`'s nodes in the executor's thread once START_LATER_SIGNAL arrives (a thread waits for
+    it and triggers a guard condition of the first node; the nodes join `nodes`, destroyed at the end)."""
+    if not nodes:
+        raise ConfigError("run_nodes: nodes started later need at least one node started at once")
+
+    started = threading.Event()
+
+    def start() -> None:
+        if started.is_set():
+            return
+        started.set()
+        for node in later(context):
+            nodes.append(node)
+            executor.add_node(node)
+
+    guard = nodes[0].create_guard_condition(start)
+
+    def wait_for_start() -> None:
+        signal.sigwait({START_LATER_SIGNAL})
+        try:
+            guard.trigger()
+        except Exception:  # noqa: BLE001 (the process is shutting down: nothing to start)
+            pass
+
+    threading.Thread(target=wait_for_start, name="start-later", daemon=True).start()

@@ -1,12 +1,14 @@
-"""Run a whole mission: every node its own process (trackers K to a process with
-`trackers_per_process`: a `tracker_mpc.host` each), recorded, stopped cleanly, scored.
+"""Run a whole mission: the map node, the coordinator and the world share one process
+(`monitoring_bringup.node_host`; each its own process with `separate_world_coordinator`), trackers K to
+a process (`trackers_per_process`: a `tracker_mpc.host` each), the recorder alone; recorded, stopped
+cleanly, scored.
 
 Order: recorder (ready = subscribed to every contract topic), then map, coordinator
-and trackers together (ready = map received and solver built), then the world, which
-starts the lockstep.  One ROS domain per run (claimed machine-wide with a lock file),
+and trackers together (ready = map received and solver built), then the world (its own
+process, or made in the shared one on START_LATER_SIGNAL), which starts the lockstep.  One ROS domain per run (claimed machine-wide with a lock file),
 LOCALHOST discovery, one log file per node in OUT/logs.  A tracker that crashes is
 reported and the run goes on; if the map, coordinator, world or recorder dies the run
-stops.  At the end (world finished), on Ctrl-C/SIGTERM/SIGHUP, or after a crash every child
+stops (a crash of the shared process is all three, reported as such).  At the end (world finished), on Ctrl-C/SIGTERM/SIGHUP, or after a crash every child
 gets SIGINT, then SIGTERM, then SIGKILL (whole process groups), the recorder last, so
 the bag is closed; a recorder that died is recovered from its flushed chunks.  Should the
 launcher itself be killed, its children get SIGTERM from the kernel (processes.py) and the
@@ -35,7 +37,7 @@ from tracker_mpc.host import tracker_args
 
 from ..record.map_gate import MAP_TOPICS, gated_name
 from ..record.recording import read_status
-from .processes import Child, ChildSpec, StopTimeouts, start_child, stop_children
+from .processes import Child, ChildSpec, StopTimeouts, start_child, start_later, stop_children
 from .run_params import (
     RunSettings,
     base_params,
@@ -54,7 +56,9 @@ STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # handled like Ctrl-C (SIGINT)
 MAP_GATE_PREFIX = "/recorder_gate"
 RUN_DIRS = ("bag", "logs", "score")  # what a run writes into its directory (--overwrite removes these only)
 RUN_FILES = ("params.yaml", "recorder_status.json", "recorder_status.json.tmp")
-NODE_LOG = re.compile(r"(recorder|map|coordinator|world|tracker_\d+|trackers_\d+-\d+)\.log")  # logs/ files a run writes
+SHARED_PROCESS = "map_coordinator_world"  # the process (and log) of the map, coordinator and world nodes
+NODE_LOG = re.compile(rf"(recorder|map|coordinator|world|{SHARED_PROCESS}|tracker_\d+|trackers_\d+-\d+)\.log")  # logs/ files a run writes
+WORLD = "world"  # the world node's name (target_sim.node.NODE_NAME): the run is over when it finishes
 
 
 @dataclass
@@ -73,6 +77,7 @@ class MissionConfig:
     stop_timeouts: StopTimeouts = field(default_factory=StopTimeouts)
     tolerate_lost: bool = False  # a tracker lost (crashed or hung) does not make the exit code non-zero
     trackers_per_process: int | None = None  # K tracker nodes per process (None: run_params.trackers_per_process)
+    separate_world_coordinator: bool = False  # map, coordinator and world each in its own process (not node_host)
     # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
     spec_factory: Callable[..., list[ChildSpec]] | None = None
 
@@ -131,7 +136,8 @@ class DomainLock:
 
 
 def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path: Path) -> list[ChildSpec]:
-    """Recorder, map, coordinator, trackers, world (start order)."""
+    """Recorder, map, coordinator, trackers, world (start order; the world last, or made later in the
+    shared process of map, coordinator and world, which comes first after the recorder)."""
     py, ros = cfg.python, ["--ros-args", "--params-file", str(params_path)]
     trackers = [f"/tracker_{i}/tracker_mpc" for i in range(cfg.settings.num_trackers)]
     expected = ["/recorder", "/map_node", "/coordinator", "/world", *trackers]
@@ -140,9 +146,18 @@ def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path
                                "-p", f"bag_path:={bag_dir}", "-p", f"status_file:={status_path}",
                                "-p", "use_sim_time:=false", "-p", f"map_gate_prefix:={MAP_GATE_PREFIX}",
                                "-p", "expected_nodes:=[" + ",".join(f"'{n}'" for n in expected) + "]"]),
-        ChildSpec("map", [py, "-m", "map_publisher.node", *ros]),
-        ChildSpec("coordinator", [py, "-m", "coordinator.node", *ros]),
     ]
+    # The world reads the map from the recorder's gate: it starts ticking only once the recorder
+    # has matched every publisher, so nothing of tick 0 is lost to discovery (see map_gate).  The
+    # remaps name the world node (ROS's `node:from:=to`): in a shared process no other node takes them.
+    remaps = [arg for t in MAP_TOPICS for arg in ("-r", f"{WORLD}:{t}:={gated_name(MAP_GATE_PREFIX, t)}")]
+    if cfg.separate_world_coordinator:
+        specs += [ChildSpec("map", [py, "-m", "map_publisher.node", *ros]),
+                  ChildSpec("coordinator", [py, "-m", "coordinator.node", *ros])]
+    else:
+        specs.append(ChildSpec(SHARED_PROCESS, [py, "-m", "monitoring_bringup.node_host", "--nodes",
+                                                "map_node,coordinator", "--later", WORLD, *ros, *remaps],
+                               members=("map_node", "coordinator"), later=(WORLD,)))
     per_process = trackers_per_process(cfg.settings.num_trackers, cfg.trackers_per_process)
     for group in tracker_groups(cfg.settings.num_trackers, per_process):
         if per_process == 1:
@@ -154,10 +169,8 @@ def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path
             specs.append(ChildSpec(host_name(group), [py, "-m", "tracker_mpc.host", "--trackers",
                                                       ",".join(map(str, group)), *ros],
                                    essential=False, members=tuple(f"tracker_{i}" for i in group)))
-    # The world reads the map from the recorder's gate: it starts ticking only once the recorder
-    # has matched every publisher, so nothing of tick 0 is lost to discovery (see map_gate).
-    remaps = [arg for t in MAP_TOPICS for arg in ("-r", f"{t}:={gated_name(MAP_GATE_PREFIX, t)}")]
-    specs.append(ChildSpec("world", [py, "-m", "target_sim.node", *ros, *remaps]))
+    if cfg.separate_world_coordinator:
+        specs.append(ChildSpec(WORLD, [py, "-m", "target_sim.node", *ros, *remaps]))
     return specs
 
 
@@ -224,6 +237,7 @@ class Mission:
         self.crashed: list[str] = []  # nodes whose process crashed (every tracker of a crashed host)
         self._reported: set[str] = set()
         self._process_of: dict[str, str] = {}  # node name -> the name of the child process running it
+        self.world: Child | None = None  # the process running the world, once the world was started
 
     # -- reporting ---------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -235,7 +249,7 @@ class Mission:
         self._reported.add(child.name)
         self.crashed.extend(child.spec.nodes)
         tail = "\n".join("    " + line for line in child.log_tail().splitlines())
-        hosted = f" (hosting {', '.join(child.spec.members)})" if child.spec.members else ""
+        hosted = f" (hosting {', '.join(child.spec.nodes)})" if child.spec.members else ""
         self.say(f"{child.name}{hosted} crashed (exit code {child.poll()}); last lines of {child.log_path}:\n{tail}")
 
     # -- set-up ------------------------------------------------------------------------------
@@ -295,7 +309,7 @@ class Mission:
         for name in names:
             child = self.children[name]
             if child.poll() is not None and name not in self._reported:
-                if name == "world" and child.poll() == 0:
+                if WORLD in child.spec.nodes and child.poll() == 0:
                     continue
                 self._report_crash(child)
                 if child.spec.essential:
@@ -312,7 +326,7 @@ class Mission:
                 return reason
             pending = [n for n in pending if self.children[n].running and not self.children[n].is_ready()]
             done = sum(self.children[n].ready_count() for n in names)
-            total = sum(len(self.children[n].spec.nodes) for n in names)
+            total = sum(len(self.children[n].spec.ready_nodes) for n in names)
             if total > 1 and done != shown and (not pending or time.monotonic() - shown_at >= READY_EVERY_S):
                 self.say(f"ready {done}/{total}")
                 shown, shown_at = done, time.monotonic()
@@ -353,7 +367,7 @@ class Mission:
         specs = {s.name: s for s in factory(self.cfg, params_path, self.bag_dir, self.status_path)}
         self._process_of = {node: spec.name for spec in specs.values() for node in spec.nodes}
         s = self.cfg.settings
-        hosts = [spec for spec in specs.values() if spec.members]
+        hosts = [spec for spec in specs.values() if spec.members and spec.name != SHARED_PROCESS]
         per = f" ({len(hosts)} processes of up to {max(len(h.members) for h in hosts)})" if hosts else ""
         self.say(f"{s.method} on {s.map_file}: {s.num_trackers} trackers{per}, {s.num_targets} targets, "
                  f"{s.duration_s:g} s, seed {s.seed}, ROS domain {lock.domain_id}; logs in {self.log_dir}")
@@ -367,15 +381,20 @@ class Mission:
             try:
                 self.children["recorder"] = start_child(specs["recorder"], self.log_dir, env, [lock.fileno()])
                 reason = self._wait_ready(["recorder"], self.cfg.recorder_ready_timeout_s)
-                middle = [n for n in specs if n not in ("recorder", "world")]
+                world_process = self._process_of[WORLD]
+                middle = [n for n in specs if n not in ("recorder", WORLD)]
                 if not reason:
                     for name in middle:
                         self.children[name] = start_child(specs[name], self.log_dir, env, [lock.fileno()])
                     self.say(f"waiting for {', '.join(middle)} to be ready")
                     reason = self._wait_ready(middle, self.cfg.ready_timeout_s)
                 if not reason:
-                    self.children["world"] = start_child(specs["world"], self.log_dir, env, [lock.fileno()])
-                    self.say("all nodes ready; world started")
+                    if world_process == WORLD:
+                        self.children[WORLD] = start_child(specs[WORLD], self.log_dir, env, [lock.fileno()])
+                    else:
+                        start_later(self.children[world_process])
+                    self.world = self.children[world_process]
+                    self.say("all nodes ready; world started" + ("" if world_process == WORLD else f" in {world_process}"))
                     reason, completed = self._supervise(progress)
             except KeyboardInterrupt:
                 interrupted = True
@@ -401,7 +420,8 @@ class Mission:
         return result
 
     def _supervise(self, progress: Progress) -> tuple[str, bool]:
-        world = self.children["world"]
+        world = self.world
+        assert world is not None
         started = time.monotonic()
         while True:
             reason = self._check(list(self.children))

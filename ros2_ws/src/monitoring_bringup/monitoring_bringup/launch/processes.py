@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from monitoring_common.supervision import SUPERVISOR_PID_ENV
+from monitoring_common.supervision import START_LATER_SIGNAL, SUPERVISOR_PID_ENV
 
 READY = re.compile(r"\bready\b")
 MEMBER_READY = re.compile(r"\b(\w+) ready\b")  # a hosted node's ready line names it (`tracker_3 ready: ...`)
@@ -34,17 +34,24 @@ _LIBC = ctypes.CDLL(None, use_errno=True)  # loaded before any fork: the child o
 @dataclass(frozen=True)
 class ChildSpec:
     """How to start one node. `essential`: the run cannot go on without it. `members`: the nodes
-    a process hosting several holds (tracker names): it is ready once each logged `<member> ready`."""
+    a process hosting several holds (tracker names): it is ready once each logged `<member> ready`.
+    `later`: nodes it makes only once told to (`start_later`: the world of monitoring_bringup.node_host)."""
 
     name: str
     argv: list[str]
     essential: bool = True
     env: Mapping[str, str] | None = None
     members: tuple[str, ...] = ()
+    later: tuple[str, ...] = ()
 
     @property
     def nodes(self) -> tuple[str, ...]:
-        """The names of the nodes this process runs (itself, or its members)."""
+        """The names of the nodes this process runs (itself, or its members and later nodes)."""
+        return (*self.members, *self.later) or (self.name,)
+
+    @property
+    def ready_nodes(self) -> tuple[str, ...]:
+        """The nodes whose ready lines make this process ready (not its later nodes)."""
         return self.members or (self.name,)
 
 
@@ -85,12 +92,12 @@ class Child:
     def is_ready(self) -> bool:
         """True once the log has a line with the word `ready`, or for a host a `<member> ready` line of
         every member (scans only what is new)."""
-        return self.ready_count() == len(self.spec.nodes)
+        return self.ready_count() == len(self.spec.ready_nodes)
 
     def ready_count(self) -> int:
         """How many of this process's nodes are ready."""
         if self._ready:
-            return len(self.spec.nodes)
+            return len(self.spec.ready_nodes)
         try:
             with open(self.log_path, "rb") as f:
                 f.seek(self._scanned)
@@ -145,6 +152,15 @@ def start_child(
             preexec_fn=lambda: _die_with_parent(parent),  # noqa: PLW1509 (only prctl; libc loaded before the fork)
         )
     return Child(spec, proc, log_path, time.monotonic())
+
+
+def start_later(child: Child) -> None:
+    """Tell a process to make its `later` nodes (START_LATER_SIGNAL to the process alone; a process
+    already gone is reported by its exit code, not here)."""
+    try:
+        os.kill(child.pid, START_LATER_SIGNAL)
+    except ProcessLookupError:
+        pass
 
 
 def _signal_group(child: Child, signum: int) -> None:
