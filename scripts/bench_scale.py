@@ -85,7 +85,7 @@ class MemorySampler(threading.Thread):
                     for pid in group_pids(child.pid):
                         kb = peak_rss_kb(pid)
                         self.peak_kb[(name, pid)] = max(kb, self.peak_kb.get((name, pid), 0))
-            world = self.mission.children.get("world")
+            world = self.mission.world
             running = world is not None and world.poll() is None
             if world is not None and not self.world_start:
                 self.world_start = time.monotonic()
@@ -134,8 +134,10 @@ def run_one(n: int, per_process: int | None, args: argparse.Namespace) -> Row:
     out = args.out / f"n{n}"
     settings = RunSettings(map_file=str(args.map), method="dynamic-ellipsoid", num_trackers=n, num_targets=2 * n,
                            duration_s=args.duration, seed=args.seed)
+    # Each node its own process: the coordinator's CPU, RSS and tick-time columns are per process/log.
     mission = Mission(MissionConfig(settings=settings, out_dir=out, score=False, overwrite=True,
-                                    trackers_per_process=per_process), io.StringIO())
+                                    trackers_per_process=per_process, separate_world_coordinator=True),
+                      io.StringIO())
     sampler = MemorySampler(mission)
     sampler.start()
     result = mission.run()

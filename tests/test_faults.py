@@ -131,6 +131,15 @@ def _recorded_sim_time(out: Path) -> float:
         return -1.0
 
 
+def world_log(out: Path) -> str:
+    """The world node's log lines: its own log, or its lines in the shared process's (the default layout)."""
+    own = out / "logs" / "world.log"
+    if own.exists():
+        return own.read_text()
+    shared = (out / "logs" / "map_coordinator_world.log").read_text()
+    return "".join(line for line in shared.splitlines(keepends=True) if "[world]: " in line)
+
+
 def assert_no_process_left(marker: Path) -> None:
     wait_for(lambda: not processes_of(marker), GONE_S, "every process of the run to end",
              lambda: "\n".join(a for _, a in processes_of(marker)))
@@ -357,9 +366,9 @@ def test_one_failed_tracker_never_disturbs_the_others(ros_env: dict[str, str], c
     state = "crashed (exit code -9)" if how == "SIGKILL" else "still running: hung"
     line = next(ln for ln in text.splitlines() if ln.startswith("lost:"))
     assert "tracker_1 lost at tick" in line and state in line and "did not rejoin" in line, text
-    world_log = (out / "logs" / "world.log").read_text()
-    assert "tracker_1 lost after 3 missed ticks" in world_log
-    assert not re.search(r"tracker_[02] (missed|lost)", world_log), world_log
+    world = world_log(out)
+    assert "tracker_1 lost after 3 missed ticks" in world
+    assert not re.search(r"tracker_[02] (missed|lost)", world), world
 
     live = _live_sets(out)
     ticks = sorted(live)
@@ -403,7 +412,7 @@ def test_a_killed_tracker_host_loses_each_of_its_trackers(ros_env: dict[str, str
     assert all(2 not in live[k] and 3 not in live[k] for k in ticks if k > lost_at)
     for i in (0, 1):
         assert set(range(ticks[0], ticks[-1])) <= set(_cmd_ticks(out, i)), i
-    assert not re.search(r"tracker_[01] (missed|lost)", (out / "logs" / "world.log").read_text())
+    assert not re.search(r"tracker_[01] (missed|lost)", world_log(out))
     assert_no_process_left(out)
 
 
@@ -412,21 +421,26 @@ def test_a_killed_tracker_host_loses_each_of_its_trackers(ros_env: dict[str, str
 
 @pytest.mark.slow
 @pytest.mark.ros
-@pytest.mark.parametrize("node", ["coordinator", "world", "recorder"])
+@pytest.mark.parametrize("node", ["coordinator", "world", "map_coordinator_world", "recorder"])
 def test_an_essential_node_killed_stops_the_run(ros_env: dict[str, str], cleanup: Path, node: str) -> None:
-    """Coordinator, world or recorder SIGKILLed: the run stops with exit 1 naming it, what was recorded is
-    kept (the recorder's bag recovered from its flushed chunks), no process is left, the domain is free."""
+    """Coordinator or world (each its own process: --separate-world-coordinator), the shared process of
+    map, coordinator and world (the default), or the recorder SIGKILLed: the run stops with exit 1 naming
+    it (the shared one with its three nodes), what was recorded is kept (the recorder's bag recovered from
+    its flushed chunks), no process is left, the domain is free."""
     out = cleanup / "run"
-    run = Launcher(out, ros_env)
+    separate = node in ("coordinator", "world")
+    run = Launcher(out, ros_env, *(["--separate-world-coordinator"] if separate else []))
     domain = run.domain()
     run.wait_sim(2.0)
     needle = {"coordinator": "coordinator.node", "world": "target_sim.node",
+              "map_coordinator_world": "monitoring_bringup.node_host",
               "recorder": "monitoring_bringup.record.recorder_node"}[node]
     os.kill(pid_of(out, needle), signal.SIGKILL)
     code = run.finish()
     text = run.text()
     assert code == 1, text
-    assert f"{node} crashed (exit code -9)" in text and f"stopping ({node} crashed)" in text, text
+    hosting = " (hosting map_node, coordinator, world)" if node == "map_coordinator_world" else ""
+    assert f"{node}{hosting} crashed (exit code -9)" in text and f"stopping ({node} crashed)" in text, text
     if node == "recorder":
         assert "recorder did not close the bag: recovered" in text
         assert open_bag(out / "bag").message_count > 0

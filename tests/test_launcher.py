@@ -120,7 +120,8 @@ def test_user_params_merge_and_checks(tmp_path: Path) -> None:
 
 
 def test_node_commands(tmp_path: Path) -> None:
-    cfg = MissionConfig(settings=settings(), out_dir=tmp_path)
+    """Each node its own process (--separate-world-coordinator; the shared default: tests/test_node_host.py)."""
+    cfg = MissionConfig(settings=settings(), out_dir=tmp_path, separate_world_coordinator=True)
     specs = node_specs(cfg, tmp_path / "params.yaml", tmp_path / "bag", tmp_path / "s.json")
     assert [s.name for s in specs] == ["recorder", "map", "coordinator", "tracker_0", "tracker_1", "world"]
     assert [s.essential for s in specs] == [True, True, True, False, False, True]
@@ -134,7 +135,8 @@ def test_node_commands(tmp_path: Path) -> None:
 def test_node_commands_with_several_trackers_per_process(tmp_path: Path) -> None:
     """K = 2 of 5 trackers: hosts of consecutive trackers (the last smaller), the same params file and
     node names; K = 1 keeps one tracker_mpc.node process per tracker (test_node_commands)."""
-    cfg = MissionConfig(settings=settings(num_trackers=5), out_dir=tmp_path, trackers_per_process=2)
+    cfg = MissionConfig(settings=settings(num_trackers=5), out_dir=tmp_path, trackers_per_process=2,
+                        separate_world_coordinator=True)
     specs = node_specs(cfg, tmp_path / "params.yaml", tmp_path / "bag", tmp_path / "s.json")
     assert [s.name for s in specs] == ["recorder", "map", "coordinator", "trackers_0-1", "trackers_2-3",
                                        "trackers_4-4", "world"]
@@ -295,8 +297,84 @@ def _factory(behaviours: dict[str, str]):  # noqa: ANN202
 
 
 def _mission(tmp_path: Path, behaviours: dict[str, str]) -> MissionConfig:
+    """Stand-ins by node process name: each node its own process (the shared process: _shared_mission)."""
     return MissionConfig(settings=settings(), out_dir=tmp_path / "run", score=False,
-                         stop_timeouts=StopTimeouts(sigint_s=3.0, sigterm_s=2.0), spec_factory=_factory(behaviours))
+                         stop_timeouts=StopTimeouts(sigint_s=3.0, sigterm_s=2.0), spec_factory=_factory(behaviours),
+                         separate_world_coordinator=True)
+
+
+# A stand-in for the shared process of map, coordinator and world (node_host): its two members log
+# ready, the world starts on the launcher's START_LATER_SIGNAL, then finishes (exit 0) or crashes.
+SHARED_STANDIN = textwrap.dedent(
+    """
+    import signal, sys, time
+    from monitoring_common.supervision import START_LATER_SIGNAL
+    behaviour = sys.argv[1]
+    signal.pthread_sigmask(signal.SIG_BLOCK, {START_LATER_SIGNAL})
+    print("[INFO] [map_node]: map_node ready", flush=True)
+    print("[INFO] [coordinator]: coordinator ready", flush=True)
+    signal.sigwait({START_LATER_SIGNAL})
+    print("[INFO] [world]: world ready", flush=True)
+    time.sleep(1.0)
+    if behaviour == "crash":
+        print("coordinator: something broke", flush=True)
+        sys.exit(5)
+    print("[INFO] [world]: finished", flush=True)
+    sys.exit(0)
+    """
+)
+
+
+def _shared_mission(tmp_path: Path, behaviour: str) -> MissionConfig:
+    script = tmp_path / "shared_standin.py"
+    script.write_text(SHARED_STANDIN)
+
+    def specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path: Path) -> list[ChildSpec]:
+        real = node_specs(cfg, params_path, bag_dir, status_path)
+        out = [real[0]]  # the real recorder
+        for spec in real[1:]:
+            if spec.later:
+                out.append(ChildSpec(spec.name, [sys.executable, str(script), behaviour], spec.essential,
+                                     members=spec.members, later=spec.later))
+            else:
+                out.append(_standin(tmp_path, spec.name, "wait", spec.essential))
+        return out
+
+    return MissionConfig(settings=settings(), out_dir=tmp_path / "run", score=False,
+                         stop_timeouts=StopTimeouts(sigint_s=3.0, sigterm_s=2.0), spec_factory=specs)
+
+
+@pytest.mark.ros
+def test_the_shared_process_starts_its_world_when_the_others_are_ready(ros_env: dict[str, str],
+                                                                       tmp_path: Path) -> None:
+    import io
+
+    stream = io.StringIO()
+    result = run_mission(_shared_mission(tmp_path, "finish"), stream)
+    log = stream.getvalue()
+    assert result.completed and result.exit_code == 0 and result.crashed == [], log
+    assert "waiting for map_coordinator_world, tracker_0, tracker_1 to be ready" in log
+    assert "[run] ready 4/4" in log  # map_node, coordinator, tracker_0, tracker_1 (the world is started later)
+    assert "all nodes ready; world started in map_coordinator_world" in log and "world finished" in log, log
+    assert "2 trackers, 3 targets" in log  # no "processes of up to": the shared process is no tracker host
+    assert "world ready" in (tmp_path / "run" / "logs" / "map_coordinator_world.log").read_text()
+    assert sorted(p.name for p in (tmp_path / "run" / "logs").iterdir()) == [
+        "map_coordinator_world.log", "recorder.log", "tracker_0.log", "tracker_1.log"]
+    assert _stray(tmp_path) == []
+
+
+@pytest.mark.ros
+def test_a_crash_of_the_shared_process_names_its_three_nodes(ros_env: dict[str, str], tmp_path: Path) -> None:
+    import io
+
+    stream = io.StringIO()
+    result = run_mission(_shared_mission(tmp_path, "crash"), stream)
+    log = stream.getvalue()
+    assert not result.completed and result.exit_code == 1, log
+    assert result.crashed == ["map_node", "coordinator", "world"], log
+    assert ("map_coordinator_world (hosting map_node, coordinator, world) crashed (exit code 5)" in log
+            and "coordinator: something broke" in log and "stopping (map_coordinator_world crashed)" in log), log
+    assert _stray(tmp_path) == []
 
 
 def _stray(marker: Path) -> list[str]:

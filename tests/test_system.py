@@ -220,7 +220,7 @@ def test_sigint_mid_run_leaves_a_valid_bag_and_no_process(tmp_path: Path) -> Non
             break
     # mid-run: the world has logged its progress line at 10 s of simulated time (of 30 s); the
     # start gate can hold the first tick back for a few seconds, so a fixed sleep is not enough
-    world_log = out / "logs" / "world.log"
+    world_log = out / "logs" / "map_coordinator_world.log"  # the world's process (the default layout)
     while time.monotonic() < deadline:
         if world_log.exists() and "sim time 10.000" in world_log.read_text():
             break

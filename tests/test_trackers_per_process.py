@@ -1,7 +1,8 @@
 """Several tracker nodes per process (`--trackers-per-process K`, tracker_mpc.host), whole system.
 
-Default: 4 trackers in two processes of 2, a short run, the bag checked like test_system's (every
-contract topic, every tick answered by every tracker).  Slow: the same seed with K = 1 and K = 4 gives
+Default: 4 trackers in two processes of 2 (and the map, coordinator and world in the launcher's shared
+process), a short run, the bag checked like test_system's (every contract topic, every tick answered by
+every tracker).  Slow: the same seed with K = 1 and K = 4 gives
 the same bag except the MPC's solve times (wall clock).
 """
 
@@ -42,7 +43,12 @@ def test_two_trackers_per_process_keep_the_bag_and_the_contract(ros_env: dict[st
     text = run(out, os.environ.copy(), 2)
     assert "4 trackers (2 processes of up to 2)" in text and "[run] ready 6/6" in text, text
     logs = sorted(p.name for p in (out / "logs").iterdir())
-    assert logs == ["coordinator.log", "map.log", "recorder.log", "trackers_0-1.log", "trackers_2-3.log", "world.log"]
+    # the default layout: map node, coordinator and world in one process, each its own node (test_node_host.py)
+    assert logs == ["map_coordinator_world.log", "recorder.log", "trackers_0-1.log", "trackers_2-3.log"]
+    assert "world started in map_coordinator_world" in text, text
+    shared_log = (out / "logs" / "map_coordinator_world.log").read_text()
+    for node in ("map_node", "coordinator", "world"):
+        assert re.search(rf"\[{node}\]: {node} ready", shared_log), (node, shared_log)
     host_log = (out / "logs" / "trackers_2-3.log").read_text()
     assert re.search(r"\[tracker_2\.tracker_mpc\]: tracker_2 ready", host_log)
     assert re.search(r"\[tracker_3\.tracker_mpc\]: tracker_3 ready", host_log)
