@@ -309,7 +309,7 @@ class Mission:
         for name in names:
             child = self.children[name]
             if child.poll() is not None and name not in self._reported:
-                if WORLD in child.spec.nodes and child.poll() == 0:
+                if child is self.world and child.poll() == 0:  # the world finished (not: exited before it started)
                     continue
                 self._report_crash(child)
                 if child.spec.essential:
