@@ -664,7 +664,7 @@ def test_disk_full_during_a_run_stops_it_cleanly(ros_env: dict, small_disk: Path
     stream = io.StringIO()
     cfg = MissionConfig(settings=settings, out_dir=small_disk / "run", score=True, animation=False,
                         stop_timeouts=StopTimeouts(sigint_s=3.0, sigterm_s=2.0), spec_factory=specs,
-                        ready_timeout_s=60.0)
+                        ready_timeout_s=60.0, separate_world_coordinator=True)  # stand-ins by node process
     result = Mission(cfg, stream).run()
     log = stream.getvalue()
     stop = [line for line in log.splitlines() if line.startswith("[run] stopping")]
