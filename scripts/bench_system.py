@@ -2,7 +2,7 @@
 """Whole-system speed: 4 trackers, 15 targets, lockstep, simulated seconds per wall second.
 
   python scripts/bench_system.py [--duration 625] [--seed 1] [--map jagged] [--out DIR] \\
-      [--trackers-per-process K] [--separate-world-coordinator] [--no-pin-trackers]
+      [--trackers-per-process K] [--separate-world-coordinator]
 
 Runs the launcher (no scoring) and samples the CPU time of every thread of every node from
 /proc while the world runs.  Split of the run's time:
@@ -120,16 +120,13 @@ def main(argv: list[str] | None = None) -> int:
                              "2 for 4 trackers on 2 cores)")
     parser.add_argument("--separate-world-coordinator", action="store_true",
                         help="map, coordinator and world each in its own process (default: one shared process)")
-    parser.add_argument("--no-pin-trackers", action="store_true",
-                        help="tracker processes on any CPU (default: each on its own CPU, the launcher's choice)")
     args = parser.parse_args(argv)
     out = args.out / f"run_{int(time.time())}"
     settings = RunSettings(map_file=args.map, method="dynamic-ellipsoid", num_trackers=4, num_targets=15,
                            duration_s=args.duration, seed=args.seed)
     mission = Mission(MissionConfig(settings=settings, out_dir=out, score=False,
                                     trackers_per_process=args.trackers_per_process,
-                                    separate_world_coordinator=args.separate_world_coordinator,
-                                    pin_trackers=not args.no_pin_trackers), io.StringIO())
+                                    separate_world_coordinator=args.separate_world_coordinator), io.StringIO())
     sampler = Sampler(mission)
     sampler.start()
     result = mission.run()
@@ -160,11 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     waiting = cores * wall - total_cpu
     print(f"# system benchmark: {args.map}, 4 trackers, 15 targets, lockstep, seed {args.seed}, "
           f"trackers per process {args.trackers_per_process or 'auto'}, map/coordinator/world "
-          f"{'separate' if args.separate_world_coordinator else 'in one process'}, tracker processes "
-          f"{'on any CPU' if args.no_pin_trackers else 'pinned'}")
+          f"{'separate' if args.separate_world_coordinator else 'in one process'}")
     k = f" --trackers-per-process {args.trackers_per_process}" if args.trackers_per_process else ""
     k += " --separate-world-coordinator" if args.separate_world_coordinator else ""
-    k += " --no-pin-trackers" if args.no_pin_trackers else ""
     print(f"command: python scripts/bench_system.py --duration {args.duration:g} --seed {args.seed} --map {args.map}{k}")
     print(f"simulated {sim:.1f} s ({ticks} ticks) in {wall:.1f} s wall -> {rtf:.2f}x real time "
           f"(bar {BAR_RTF:g}x: {'PASS' if rtf >= BAR_RTF else 'FAIL'}); {1e3 * wall / ticks:.1f} ms wall per tick")

@@ -3,7 +3,7 @@
 
   python scripts/run_mission.py --map jagged --method dynamic-ellipsoid --trackers 4 --targets 15 \\
       --duration 625 --seed 1 --out runs/demo [--realtime] [--params FILE] [--trackers-per-process K] \\
-      [--separate-world-coordinator] [--no-pin-trackers]
+      [--separate-world-coordinator]
 
 OUT gets params.yaml, logs/<node>.log, bag/ (rosbag2 MCAP), score/ (score.json, score.txt, figures,
 animation.gif).  Ctrl-C stops every node and leaves a closed bag.
@@ -57,9 +57,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--separate-world-coordinator", action="store_true",
                         help="the map node, the coordinator and the world each in its own process (default: "
                              "the three in one process, one executor); bags are the same either way")
-    parser.add_argument("--no-pin-trackers", action="store_true",
-                        help="let tracker processes run on any CPU (default: each on its own CPU when there "
-                             "are 2 to as many as usable CPUs); bags are the same either way")
     return parser.parse_args(argv)
 
 
@@ -73,8 +70,7 @@ def main(argv: list[str] | None = None) -> int:
                         score=not a.no_score, animation=not a.no_animation, overwrite=a.overwrite,
                         tolerate_lost=a.tolerate_lost, allow_unknown_params=a.allow_unknown_params,
                         trackers_per_process=a.trackers_per_process,
-                        separate_world_coordinator=a.separate_world_coordinator,
-                        pin_trackers=not a.no_pin_trackers)
+                        separate_world_coordinator=a.separate_world_coordinator)
     result = run_mission(cfg)
     try:
         _print_summary(result)

@@ -174,34 +174,6 @@ def test_trackers_per_process_choice() -> None:
             trackers_per_process(4, bad)
 
 
-def test_tracker_processes_get_a_cpu_each_when_there_are_enough(monkeypatch: pytest.MonkeyPatch,
-                                                                 tmp_path: Path) -> None:
-    """2..(usable CPUs) tracker processes: one CPU each, in order; otherwise (or with pin_trackers off) any."""
-    from monitoring_bringup.launch import run_params
-
-    monkeypatch.setattr(run_params.os, "sched_getaffinity", lambda pid: {3, 1})
-    assert run_params.tracker_cpus(2) == [(1,), (3,)]
-    assert run_params.tracker_cpus(1) == [()] and run_params.tracker_cpus(3) == [(), (), ()]
-    cfg = MissionConfig(settings=settings(num_trackers=4), out_dir=tmp_path, trackers_per_process=2)
-    specs = node_specs(cfg, tmp_path / "params.yaml", tmp_path / "bag", tmp_path / "s.json")
-    assert [(s.name, s.cpus) for s in specs if s.name.startswith("trackers_")] == [("trackers_0-1", (1,)),
-                                                                                  ("trackers_2-3", (3,))]
-    assert all(s.cpus == () for s in specs if not s.name.startswith("trackers_"))
-    unpinned = MissionConfig(settings=settings(num_trackers=4), out_dir=tmp_path, trackers_per_process=2,
-                             pin_trackers=False)
-    assert all(s.cpus == () for s in node_specs(unpinned, tmp_path / "p.yaml", tmp_path / "b", tmp_path / "t.json"))
-
-
-def test_a_child_runs_on_its_cpus_with_every_thread(tmp_path: Path) -> None:
-    """The affinity is set before exec, so threads the child starts later inherit it."""
-    cpu = min(os.sched_getaffinity(0))
-    code = ("import os, threading; out = []; t = threading.Thread(target=lambda: out.append(os.sched_getaffinity(0)));"
-            " t.start(); t.join(); print('cpus', sorted(os.sched_getaffinity(0)), sorted(out[0]))")
-    child = start_child(ChildSpec("pinned", [sys.executable, "-c", code], cpus=(cpu,)), tmp_path / "logs", dict(os.environ))
-    assert child.proc.wait(timeout=30) == 0
-    assert (tmp_path / "logs" / "pinned.log").read_text().strip() == f"cpus [{cpu}] [{cpu}]"
-
-
 def test_a_host_is_ready_once_each_of_its_trackers_is(tmp_path: Path) -> None:
     from monitoring_bringup.launch.processes import Child
 

@@ -43,7 +43,6 @@ from .run_params import (
     base_params,
     merge_params,
     read_user_params,
-    tracker_cpus,
     tracker_groups,
     trackers_per_process,
     write_params,
@@ -79,7 +78,6 @@ class MissionConfig:
     tolerate_lost: bool = False  # a tracker lost (crashed or hung) does not make the exit code non-zero
     trackers_per_process: int | None = None  # K tracker nodes per process (None: run_params.trackers_per_process)
     separate_world_coordinator: bool = False  # map, coordinator and world each in its own process (not node_host)
-    pin_trackers: bool = True  # each tracker process on its own CPU when there are enough (run_params.tracker_cpus)
     # (cfg, params_path, bag_dir, status_path) -> specs; tests swap in stand-in nodes
     spec_factory: Callable[..., list[ChildSpec]] | None = None
 
@@ -161,18 +159,16 @@ def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path
                                                 "map_node,coordinator", "--later", WORLD, *ros, *remaps],
                                members=("map_node", "coordinator"), later=(WORLD,)))
     per_process = trackers_per_process(cfg.settings.num_trackers, cfg.trackers_per_process)
-    groups = tracker_groups(cfg.settings.num_trackers, per_process)
-    cpus = tracker_cpus(len(groups)) if cfg.pin_trackers else [()] * len(groups)
-    for group, group_cpus in zip(groups, cpus):
+    for group in tracker_groups(cfg.settings.num_trackers, per_process):
         if per_process == 1:
             # Node `tracker_mpc` in namespace /tracker_<i>: its relative topics become /tracker_<i>/...
             i = group[0]
             specs.append(ChildSpec(f"tracker_{i}", [py, "-m", "tracker_mpc.node", *ros, *tracker_args(i)],
-                                   essential=False, cpus=group_cpus))
+                                   essential=False))
         else:  # the same nodes, several in one process (tracker_mpc.host)
             specs.append(ChildSpec(host_name(group), [py, "-m", "tracker_mpc.host", "--trackers",
                                                       ",".join(map(str, group)), *ros],
-                                   essential=False, members=tuple(f"tracker_{i}" for i in group), cpus=group_cpus))
+                                   essential=False, members=tuple(f"tracker_{i}" for i in group)))
     if cfg.separate_world_coordinator:
         specs.append(ChildSpec(WORLD, [py, "-m", "target_sim.node", *ros, *remaps]))
     return specs

@@ -35,8 +35,7 @@ _LIBC = ctypes.CDLL(None, use_errno=True)  # loaded before any fork: the child o
 class ChildSpec:
     """How to start one node. `essential`: the run cannot go on without it. `members`: the nodes
     a process hosting several holds (tracker names): it is ready once each logged `<member> ready`.
-    `later`: nodes it makes only once told to (`start_later`: the world of monitoring_bringup.node_host).
-    `cpus`: the CPUs the process (every thread of it) may run on; empty: any."""
+    `later`: nodes it makes only once told to (`start_later`: the world of monitoring_bringup.node_host)."""
 
     name: str
     argv: list[str]
@@ -44,7 +43,6 @@ class ChildSpec:
     env: Mapping[str, str] | None = None
     members: tuple[str, ...] = ()
     later: tuple[str, ...] = ()
-    cpus: tuple[int, ...] = ()
 
     @property
     def nodes(self) -> tuple[str, ...]:
@@ -128,13 +126,6 @@ class Child:
         return "\n".join(text.rstrip("\n").splitlines()[-lines:])
 
 
-def _in_child(parent_pid: int, cpus: tuple[int, ...]) -> None:
-    """In the child, between fork and exec (before any thread exists, so every thread inherits it): its CPUs."""
-    if cpus:
-        os.sched_setaffinity(0, cpus)
-    _die_with_parent(parent_pid)
-
-
 def _die_with_parent(parent_pid: int) -> None:
     """In the child, between fork and exec: get PARENT_DEATH_SIGNAL when the parent dies."""
     _LIBC.prctl(_PR_SET_PDEATHSIG, int(PARENT_DEATH_SIGNAL), 0, 0, 0)
@@ -158,7 +149,7 @@ def start_child(
             spec.argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
             start_new_session=True,  # Ctrl-C in the terminal reaches only the launcher, which stops children in order
             pass_fds=tuple(keep_fds),
-            preexec_fn=lambda: _in_child(parent, spec.cpus),  # noqa: PLW1509 (only syscalls; libc loaded before the fork)
+            preexec_fn=lambda: _die_with_parent(parent),  # noqa: PLW1509 (only prctl; libc loaded before the fork)
         )
     return Child(spec, proc, log_path, time.monotonic())
 

@@ -84,16 +84,6 @@ def tracker_groups(num_trackers: int, per_process: int) -> list[list[int]]:
     return [list(range(a, min(a + per_process, num_trackers))) for a in range(0, num_trackers, per_process)]
 
 
-def tracker_cpus(num_processes: int) -> list[tuple[int, ...]]:
-    """The CPUs of each tracker process: its own CPU when there are 2 to (usable CPUs) of them, else any
-    (empty).  Pinned, the lockstep's per-tick work stays on warm caches instead of migrating between
-    cores (docs/benchmarks.md §3, "Tracker processes pinned"); the results do not depend on it."""
-    usable = sorted(os.sched_getaffinity(0))
-    if not 2 <= num_processes <= len(usable):
-        return [()] * num_processes
-    return [(cpu,) for cpu in usable[:num_processes]]
-
-
 def base_params(s: RunSettings) -> dict[str, Any]:
     # use_sim_time for the world only (it records it in /run/config: the run's time is /clock). No node
     # of the system reads ROS time (stamps come from ticks, timers run on steady clocks), and rclpy gives
