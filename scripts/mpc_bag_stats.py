@@ -31,9 +31,9 @@ from numpy.typing import NDArray
 
 from ellipsoid_map.cli import cli_main
 from ellipsoid_map.errors import ConfigError
+from monitoring_bringup.analysis.run_data import assignments_of
 from monitoring_bringup.bag.reader import Bag, open_bag
 from monitoring_common.codec import sim_time
-from monitoring_common.codec.coordinator_msgs import decode_assignment_cdr
 from monitoring_common.codec.map_msgs import decode_free_space
 from monitoring_common.codec.tracker_msgs import MpcStats, decode_mpc_stats
 from monitoring_common.codec.world_msgs import decode_odom_cdr, decode_pose_array_cdr
@@ -108,8 +108,7 @@ def replay(bag: Bag, tracker: int, ticks: int | None) -> tuple[Replay, TrackerCo
     for m in bag.require("/targets/viewpoints"):
         tick, _, etas = decode_pose_array_cdr(m.data)
         inputs.setdefault(tick, []).append((0, partial(lockstep.on_viewpoints, tick, etas)))
-    for m in bag.require(f"/{name}/assignment"):
-        tick, ids = decode_assignment_cdr(m.data)
+    for tick, ids in assignments_of(bag, tracker_count(bag))[tracker].items():  # every tick, old bags too
         inputs.setdefault(tick, []).append((1, partial(lockstep.on_assignment, tick, list(ids))))
     for tick in sorted(inputs):
         if ticks is not None and tick >= ticks:

@@ -60,6 +60,11 @@ def test_two_trackers_per_process_keep_the_bag_and_the_contract(ros_env: dict[st
             ticks = [m.log_time_ns // DT_NS for m in bag.messages(f"/tracker_{i}/{topic}")]
             assert ticks == list(range(TICKS + 1)), (i, topic)
     assert [m.log_time_ns // DT_NS for m in bag.messages("/coordinator/assignments")] == list(range(TICKS + 1))
+    # The same tree's controller, fed the recorded inputs, reproduces every tick (scripts/mpc_bag_stats.py).
+    replay = subprocess.run([sys.executable, str(REPO / "scripts" / "mpc_bag_stats.py"), str(out), "--replay",
+                             "--trackers", "1"], capture_output=True, text=True, timeout=300)
+    assert replay.returncode == 0, replay.stderr
+    assert f"replayed tracker_1 ({TICKS + 1} ticks, {TICKS + 1} identical to the recording)" in replay.stdout, replay.stdout
 
 
 @pytest.mark.slow
