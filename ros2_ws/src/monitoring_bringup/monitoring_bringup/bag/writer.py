@@ -172,14 +172,8 @@ class BagWriter:
         self._written += 1
         sequence = self._sequence[topic] + 1
         self._sequence[topic] = sequence
-        if self.failed:
-            raise BagWriteError(self.failed)
-        try:  # _guarded, written out: once per message
-            self._writer.add_message(channel_id=channel, log_time=t, data=bytes(data), publish_time=t,
-                                     sequence=sequence % 2**32)
-        except OSError as exc:
-            self._close_after_error(exc)
-            raise BagWriteError(self.failed) from None
+        self._guarded(lambda: self._writer.add_message(channel_id=channel, log_time=t, data=bytes(data),
+                                                       publish_time=t, sequence=sequence % 2**32))
         self._records[topic].message_count += 1
 
     def flush(self) -> None:
