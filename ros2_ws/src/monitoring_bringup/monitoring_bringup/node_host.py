@@ -22,7 +22,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from ellipsoid_map.errors import ConfigError
-from monitoring_common.ros_main import MakeNodes, run_nodes
+from monitoring_common.ros_main import MakeNodes, own_args, run_nodes
 
 PROG = "monitoring_bringup.node_host"
 # node name -> (module, class); each name is that module's NODE_NAME (tests/test_launcher.py checks)
@@ -48,7 +48,7 @@ def _names(text: str) -> list[str]:
 
 def parse_nodes(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     """(nodes made at once, nodes made on the start signal) from the arguments before `--ros-args`."""
-    own = list(argv[: list(argv).index("--ros-args")] if "--ros-args" in argv else argv)
+    own = own_args(argv)
     parser = _Parser(prog=PROG, add_help=False)
     parser.add_argument("--nodes", required=True)
     parser.add_argument("--later", default="")

@@ -26,6 +26,12 @@ from .supervision import START_LATER_SIGNAL, forward_hangup_as_interrupt, watch_
 MakeNodes = Callable[[Context], list[Node]]
 
 
+def own_args(argv: Sequence[str]) -> list[str]:
+    """The arguments of a program itself: those before `--ros-args` (all of them without it)."""
+    args = list(argv)
+    return args[: args.index("--ros-args")] if "--ros-args" in args else args
+
+
 def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = None) -> int:
     """Create the node with its own Context, spin until shutdown, always clean up."""
     return run_nodes(lambda context: [make_node(context)], args)

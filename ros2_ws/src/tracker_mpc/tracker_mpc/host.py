@@ -19,7 +19,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from ellipsoid_map.errors import ConfigError
-from monitoring_common.ros_main import run_nodes
+from monitoring_common.ros_main import own_args, run_nodes
 
 TRACKERS_FLAG = "--trackers"
 
@@ -31,7 +31,7 @@ def tracker_args(index: int) -> list[str]:
 
 def parse_indices(argv: Sequence[str]) -> list[int]:
     """The tracker indices after `--trackers` (comma-separated, before `--ros-args`); ConfigError if bad."""
-    own = list(argv[: list(argv).index("--ros-args")] if "--ros-args" in argv else argv)
+    own = own_args(argv)
     if TRACKERS_FLAG not in own or own.index(TRACKERS_FLAG) + 1 >= len(own):
         raise ConfigError(f"tracker_mpc.host: {TRACKERS_FLAG} I,J,... is required")
     text = own[own.index(TRACKERS_FLAG) + 1]
