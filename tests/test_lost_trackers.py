@@ -49,23 +49,23 @@ def test_the_world_live_set_decides_whose_odometry_is_awaited() -> None:
     newest = np.array([9, 9, 9])  # every tracker had odometry at tick 9 (its own rule would wait for all)
     live = {10: [0, 2]}  # the world lost tracker 1 at tick 9
     got = awaited_odometry(3, 10, live, True, lambda: newest, 4, first_tick=False)
-    assert got is not None and got.tolist() == [True, False, True]
+    assert got == [0, 2]
     assert awaited_odometry(3, 11, live, True, lambda: newest, 4, first_tick=False) is None  # wait for the live set
-    assert awaited_odometry(3, 10, {10: [0, 5]}, True, lambda: newest, 4, first_tick=False).tolist() == [True, False, False]
+    assert awaited_odometry(3, 10, {10: [0, 5]}, True, lambda: newest, 4, first_tick=False) == [0]
 
 
 def test_with_the_world_live_set_no_tracker_is_scanned() -> None:
     """The assembly asks on every odometry message: with the world's live set, its O(N) scan is not run."""
     def scan() -> np.ndarray:
         raise AssertionError("newest odometry scanned although the world's live set decides")
-    assert awaited_odometry(3, 10, {10: [1]}, True, scan, 4, first_tick=False).tolist() == [False, True, False]
-    assert awaited_odometry(3, 10, {}, False, lambda: np.array([9, 9, 9]), 4, first_tick=False).all()
+    assert awaited_odometry(3, 10, {10: [1]}, True, scan, 4, first_tick=False) == [1]
+    assert awaited_odometry(3, 10, {}, False, lambda: np.array([9, 9, 9]), 4, first_tick=False) == [0, 1, 2]
 
 
 def test_without_the_live_topic_the_coordinator_keeps_its_own_rule() -> None:
     newest = np.array([9, 4, NEVER])
-    assert awaited_odometry(3, 10, {}, False, lambda: newest, 4, first_tick=True).tolist() == [True, True, True]
-    assert awaited_odometry(3, 10, {}, False, lambda: newest, 4, first_tick=False).tolist() == [True, False, False]
+    assert awaited_odometry(3, 10, {}, False, lambda: newest, 4, first_tick=True) == [0, 1, 2]
+    assert awaited_odometry(3, 10, {}, False, lambda: newest, 4, first_tick=False) == [0]
 
 
 # ------------------------------------------------------------------ outages

@@ -36,23 +36,21 @@ def awaited_odometry(
     newest_before: Callable[[], np.ndarray],
     timeout: int,
     first_tick: bool,
-) -> np.ndarray | None:
-    """(N,) bool: whose odometry of `tick` the coordinator waits for; None: the world's live set of `tick` first.
+) -> list[int] | None:
+    """The trackers whose odometry of `tick` the coordinator waits for; None: the world's live set of `tick` first.
 
     The world publishes the trackers it holds live at each tick (/world/live_trackers) and odometry
     for exactly those, so with that topic the coordinator waits for nothing the world will not send
-    (a tracker the world just lost no longer holds up the others).  Without it (a world that does not
-    publish it), the coordinator's own rule: every tracker at the first tick, else the trackers live
-    at `tick - 1` by their newest odometry, `newest_before()` (ticks <= tick - 1, NEVER if none; called only
-    then: the assembly asks on every odometry message, and that scan over every tracker is O(N) each).
+    (a tracker the world just lost no longer holds up the others; indices out of range are ignored).
+    Without it (a world that does not publish it), the coordinator's own rule: every tracker at the
+    first tick, else the trackers live at `tick - 1` by their newest odometry, `newest_before()` (ticks
+    <= tick - 1, NEVER if none; called only then: the assembly asks on every odometry message, and that
+    scan over every tracker is O(N) each).
     """
     if world_reports_live:
         if tick not in world_live:
             return None
-        mask = np.zeros(num_trackers, dtype=bool)
-        ids = [i for i in world_live[tick] if 0 <= i < num_trackers]
-        mask[ids] = True
-        return mask
+        return [i for i in world_live[tick] if 0 <= i < num_trackers]
     if first_tick:
-        return np.ones(num_trackers, dtype=bool)
-    return live_mask(newest_before(), tick - 1, timeout)
+        return list(range(num_trackers))
+    return np.flatnonzero(live_mask(newest_before(), tick - 1, timeout)).tolist()

@@ -123,15 +123,11 @@ class TickAssembly:
         return np.array([n[0] if n is not None else NEVER for n in newest], dtype=np.int64)
 
     def _odom_complete(self, tick: int) -> bool:
-        if self._world_reports_live:  # awaited_odometry's answer: the world's live set of `tick`
-            ids = self._world_live.get(tick)
-            n = self._num_trackers
-            return ids is not None and all(tick in self._odom[i].by_tick for i in ids if 0 <= i < n)
         expected = awaited_odometry(
             self._num_trackers, tick, self._world_live, self._world_reports_live,
             lambda: self._newest_odom_ticks(tick - 1), self._timeout_ticks, self.last_tick < 0,
         )
-        return expected is not None and all(tick in self._odom[i].by_tick for i in np.flatnonzero(expected))
+        return expected is not None and all(tick in self._odom[i].by_tick for i in expected)
 
     def poll(self) -> float | None:
         """Process every tick that is due; returns the wall seconds the next tick may still wait for
