@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import PlanningError
 from .graph import EllipsoidGraph
+from .memo import Memo
 
 FloatArray = NDArray[np.float64]
 INSIDE_LEVEL = 1.0 + 1e-9  # a point is in an ellipsoid when its level is at most this
@@ -47,7 +48,7 @@ class Planner:
         self._centers = np.stack([e.center for e in graph.ellipsoids])
         self._shapes = np.stack([e.shape for e in graph.ellipsoids])
         self._warned = False
-        self._recent: dict[bytes, FloatArray] = {}  # point_levels of the last few points
+        self._recent: Memo[FloatArray] = Memo(RECENT_POINTS)  # point_levels of the last few points
 
     @property
     def centers(self) -> FloatArray:
@@ -65,15 +66,7 @@ class Planner:
         """levels(x)[0], the same values, remembered (read-only) for the last few points: a tracker's tick
         asks for its position and its goals several times."""
         p = np.asarray(x, dtype=np.float64)
-        key = p.tobytes()
-        row = self._recent.get(key)
-        if row is None:
-            row = self.levels(p)[0]
-            row.flags.writeable = False
-            if len(self._recent) >= RECENT_POINTS:
-                self._recent.clear()
-            self._recent[key] = row
-        return row
+        return self._recent.get(p.tobytes(), lambda: self.levels(p)[0])
 
     def containing(self, x: ArrayLike) -> NDArray[np.int64]:
         """Indices of the ellipsoids that contain x (possibly empty)."""

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ellipsoid_map.errors import PlanningError
+from ellipsoid_map.memo import Memo
 from ellipsoid_map.planning import Planner
 from ellipsoid_map.unicycle import STATE_DIM, braking_command, integrate_unicycle
 from monitoring_common.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG
@@ -166,10 +167,10 @@ class TrackerController:
         self._unreachable = False  # the target was unreachable last tick (log once per episode)
         self._cone_polar = self._cone_candidates(config.mpc.view_distance_m, config.visit_radius_m,
                                                  config.visit_half_angle_rad)
-        self._recent_cones: dict[float, FloatArray] = {}  # _cone_offsets by viewing direction
+        self._recent_cones: Memo[FloatArray] = Memo(8)  # _cone_offsets by viewing direction
         # h_e and h_t take at most N + 1 values each: these stay small
-        self._recent_activity: dict[tuple[int, bool], tuple[NDArray[np.bool_], NDArray[np.bool_]]] = {}
-        self._recent_slots: dict[int, NDArray[np.intp]] = {}
+        self._recent_activity: Memo[tuple[NDArray[np.bool_], NDArray[np.bool_]]] = Memo()
+        self._recent_slots: Memo[NDArray[np.intp]] = Memo()
         self._knots = np.arange(self.n)
         self._braking_path: tuple[bytes, FloatArray] | None = None  # (state, positions) for _iteration_cap
         self._component = np.empty(planner.graph.size, dtype=int)  # free-space component of each ellipsoid
@@ -397,15 +398,9 @@ class TrackerController:
     def _cone_offsets(self, eta_rad: float) -> FloatArray:
         """Candidate viewing positions relative to the target, the desired viewpoint (r, eta) first
         (read-only, remembered for the last few directions: a tick asks for each target's more than once)."""
-        offsets = self._recent_cones.get(eta_rad)
-        if offsets is None:
-            d, a = self._cone_polar[:, 0], self._cone_polar[:, 1]
-            offsets = np.stack([d * np.cos(eta_rad + a), d * np.sin(eta_rad + a)], axis=1)
-            offsets.flags.writeable = False
-            if len(self._recent_cones) >= 8:
-                self._recent_cones.clear()
-            self._recent_cones[eta_rad] = offsets
-        return offsets
+        d, a = self._cone_polar[:, 0], self._cone_polar[:, 1]
+        return self._recent_cones.get(
+            eta_rad, lambda: np.stack([d * np.cos(eta_rad + a), d * np.sin(eta_rad + a)], axis=1))
 
     @staticmethod
     def _cone_candidates(r: float, r_max: float, half: float) -> FloatArray:
@@ -580,23 +575,11 @@ class TrackerController:
 
     def _activity(self, h_e: int, same: bool) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """switching.ellipsoid_activity(h_e, N, same), remembered (read-only: NlpParameters only read it)."""
-        key = (h_e, same)
-        masks = self._recent_activity.get(key)
-        if masks is None:
-            masks = ellipsoid_activity(h_e, self.n, same)
-            for m in masks:
-                m.flags.writeable = False
-            self._recent_activity[key] = masks
-        return masks
+        return self._recent_activity.get((h_e, same), lambda: ellipsoid_activity(h_e, self.n, same))
 
     def _slots(self, h_t: int) -> NDArray[np.intp]:
         """The cost slot of each knot (0 = l^1 before h_t, 1 = l^2 from it on), remembered (read-only)."""
-        slot = self._recent_slots.get(h_t)
-        if slot is None:
-            slot = np.where(cost_selector(h_t, self.n) > 0.5, 0, 1)
-            slot.flags.writeable = False
-            self._recent_slots[h_t] = slot
-        return slot
+        return self._recent_slots.get(h_t, lambda: np.where(cost_selector(h_t, self.n) > 0.5, 0, 1))
 
     # ------------------------------------------------------------------ guesses and plans
     def _aligned(self, traj: Trajectory, x: FloatArray) -> Trajectory:
