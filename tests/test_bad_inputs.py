@@ -13,7 +13,13 @@ import pytest
 
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError, MapFileError
 from monitoring_bringup.launch.launcher import DomainLock, Mission, MissionConfig
-from monitoring_bringup.launch.preflight import check_trackers, domain_id_from_env
+from monitoring_bringup.launch.preflight import (
+    NODE_MEMORY_MB,
+    SHARED_HOST_MB,
+    check_trackers,
+    domain_id_from_env,
+    memory_needed_mb,
+)
 from monitoring_bringup.launch.run_params import RunSettings, read_user_params
 
 REPO = Path(__file__).resolve().parents[1]
@@ -152,8 +158,12 @@ def test_run_settings_ranges(tmp_path: Path) -> None:
     check_trackers(4, available_mb=8 * 1024)
     # Trackers sharing processes (--trackers-per-process): 100 fit in 8 GiB at 25 per process, not at 1.
     check_trackers(100, available_mb=8 * 1024, per_process=25)
-    with pytest.raises(ConfigError, match=r"--trackers 100: needs about 19\.3 GiB .* \(one process per tracker"):
+    with pytest.raises(ConfigError, match=r"--trackers 100: needs about 19\.1 GiB .* \(one process per tracker"):
         check_trackers(100, available_mb=8 * 1024)
+    # The map node, coordinator and world in their own processes (--separate-world-coordinator): 2 more.
+    with pytest.raises(ConfigError, match=r"--trackers 100: needs about 19\.3 GiB .* \(one process per tracker"):
+        check_trackers(100, available_mb=8 * 1024, separate=True)
+    assert memory_needed_mb(4, 2, separate=True) - memory_needed_mb(4, 2) == 3 * NODE_MEMORY_MB - SHARED_HOST_MB
     with pytest.raises(ConfigError, match=r"--trackers 1000: .*MB per further tracker.* at most \d+ trackers here "
                                           r"\(25 trackers per process\)"):
         check_trackers(1000, available_mb=8 * 1024, per_process=25)

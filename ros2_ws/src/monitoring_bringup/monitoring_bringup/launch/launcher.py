@@ -265,7 +265,8 @@ class Mission:
         for note in check_run(self.cfg.settings, params, source, out_dir=self.out, overwrite=self.cfg.overwrite,
                               run_entries=(*RUN_DIRS, *RUN_FILES), domain_id=self.cfg.domain_id,
                               allow_unknown=self.cfg.allow_unknown_params,
-                              trackers_per_process=self.cfg.trackers_per_process):
+                              trackers_per_process=self.cfg.trackers_per_process,
+                              separate_world_coordinator=self.cfg.separate_world_coordinator):
             self.say(note)
         return params
 

@@ -36,7 +36,10 @@ DOMAIN_ID_MAX = 232
 # Resident memory of one node process, rounded up from RSS measured mid-run (spiral, 2 trackers;
 # docs/run_tools.md): tracker 182 MB, map 222, world 163, coordinator 158, recorder 81 MB.
 NODE_MEMORY_MB = 190
-OTHER_NODES = 4  # recorder, map, coordinator, world
+SEPARATE_OTHER_PROCESSES = 4  # recorder, map, coordinator, world, each alone (--separate-world-coordinator)
+# The default layout has the recorder alone and the map node, coordinator and world in one node_host process:
+# 250 MB resident mid-run on jagged (4 trackers, 15 targets; VmHWM from /proc), rounded up as above.
+SHARED_HOST_MB = 320
 # A tracker host (--trackers-per-process K > 1): one process of about NODE_MEMORY_MB plus this much per
 # further tracker node in it: about 8 MB measured (docs/benchmarks.md §5, peak RSS at 16 and 64 trackers on
 # the warehouse map), doubled for larger maps and longer runs.
@@ -114,20 +117,24 @@ def mem_available_mb() -> float:
     return math.inf
 
 
-def memory_needed_mb(num_trackers: int, per_process: int = 1) -> float:
-    """Resident memory of a run: NODE_MEMORY_MB per process, HOSTED_TRACKER_MB per tracker beyond the
-    first of each tracker host."""
-    processes = OTHER_NODES + math.ceil(num_trackers / per_process)
-    return processes * NODE_MEMORY_MB + (num_trackers - math.ceil(num_trackers / per_process)) * HOSTED_TRACKER_MB
+def memory_needed_mb(num_trackers: int, per_process: int = 1, separate: bool = False) -> float:
+    """Resident memory of a run: the processes other than the trackers' (`separate`: the map node, coordinator
+    and world each in its own), NODE_MEMORY_MB per tracker process, HOSTED_TRACKER_MB per tracker beyond
+    the first of each tracker host."""
+    others = SEPARATE_OTHER_PROCESSES * NODE_MEMORY_MB if separate else NODE_MEMORY_MB + SHARED_HOST_MB
+    hosts = math.ceil(num_trackers / per_process)
+    return others + hosts * NODE_MEMORY_MB + (num_trackers - hosts) * HOSTED_TRACKER_MB
 
 
-def check_trackers(num_trackers: int, available_mb: float | None = None, per_process: int = 1) -> None:
-    """Refuse a run whose processes would not fit in memory (K = `per_process` trackers per process)."""
+def check_trackers(num_trackers: int, available_mb: float | None = None, per_process: int = 1,
+                   separate: bool = False) -> None:
+    """Refuse a run whose processes would not fit in memory (K = `per_process` trackers per process;
+    `separate`: --separate-world-coordinator)."""
     available = mem_available_mb() if available_mb is None else available_mb
-    need = memory_needed_mb(num_trackers, per_process)
+    need = memory_needed_mb(num_trackers, per_process, separate)
     if need > available:
-        most = max((n for n in range(num_trackers) if memory_needed_mb(n, min(per_process, max(n, 1))) <= available),
-                   default=0)
+        most = max((n for n in range(num_trackers)
+                    if memory_needed_mb(n, min(per_process, max(n, 1)), separate) <= available), default=0)
         how = ("one process per tracker; --trackers-per-process K shares them" if per_process == 1
                else f"{per_process} trackers per process")
         raise ConfigError(
@@ -302,13 +309,14 @@ def collected_warnings(*loggers: str) -> Iterator[list[str]]:
 
 def check_run(settings: RunSettings, params: Mapping[str, Any], source: str, *, out_dir: Path,
               overwrite: bool, run_entries: Iterable[str], domain_id: int | None,
-              allow_unknown: bool = False, trackers_per_process: int | None = None) -> list[str]:
+              allow_unknown: bool = False, trackers_per_process: int | None = None,
+              separate_world_coordinator: bool = False) -> list[str]:
     """Every check above, cheapest first; returns the notes to show."""
     settings.validate()
     per_process = resolve_per_process(settings.num_trackers, trackers_per_process)
     check_out_dir(out_dir, overwrite, run_entries)
     check_domain_id(domain_id)
-    check_trackers(settings.num_trackers, per_process=per_process)
+    check_trackers(settings.num_trackers, per_process=per_process, separate=separate_world_coordinator)
     values, notes = check_params(params, settings.num_trackers, source, allow_unknown)
     spacing = values["/map_node"].get("lattice_spacing", settings.lattice_spacing)
     if not spacing >= 0:
