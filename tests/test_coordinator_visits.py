@@ -99,7 +99,12 @@ def test_rotation_and_translation_invariance(
     assert base == moved
 
 
-@given(angle, st.floats(min_value=0.0, max_value=1.95), st.floats(min_value=-0.5, max_value=0.5))
+# On the apex, or far enough from it that the tracker's coordinates (about 4e-16 apart near the target)
+# still give it the direction eta + off: closer than that, the rounded offset points anywhere.
+apex_distance = st.one_of(st.just(0.0), st.floats(min_value=1e-9, max_value=1.95))
+
+
+@given(angle, apex_distance, st.floats(min_value=-0.5, max_value=0.5))
 def test_target_heading_rotated_with_the_tracker_keeps_the_visit(eta: float, dist: float, off: float) -> None:
     target = np.array([2.0, -3.0])
     tracker = _at(target, dist, eta + off)
