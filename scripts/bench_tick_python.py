@@ -19,8 +19,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from helpers import tick_reference as ref  # noqa: E402
 
-from ellipsoid_map.unicycle import UnicycleLimits, braking_command, integrate_unicycle  # noqa: E402
+from ellipsoid_map.unicycle import UnicycleLimits, braking_command, integrate_unicycle, wrap_angle  # noqa: E402
 from target_sim.plants import step_plant  # noqa: E402
+from target_sim.world import _checked_command  # noqa: E402
+from tracker_mpc.switching import predict_target  # noqa: E402
 
 
 def _us_per_call(fn: Callable[[], object], repeat: int) -> float:
@@ -45,15 +47,25 @@ def _cases() -> list[tuple[str, Callable[[], object], Callable[[], object]]]:
          lambda: ref.integrate_unicycle_substeps(w, u, 0.125, 1, lim)[-1], lambda: integrate_unicycle(w, u, 0.125, 1, lim)),
         ("braking_command",
          lambda: ref.braking_command(w, 0.125, lim), lambda: braking_command(w, 0.125, lim)),
+        ("wrap_angle of one float (plants, targets)",
+         lambda: ref.wrap_angle(4.1), lambda: wrap_angle(4.1)),
+        ("world: command check",
+         lambda: ref.command_ok(u) and u, lambda: _checked_command(0, u)),
+        ("predict_target, N = 20 (controller)",
+         lambda: ref.predict_target(w[:2], np.float64(0.3), np.float64(0.8), np.float64(2.0), 20, 0.125),
+         lambda: predict_target(w[:2], np.float64(0.3), np.float64(0.8), np.float64(2.0), 20, 0.125)),
     ]
 
 
 def ref_step_plant(w: np.ndarray, u: np.ndarray) -> np.ndarray:
-    from ellipsoid_map.unicycle import wrap_angle
-
     nxt = np.array(ref.integrate_unicycle_substeps(w, u, 0.125, 4, UnicycleLimits())[-1])
-    nxt[2] = wrap_angle(nxt[2])
+    nxt[2] = ref.wrap_angle(nxt[2])
     return nxt
+
+
+def _bits(value: object) -> bytes:
+    parts = value if isinstance(value, tuple) else (value,)
+    return b"".join(np.asarray(p, dtype=np.float64).tobytes() for p in parts)
 
 
 def main() -> int:
@@ -62,7 +74,7 @@ def main() -> int:
     args = parser.parse_args()
     print(f"{'call':48s} {'old us':>8s} {'new us':>8s} {'ratio':>6s}")
     for name, old, new in _cases():
-        assert np.asarray(old()).tobytes() == np.asarray(new()).tobytes(), name
+        assert _bits(old()) == _bits(new()), name
         t_old, t_new = _us_per_call(old, args.repeat), _us_per_call(new, args.repeat)
         print(f"{name:48s} {t_old:8.1f} {t_new:8.1f} {t_old / t_new:6.1f}")
     return 0

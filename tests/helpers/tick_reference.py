@@ -52,3 +52,24 @@ def braking_command(state: ArrayLike, dt_s: float, limits: UnicycleLimits | None
     w = np.asarray(state, dtype=np.float64)
     u = np.array([-w[3] / dt_s, -w[4] / dt_s])
     return np.array([np.clip(u[0], -lim.a_max, lim.a_max), np.clip(u[1], -lim.alpha_max, lim.alpha_max)])
+
+
+def wrap_angle(angle: ArrayLike) -> FloatArray:
+    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def command_ok(command: ArrayLike) -> bool:
+    """target_sim.world._checked_command's test (True: accepted)."""
+    cmd = np.asarray(command, dtype=np.float64).reshape(-1)
+    return not (cmd.shape != (2,) or not np.all(np.isfinite(cmd)))
+
+
+def predict_target(position: ArrayLike, heading_rad: float, speed_mps: float, eta_rad: float, horizon_steps: int,
+                   dt_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    p = np.asarray(position, dtype=np.float64).reshape(2)
+    t = dt_s * np.arange(1, horizon_steps + 1)
+    direction = np.array([np.cos(heading_rad), np.sin(heading_rad)])
+    positions = p[None, :] + speed_mps * t[:, None] * direction[None, :]
+    angles = np.full(horizon_steps, float(eta_rad))
+    etas = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    return positions, etas, angles

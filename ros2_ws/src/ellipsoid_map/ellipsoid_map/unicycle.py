@@ -159,5 +159,7 @@ def braking_command(state: ArrayLike, dt_s: float, limits: UnicycleLimits | None
 
 
 def wrap_angle(angle: ArrayLike) -> Any:
-    """Angle(s) wrapped to [-pi, pi)."""
-    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+    """Angle(s) wrapped to [-pi, pi); a Python float stays one (Python's float % is numpy's remainder, bit for bit,
+    without the array overhead: the plants and targets wrap one angle at a time)."""
+    a = angle if type(angle) is float else np.asarray(angle, dtype=np.float64)
+    return (a + np.pi) % (2.0 * np.pi) - np.pi

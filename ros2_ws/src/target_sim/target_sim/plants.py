@@ -27,5 +27,5 @@ def braking_command(state: ArrayLike, dt_s: float, limits: UnicycleLimits = LIMI
 def step_plant(state: ArrayLike, accel: ArrayLike, dt_s: float, substeps: int) -> FloatArray:
     """One tick of a tracker plant (RK4 substeps and clipping in integrate_unicycle)."""
     nxt = np.array(integrate_unicycle(state, accel, dt_s, substeps, LIMITS))
-    nxt[2] = wrap_angle(nxt[2])
+    nxt[2] = wrap_angle(float(nxt[2]))
     return nxt

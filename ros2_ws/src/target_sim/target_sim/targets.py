@@ -183,10 +183,12 @@ class TargetFleet:
         for m in range(count):
             switched = self._advance_route(m, self.positions[m])
             to_wp = self.routes[m].current - self.positions[m]
-            errors[m] = wrap_angle(math.atan2(to_wp[1], to_wp[0]) - self.headings[m])
-            if not switched and not math.isnan(self._prev_error[m]):
+            error = wrap_angle(math.atan2(to_wp[1], to_wp[0]) - float(self.headings[m]))
+            errors[m] = error
+            prev = float(self._prev_error[m])
+            if not switched and not math.isnan(prev):
                 # Derivative of the heading error; reset on a waypoint switch (the set point jumps).
-                d_errors[m] = wrap_angle(errors[m] - self._prev_error[m]) / self._dt
+                d_errors[m] = wrap_angle(error - prev) / self._dt
         self._prev_error = errors
         self.turn_rates = np.clip(
             cfg.heading_kp * errors + cfg.heading_kd * d_errors, -cfg.max_turn_rate_rps, cfg.max_turn_rate_rps

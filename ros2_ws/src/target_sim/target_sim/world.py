@@ -55,7 +55,7 @@ class TargetSnapshot:
 
 def _checked_command(tracker: int, command: ArrayLike) -> FloatArray:
     cmd = np.asarray(command, dtype=np.float64).reshape(-1)
-    if cmd.shape != (2,) or not np.all(np.isfinite(cmd)):
+    if cmd.shape != (2,) or not all(map(math.isfinite, cmd.tolist())):
         raise ValueError(f"tracker {tracker}: command must be 2 finite numbers [a, alpha], got {cmd.tolist()}")
     return cmd
 
@@ -287,15 +287,16 @@ class World:
         Commands are clipped to the input bounds by the plant integration.
         """
         n = self._cfg.num_trackers
+        given: dict[int, FloatArray] = {}
+        for i, u in commands.items():
+            given[self._check_tracker(i)] = _checked_command(i, u)
         applied = np.zeros((n, 2))
         for i in range(n):
-            applied[i] = braking_command(self._states[i], self._cfg.dt_s)
-        for i, u in commands.items():
-            applied[self._check_tracker(i)] = _checked_command(i, u)
+            applied[i] = given[i] if i in given else braking_command(self._states[i], self._cfg.dt_s)
         new_states = np.empty_like(self._states)
         for i in range(n):
             early = self._next_states.get(i)
-            if early is not None and np.array_equal(early[0], applied[i]):
+            if early is not None and early[0].tolist() == applied[i].tolist():  # np.array_equal of two finite pairs
                 new_states[i] = early[1]
             else:
                 new_states[i] = step_plant(self._states[i], applied[i], self._cfg.dt_s, self._cfg.plant_substeps)

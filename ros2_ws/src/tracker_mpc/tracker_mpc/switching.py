@@ -14,6 +14,8 @@ means "never" (only the first cost / first ellipsoid over the whole horizon).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -34,10 +36,12 @@ def predict_target(
     """
     p = np.asarray(position, dtype=np.float64).reshape(2)
     t = dt_s * np.arange(1, horizon_steps + 1)
-    direction = np.array([np.cos(heading_rad), np.sin(heading_rad)])
+    heading, eta = float(heading_rad), float(eta_rad)
+    direction = np.array([math.cos(heading), math.sin(heading)])  # math's cos and sin are numpy's, bit for bit
     positions = p[None, :] + speed_mps * t[:, None] * direction[None, :]
-    angles = np.full(horizon_steps, float(eta_rad))
-    etas = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    angles = np.full(horizon_steps, eta)
+    etas = np.empty((horizon_steps, 2))
+    etas[:] = (math.cos(eta), math.sin(eta))
     return positions, etas, angles
 
 
