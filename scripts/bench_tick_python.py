@@ -17,9 +17,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from helpers import tick_reference as ref  # noqa: E402
-
 from ellipsoid_map.unicycle import UnicycleLimits, braking_command, integrate_unicycle, wrap_angle  # noqa: E402
+from helpers import tick_reference as ref  # type: ignore[import-not-found]  # noqa: E402
 from target_sim.plants import step_plant  # noqa: E402
 from target_sim.world import _checked_command  # noqa: E402
 from tracker_mpc.switching import predict_target  # noqa: E402

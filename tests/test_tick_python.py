@@ -17,9 +17,9 @@ from ellipsoid_map.unicycle import (
     integrate_unicycle_substeps,
     wrap_angle,
 )
+from helpers import tick_reference as ref
 from target_sim.world import _checked_command
 from tracker_mpc.switching import predict_target
-from helpers import tick_reference as ref
 
 LIM = UnicycleLimits()
 coord = st.floats(-50.0, 50.0, allow_nan=False)
