@@ -26,6 +26,6 @@ def braking_command(state: ArrayLike, dt_s: float, limits: UnicycleLimits = LIMI
 
 def step_plant(state: ArrayLike, accel: ArrayLike, dt_s: float, substeps: int) -> FloatArray:
     """One tick of a tracker plant (RK4 substeps and clipping in integrate_unicycle)."""
-    nxt = np.array(integrate_unicycle(state, accel, dt_s, substeps, LIMITS))
+    nxt = integrate_unicycle(state, accel, dt_s, substeps, LIMITS)  # a new array each call
     nxt[2] = wrap_angle(float(nxt[2]))
     return nxt
