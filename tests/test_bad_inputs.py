@@ -242,6 +242,14 @@ def readonly_dir(tmpfs):  # noqa: ANN001, ANN201
     return tmpfs("1m", readonly=True)
 
 
+def test_a_bad_middleware_sched_is_caught_before_anything_starts(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("MONITORING_MIDDLEWARE_SCHED", "fifo")
+    with pytest.raises(ConfigError, match="MONITORING_MIDDLEWARE_SCHED='fifo': expected one of batch, normal"):
+        mission(tmp_path).check()
+    assert not (tmp_path / "run").exists()
+
+
 def test_out_on_a_read_only_file_system(tmp_path: Path, readonly_dir: Path) -> None:
     with pytest.raises(ConfigError, match="read-only file system"):
         mission(tmp_path, out_dir=readonly_dir / "run").check()

@@ -2,8 +2,9 @@
 
 Each node runs in its own rclpy Context; Ctrl-C, SIGTERM, SIGHUP (treated as Ctrl-C) and external
 shutdown end it cleanly; user errors (EllipsoidGraphsError) print one line and exit 2. The executor
-is LeanExecutor unless MONITORING_EXECUTOR=rclpy (monitoring_common.lean_executor.make_executor). A node
-started by the launcher also watches it and stops when it is gone (monitoring_common.supervision)."""
+is LeanExecutor unless MONITORING_EXECUTOR=rclpy (monitoring_common.lean_executor.make_executor); Fast
+DDS's threads run under SCHED_BATCH unless MONITORING_MIDDLEWARE_SCHED=normal (monitoring_common.middleware_sched).
+A node started by the launcher also watches it and stops when it is gone (monitoring_common.supervision)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 
 from .lean_executor import make_executor
+from .middleware_sched import start_middleware_sched
 from .supervision import START_LATER_SIGNAL, forward_hangup_as_interrupt, watch_supervisor
 
 MakeNodes = Callable[[Context], list[Node]]
@@ -57,8 +59,10 @@ def run_nodes(make_nodes: MakeNodes, args: Sequence[str] | None = None, later: M
     )
     nodes: list[Node] = []
     code = 0
+    stop_sched = None
     try:
         executor = make_executor(context)  # before the nodes: a bad MONITORING_EXECUTOR costs nothing
+        stop_sched = start_middleware_sched()  # likewise a bad MONITORING_MIDDLEWARE_SCHED
         nodes = make_nodes(context)
         for node in nodes:
             executor.add_node(node)
@@ -71,6 +75,8 @@ def run_nodes(make_nodes: MakeNodes, args: Sequence[str] | None = None, later: M
         print(f"error: {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
+        if stop_sched is not None:
+            stop_sched.set()
         for node in nodes:
             node.destroy_node()
         if context.ok():

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ellipsoid_map.errors import ConfigError
+from monitoring_common.middleware_sched import chosen_sched
 from monitoring_common.ros_params import Param, checked, type_problem
 
 from .run_params import SHARED, TRACKER_SECTION, RunSettings
@@ -316,6 +317,7 @@ def check_run(settings: RunSettings, params: Mapping[str, Any], source: str, *, 
     per_process = resolve_per_process(settings.num_trackers, trackers_per_process)
     check_out_dir(out_dir, overwrite, run_entries)
     check_domain_id(domain_id)
+    chosen_sched()  # MONITORING_MIDDLEWARE_SCHED, which every node process inherits
     check_trackers(settings.num_trackers, per_process=per_process, separate=separate_world_coordinator)
     values, notes = check_params(params, settings.num_trackers, source, allow_unknown)
     spacing = values["/map_node"].get("lattice_spacing", settings.lattice_spacing)
