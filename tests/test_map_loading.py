@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
 import subprocess
@@ -11,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from ellipsoid_map.errors import MapFileError
@@ -24,6 +25,7 @@ from ellipsoid_map.map_loading import (
     shipped_map_path,
     summarize_map,
 )
+from ellipsoid_map.map_loading.convex import MIN_PIECE_AREA, SLIVER_WIDTH_M
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data" / "maps"
@@ -202,14 +204,29 @@ def polygon_map_text(polygons: list[list[list[float]]], radius: float = 0.0) -> 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(star_polygons(), min_size=1, max_size=4), st.integers(0, 2**31 - 1))
+@example(  # two near-equal hexagons: their union's convex split leaves a sliver that the loader fattens
+    [[[4.0, 3.0], [3.5, 3.8660254037844384], [2.5, 3.866025403784439], [2.5, 3.0], [2.4999999999999996, 2.1339745962155616],
+      [3.5, 2.1339745962155616]],
+     [[4.0, 3.0], [3.5, 3.8660254037844384], [2.5, 3.866025403784439], [2.0, 3.0], [2.5014176994462414, 2.1331576327990645],
+      [3.5, 2.1339745962155616]]], 0)
 def test_pieces_reproduce_the_union(tmp_path: Path, polygons: list, seed: int) -> None:
-    """in_obstacle(p) == (the union of the input polygons contains p), for points away from its boundary."""
+    """in_obstacle(p) == (the union of the input polygons contains p), for points away from its boundary.
+
+    The pieces tile the union, except that a sliver piece is fattened by up to SLIVER_WIDTH_M (a superset:
+    it may overlap its neighbours and reach that far past the union's boundary)."""
     m = load_map(write(tmp_path, "random.yaml", polygon_map_text(polygons)))
     union = shapely.union_all([shapely.Polygon(p) for p in polygons])
     assert all(is_convex_ccw(p) for p in m.convex_obstacles)
-    assert sum(shapely.Polygon(p).area for p in m.convex_obstacles) == pytest.approx(union.area, rel=1e-9)
+    shapes = [shapely.Polygon(p) for p in m.convex_obstacles]
+    pieces = shapely.union_all(shapes)
+    assert union.difference(pieces).area <= 1e-9 * union.area  # no obstacle area lost
+    assert pieces.difference(union.buffer(SLIVER_WIDTH_M)).area <= 1e-12  # nothing added farther out
+    # a fattened sliver has at most MIN_PIECE_AREA + perimeter x SLIVER_WIDTH_M + pi SLIVER_WIDTH_M^2
+    fat_max = lambda p: MIN_PIECE_AREA + p.length * SLIVER_WIDTH_M + math.pi * SLIVER_WIDTH_M**2  # noqa: E731
+    thin = sum(p.area for p in shapes if p.area <= fat_max(p))
+    assert sum(p.area for p in shapes) - pieces.area <= 1e-9 * union.area + thin  # no other piece overlaps
     pts = np.random.default_rng(seed).uniform(0, 10, size=(400, 2))
-    away = shapely.distance(union.boundary, shapely.points(pts)) > 1e-6
+    away = shapely.distance(union.boundary, shapely.points(pts)) > SLIVER_WIDTH_M
     expected = shapely.contains_xy(union, pts[:, 0], pts[:, 1])
     assert np.array_equal(m.in_obstacle(pts)[away], expected[away])
 
