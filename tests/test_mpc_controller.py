@@ -227,6 +227,35 @@ def test_runs_are_deterministic(spaces, nlp) -> None:
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
 
 
+def test_a_step_that_did_not_read_the_second_target_is_the_same_for_any_second_target(spaces) -> None:
+    """ControlResult.second_read False (here: waypoint mode, far from the first target) means any other second
+    target, or none, gives the same step: the tracker keeps its speculative result (TrackerLockstep._solve)."""
+    fs = spaces["jagged"]
+    pairs = start_goal_pairs(fs, seed=3, count=3)
+    (start, goal, heading, eta), (_, other, _, eta2), (_, third, _, eta3) = pairs
+    first = static_target(goal, eta)(0)
+    seconds = [[], static_target(other, eta2)(0), static_target(third, eta3)(0)]
+    controllers = [TrackerController(CONFIG, fs.planner, MpcNlp(CONFIG.mpc)) for _ in seconds]
+    x = np.array([start[0], start[1], heading, 0.0, 0.0])
+    unread = 0
+    for _ in range(12):
+        results = [c.step(x, [*first, *second]) for c, second in zip(controllers, seconds)]
+        if any(r.second_read for r in results):
+            break
+        unread += 1
+        for r in results[1:]:
+            np.testing.assert_array_equal(r.accel, results[0].accel)
+            np.testing.assert_array_equal(r.predicted_states, results[0].predicted_states)
+            assert (r.stats.cost_mode, r.stats.h_t, r.stats.h_e, r.stats.ellipsoids, r.stats.iterations) == \
+                (results[0].stats.cost_mode, results[0].stats.h_t, results[0].stats.h_e, results[0].stats.ellipsoids,
+                 results[0].stats.iterations)
+        x = results[0].predicted_states[1]
+    assert unread >= 5, f"only {unread} ticks before the second target was read"
+    near = TrackerController(CONFIG, fs.planner, MpcNlp(CONFIG.mpc))
+    at_goal = np.array([goal[0], goal[1], eta, 0.0, 0.0])
+    assert near.step(at_goal, [*first, *seconds[1]]).second_read  # next to the first target: it counts
+
+
 def test_restore_undoes_a_discarded_step(spaces) -> None:
     """What the tracker node does when a speculative step was for the wrong target: restore the state,
     take a fresh solver, step again -- the same result as never having taken the discarded step."""

@@ -36,6 +36,12 @@ class FakeNlp:
         self._trace.append(("replenish",))
 
 
+class FakeResult(tuple):  # type: ignore[type-arg]
+    """The fake's result: a tuple with ControlResult's second_read."""
+
+    second_read: bool = True
+
+
 class FakeController:
     """Stands in for TrackerController: a result that depends on the inputs, the controller's state
     (saved by checkpoint, undone by restore, cleared by reset) and the solver's memory (which, like
@@ -44,6 +50,7 @@ class FakeController:
     def __init__(self, trace: list[tuple[Any, ...]], second_target: bool = True,
                  fail_at: frozenset[int] = frozenset()) -> None:
         self.config = SimpleNamespace(second_target=second_target)
+        self.reads_second = True  # what the results say of ControlResult.second_read
         self.nlp = FakeNlp(trace, self)
         self.memory = 0
         self.solver_memory = 0
@@ -71,7 +78,9 @@ class FakeController:
             raise RuntimeError("injected")
         self.memory = 31 * self.memory + tick + len(seen) + 1
         self.solver_memory += 1
-        return (tick, seen, self.memory, self.solver_memory)
+        result = FakeResult((tick, seen, self.memory, self.solver_memory))
+        result.second_read = self.reads_second
+        return result
 
 
 def state(k: int) -> np.ndarray:
@@ -194,6 +203,24 @@ def test_changed_second_target_restores_on_the_same_solver() -> None:
     h.assign(1, [1, 3])
     assert [e[0] for e in h.trace] == ["step", "restore", "step", "answer", "replenish"]
     assert h.answers[-1][1][3] == 3  # tick 0, the speculation and the re-solve on one solver
+
+
+def test_a_second_target_the_step_did_not_read_keeps_the_speculative_result() -> None:
+    h = Harness()
+    h.controller.reads_second = False  # e.g. waypoint mode: the second target never enters the setup
+    _tick_zero(h, [1, 2])
+    h.world(1)
+    h.assign(1, [1, 3])
+    assert [e[0] for e in h.trace] == ["step", "answer", "replenish"]
+    assert h.answers[-1][1] == (1, h.steps()[0][2], h.controller.memory, 2)
+    h.trace.clear()
+    h.world(2)
+    h.assign(2, [1])  # no second target at all: the same
+    assert [e[0] for e in h.trace] == ["step", "answer", "replenish"]
+    h.trace.clear()
+    h.world(3)
+    h.assign(3, [2, 1])  # a new first target is solved again whatever the step read
+    assert [e[0] for e in h.trace] == ["step", "restore", "renew", "step", "answer", "replenish"]
 
 
 def test_without_second_target_only_the_first_target_counts() -> None:

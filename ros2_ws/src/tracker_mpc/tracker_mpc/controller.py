@@ -108,6 +108,7 @@ class ControlResult:
     accel: FloatArray  # [a, alpha] to apply for this tick
     predicted_states: FloatArray  # (N+1, 5) the plan the command comes from
     stats: StepStats
+    second_read: bool = True  # the step read the second target (False: any other second target, or none, gives this)
 
 
 @dataclass
@@ -173,6 +174,7 @@ class TrackerController:
         self._recent_slots: Memo[NDArray[np.intp]] = Memo()
         self._knots = np.arange(self.n)
         self._braking_path: tuple[bytes, FloatArray] | None = None  # (state, positions) for _iteration_cap
+        self._second_read = True  # whether the current step read the second target (ControlResult.second_read)
         self._component = np.empty(planner.graph.size, dtype=int)  # free-space component of each ellipsoid
         for c, members in enumerate(planner.graph.components()):
             self._component[members] = c
@@ -204,6 +206,7 @@ class TrackerController:
         guess = self._aligned_guess(x)
         solve_time, cpu_time, iterations = 0.0, 0.0, 0
         cause: str | None = None
+        self._second_read = False  # set by _route_setup where the second target enters a setup
         unreachable = False
         setups: list[_Setup] = []
         if targets:
@@ -292,7 +295,7 @@ class TrackerController:
         h_e_next = applied.h_e - 1 if applied.h_e <= self.n else applied.h_e
         self._applied = replace(applied, traj=self._shift(applied.traj), fresh_steps=max(applied.fresh_steps - 1, 0),
                                 h_t=max(h_t_next, 1), h_e=max(h_e_next, 1))
-        return ControlResult(accel, predicted, stats)
+        return ControlResult(accel, predicted, stats, self._second_read)
 
     def _skip_idle_start(self, traj: Trajectory) -> tuple[Trajectory, int]:
         """Drop leading steps that leave a resting tracker at rest (zero command), if the plan moves later.
@@ -429,6 +432,7 @@ class TrackerController:
             return _Setup("waypoint", (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]),
                           angles, np.array([1.0, 1.0]), np.zeros(2), 0.0, np.stack([wp1, wp2]))
         if len(seq) == 1:
+            self._second_read = True
             if second is not None:
                 setup = self._second_target_setup(e1, wp1, pos, etas, angles, viewpoint, second)
                 if setup is not None:

@@ -7,8 +7,9 @@ Tick k is complete once odom k, poses k and viewpoints k are in; only the newest
 solved, older ones are stale.  A complete tick is first solved speculatively for the assignment
 before k (`_Speculation`, with a controller checkpoint to undo it), also when assignment k is
 already in, so the sequence of solves depends only on the data.  It is answered when assignment k
-is in (the speculative result if it steers for the same targets, else restore and solve again, on
-a fresh solver instance if the first target changed) or `grace_s` wall seconds after it was
+is in (the speculative result if it steers for the same targets, or for the same first target when
+the step did not read the second one, else restore and solve again, on a fresh solver instance if
+the first target changed) or `grace_s` wall seconds after it was
 complete with the newest assignment at or before k.  A gap in the ticks resets the warm start.
 """
 
@@ -191,8 +192,9 @@ class TrackerLockstep:
         spec, self._speculation = self._speculation, None
         assert spec is not None and spec.tick == tick, "poll speculates before it solves"
         steered = self._steered(tick, ids)
-        if spec.steered == steered:
-            result = spec.result
+        if spec.steered == steered or (spec.steered[:1] == steered[:1] and spec.result is not None
+                                       and not spec.result.second_read):
+            result = spec.result  # solved for the same targets, or the second one did not enter the step
         else:
             self._controller.restore(spec.checkpoint)
             if spec.steered[:1] != steered[:1]:
