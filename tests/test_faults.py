@@ -225,10 +225,16 @@ def test_the_watchdog_kills_a_node_that_ignores_the_stop_signal(cleanup: Path) -
     assert "still running 1 s after the launcher died: killed" in (cleanup / "logs" / "c0.log").read_text()
 
 
+def _default_hangup() -> None:
+    """In the child before exec: SIGHUP at its default, as from a terminal (a suite run under nohup ignores
+    it, and an ignored signal stays ignored across exec, as nohup intends)."""
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
+
 def _hang_up(argv: list[str], env: dict[str, str], started: str) -> str:
     """Start a node, SIGHUP it once its output has `started`; assert it exits 0; returns its output."""
     proc = subprocess.Popen([sys.executable, "-m", *argv], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                            stderr=subprocess.STDOUT, text=True, preexec_fn=_default_hangup)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
     reader.start()
@@ -299,7 +305,8 @@ def test_sighup_to_the_launcher_with_its_terminal_gone(ros_env: dict[str, str], 
     out = cleanup / "run"
     cmd = [sys.executable, str(RUN), "--map", "jagged", "--trackers", "1", "--targets", "2", "--duration", "30",
            "--seed", "2", "--out", str(out), "--no-animation"]
-    proc = subprocess.Popen(cmd, env=ros_env, stdin=slave, stdout=slave, stderr=slave, start_new_session=True)
+    proc = subprocess.Popen(cmd, env=ros_env, stdin=slave, stdout=slave, stderr=slave, start_new_session=True,
+                            preexec_fn=_default_hangup)
     os.close(slave)
     seen: list[bytes] = []
 

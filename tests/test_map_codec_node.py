@@ -24,6 +24,7 @@ from monitoring_common.codec.map_msgs import (
 )
 from monitoring_common.lean_executor import EXECUTOR_ENV, EXECUTORS
 from monitoring_common.map_listener import MapListener
+from monitoring_common.middleware_sched import MIDDLEWARE_SCHED_ENV
 
 
 @pytest.fixture(scope="module", params=["jagged", "box3d"])
@@ -111,10 +112,13 @@ def test_map_node_bad_map_file_is_one_line(ros_env: dict[str, str], tmp_path) ->
     assert str(bad) in res.stderr
 
 
-def test_a_bad_executor_choice_is_one_line_before_the_node_starts(ros_env: dict[str, str]) -> None:
+@pytest.mark.parametrize(("name", "value", "choices"), [(EXECUTOR_ENV, "multi", "lean, rclpy"),
+                                                     (MIDDLEWARE_SCHED_ENV, "fifo", "batch, normal")])
+def test_a_bad_environment_choice_is_one_line_before_the_node_starts(ros_env: dict[str, str], name: str, value: str,
+                                                                     choices: str) -> None:
     res = subprocess.run(
         [sys.executable, "-m", "map_publisher.node", "--ros-args", "-p", "map_file:=jagged"],
-        env={**ros_env, EXECUTOR_ENV: "multi"}, capture_output=True, text=True, timeout=60, check=False,
+        env={**ros_env, name: value}, capture_output=True, text=True, timeout=60, check=False,
     )
     assert res.returncode == 2 and "Traceback" not in res.stderr
-    assert res.stderr == "error: MONITORING_EXECUTOR='multi': expected one of lean, rclpy\n"
+    assert res.stderr == f"error: {name}={value!r}: expected one of {choices}\n"

@@ -156,11 +156,3 @@ def test_a_node_process_runs_its_middleware_threads_batch(ros_env: dict[str, str
         proc.wait(timeout=20)
     assert proc.returncode in (0, -15)
 
-
-def test_a_bad_choice_is_one_line_before_the_node_starts(ros_env: dict[str, str]) -> None:
-    res = subprocess.run(
-        [sys.executable, "-m", "map_publisher.node", "--ros-args", "-p", "map_file:=jagged"],
-        env={**ros_env, MIDDLEWARE_SCHED_ENV: "fifo"}, capture_output=True, text=True, timeout=60, check=False,
-    )
-    assert res.returncode == 2 and "Traceback" not in res.stderr
-    assert res.stderr == "error: MONITORING_MIDDLEWARE_SCHED='fifo': expected one of batch, normal\n"
