@@ -18,6 +18,7 @@ from monitoring_common.middleware_sched import (
     MIDDLEWARE_SCHED_ENV,
     batch_new_threads,
     chosen_sched,
+    set_batch,
     start_middleware_sched,
 )
 
@@ -48,6 +49,9 @@ class _Named:
         self.tid = threading.get_native_id()
         self._ready.set()
         self._stop.wait(30)
+
+    def rename(self, name: str) -> None:
+        Path(f"/proc/self/task/{self.tid}/comm").write_text(name)
 
     def policy(self) -> int:
         return os.sched_getscheduler(self.tid)
@@ -92,7 +96,7 @@ def test_a_real_thread_becomes_batch_and_others_stay() -> None:
     dds, other = _Named("dds.test.0"), _Named("solver")
     try:
         done: set[int] = set()
-        changed = batch_new_threads(done)
+        changed = batch_new_threads(done, prefix="dds.test.")  # not the suite's own Fast DDS threads
         assert dds.tid in changed and other.tid not in changed
         assert dds.policy() == os.SCHED_BATCH
         assert other.policy() == os.SCHED_OTHER and os.sched_getscheduler(0) == os.SCHED_OTHER
@@ -103,9 +107,19 @@ def test_a_real_thread_becomes_batch_and_others_stay() -> None:
 
 def test_the_rescan_finds_threads_started_later_and_normal_starts_nothing() -> None:
     assert start_middleware_sched({MIDDLEWARE_SCHED_ENV: "normal"}) is None
-    stop = start_middleware_sched({}, period_s=0.02)
+    ours: list[int] = []
+
+    def only_ours(tid: int) -> None:  # leave the suite's own Fast DDS threads alone
+        if tid in ours:
+            set_batch(tid)
+
+    late = _Named("python")  # started before the scan, named like Fast DDS only afterwards: a thread it has not seen
+    ours.append(late.tid)
+    stop = start_middleware_sched({}, period_s=0.02, setter=only_ours)
     assert stop is not None
-    late = _Named("dds.late.0")
+    time.sleep(0.1)
+    assert late.policy() == os.SCHED_OTHER
+    late.rename("dds.late.0")
     try:
         deadline = time.monotonic() + 5
         while late.policy() != os.SCHED_BATCH:
