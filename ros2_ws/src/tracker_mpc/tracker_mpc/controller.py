@@ -124,6 +124,7 @@ class _Setup:
     brake: float
     aims: FloatArray  # (k, 2) where the costs pull, in order (waypoints / desired viewpoint): a pursuit guess's goals
     second_target: bool = False  # viewpoint mode with l^2 = the second target's term
+    reads_second: bool = False  # made where a second target enters the setup (ControlResult.second_read)
     first_only: bool = False  # ... held off for this approach (h_t = N + 1): it made a plan skip the visit
 
 
@@ -174,7 +175,6 @@ class TrackerController:
         self._recent_slots: Memo[NDArray[np.intp]] = Memo()
         self._knots = np.arange(self.n)
         self._braking_path: tuple[bytes, FloatArray] | None = None  # (state, positions) for _iteration_cap
-        self._second_read = True  # whether the current step read the second target (ControlResult.second_read)
         self._component = np.empty(planner.graph.size, dtype=int)  # free-space component of each ellipsoid
         for c, members in enumerate(planner.graph.components()):
             self._component[members] = c
@@ -206,7 +206,6 @@ class TrackerController:
         guess = self._aligned_guess(x)
         solve_time, cpu_time, iterations = 0.0, 0.0, 0
         cause: str | None = None
-        self._second_read = False  # set by _route_setup where the second target enters a setup
         unreachable = False
         setups: list[_Setup] = []
         if targets:
@@ -220,6 +219,7 @@ class TrackerController:
         else:
             setups = [self._hold_setup(x)]
         self._unreachable = unreachable
+        second_read = any(s.reads_second for s in setups)
         attempts = 0
         for setup in setups:
             if self._second_term_held_off(setup):
@@ -256,8 +256,8 @@ class TrackerController:
                     if unreachable:  # holding instead of pursuing: a braking fallback by design
                         self.fallbacks_by_cause["unreachable_target"] += 1
                         return self._finish(x, applied, STATUS_BRAKE, "unreachable_target", solve_time, cpu_time,
-                                            iterations)
-                    return self._finish(x, applied, STATUS_OK, None, solve_time, cpu_time, iterations)
+                                            iterations, second_read)
+                    return self._finish(x, applied, STATUS_OK, None, solve_time, cpu_time, iterations, second_read)
                 cause = cause or why
         if unreachable:
             cause = "unreachable_target"
@@ -266,7 +266,7 @@ class TrackerController:
         prev = self._applied
         if prev is not None and prev.fresh_steps >= 1 and self._plan_matches(prev.traj, x):
             shifted = replace(prev, traj=self._aligned(prev.traj, x))
-            return self._finish(x, shifted, STATUS_SHIFTED, cause, solve_time, cpu_time, iterations)
+            return self._finish(x, shifted, STATUS_SHIFTED, cause, solve_time, cpu_time, iterations, second_read)
         hold = self._hold_setup(x)
         prm, h_t, h_e, _ = self._parameters(x, hold, guess, False)
         sol, why = self._solve(prm, guess)
@@ -280,11 +280,11 @@ class TrackerController:
             traj = self._brake_rollout(x)
         braking = _Applied(traj, self.n if why is None else 0, hold.mode, hold.ellipsoids, h_t, h_e,
                            hold.waypoints[0], solved=why is None)
-        return self._finish(x, braking, STATUS_BRAKE, cause, solve_time, cpu_time, iterations)
+        return self._finish(x, braking, STATUS_BRAKE, cause, solve_time, cpu_time, iterations, second_read)
 
     # ------------------------------------------------------------------ pieces
     def _finish(self, x: FloatArray, applied: _Applied, status: int, cause: str | None,
-                solve_time: float, cpu_time: float, iterations: int) -> ControlResult:
+                solve_time: float, cpu_time: float, iterations: int, second_read: bool) -> ControlResult:
         lim = self.config.mpc.limits
         accel = lim.clip_control(applied.traj.controls[0])
         stats = StepStats(status, cause, solve_time, cpu_time, iterations, applied.mode, int(applied.h_t),
@@ -295,7 +295,7 @@ class TrackerController:
         h_e_next = applied.h_e - 1 if applied.h_e <= self.n else applied.h_e
         self._applied = replace(applied, traj=self._shift(applied.traj), fresh_steps=max(applied.fresh_steps - 1, 0),
                                 h_t=max(h_t_next, 1), h_e=max(h_e_next, 1))
-        return ControlResult(accel, predicted, stats, self._second_read)
+        return ControlResult(accel, predicted, stats, second_read)
 
     def _skip_idle_start(self, traj: Trajectory) -> tuple[Trajectory, int]:
         """Drop leading steps that leave a resting tracker at rest (zero command), if the plan moves later.
@@ -432,7 +432,6 @@ class TrackerController:
             return _Setup("waypoint", (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]),
                           angles, np.array([1.0, 1.0]), np.zeros(2), 0.0, np.stack([wp1, wp2]))
         if len(seq) == 1:
-            self._second_read = True
             if second is not None:
                 setup = self._second_target_setup(e1, wp1, pos, etas, angles, viewpoint, second)
                 if setup is not None:
@@ -446,7 +445,7 @@ class TrackerController:
             mode, w_wp, w_vp = "waypoint", [1.0, 1.0], [0.0, 0.0]
             aims = np.stack([wp1, wp2])
         return _Setup(mode, (e1, e2), np.stack([wp1, wp2]), np.stack([pos, pos]), np.stack([etas, etas]), angles,
-                      np.array(w_wp), np.array(w_vp), 0.0, aims)
+                      np.array(w_wp), np.array(w_vp), 0.0, aims, reads_second=len(seq) == 1)
 
     def _second_target_setup(self, e1: int, goal1: FloatArray, pos: FloatArray, etas: FloatArray,
                              angles: FloatArray, viewpoint: FloatArray, second: TargetObservation) -> _Setup | None:
@@ -469,7 +468,8 @@ class TrackerController:
         w_wp, w_vp = ([0.0, 0.0], [1.0, 1.0]) if near else ([0.0, 1.0], [1.0, 0.0])
         aim_view = pos2[0] + self.config.mpc.view_distance_m * etas2[0] if near else aim2
         return _Setup("viewpoint", (e1, e1), np.stack([goal1, aim2]), np.stack([pos, pos2]), np.stack([etas, etas2]),
-                      angles, np.array(w_wp), np.array(w_vp), 0.0, np.stack([viewpoint, aim_view]), second_target=True)
+                      angles, np.array(w_wp), np.array(w_vp), 0.0, np.stack([viewpoint, aim_view]), second_target=True,
+                      reads_second=True)
 
     def _second_term_held_off(self, setup: _Setup) -> bool:
         """Whether the second target's l^2 stays off (h_t = N + 1) for this approach to the first target.
