@@ -25,7 +25,13 @@ from std_msgs.msg import Int32
 
 from ellipsoid_map.errors import ConfigError
 from helpers.node_process import spin_until
-from monitoring_common.lean_executor import EXECUTOR_ENV, LeanExecutor, check_rclpy_version, make_executor
+from monitoring_common.lean_executor import (
+    EXECUTOR_ENV,
+    LeanExecutor,
+    check_rclpy_version,
+    defer_or_run,
+    make_executor,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -216,6 +222,39 @@ def test_shutdown_while_waiting_raises_external_shutdown(pair: Pair) -> None:
             pair.executor.spin()  # nothing to do: blocked in the wait when the shutdown comes
     finally:
         stopper.join()
+
+
+def test_deferred_work_waits_until_nothing_is_ready(pair: Pair) -> None:
+    """`defer_or_run`: under LeanExecutor the work runs only when a wait finds nothing ready (one item per
+    wait, in order), so a burst of messages is handled before it; under rclpy's executor it runs at once."""
+    log: list[str] = []
+    pub = pair.peer.create_publisher(Int32, "/lean/deferred", 100)
+    pair.node.create_subscription(Int32, "/lean/deferred", lambda m: log.append(f"msg {m.data}"), 100)
+    pair.spin_both_until(lambda: pub.get_subscription_count() > 0, 20.0, "discovery")
+    for i in range(3):
+        pub.publish(Int32(data=i))
+    pair.spin_both_until(lambda: len(log) == 1, 20.0, "the first message")
+    for name in ("a", "b"):
+        defer_or_run(pair.node, lambda name=name: log.append(f"deferred {name}"))
+    pair.spin_both_until(lambda: len(log) == 5, 20.0, "the messages and the deferred work")
+    if isinstance(pair.executor, LeanExecutor):
+        assert log == ["msg 0", "msg 1", "msg 2", "deferred a", "deferred b"]
+    else:
+        assert log[1:3] == ["deferred a", "deferred b"]  # run at once, before the other messages
+
+
+def test_flush_deferred_runs_what_is_left(pair: Pair) -> None:
+    if not isinstance(pair.executor, LeanExecutor):
+        pytest.skip("deferring is LeanExecutor's")
+    done: list[int] = []
+    for i in range(3):
+        pair.executor.defer(lambda i=i: done.append(i))
+    pair.executor.spin_once(timeout_sec=1.0)  # nothing ready: one item
+    assert done == [0]
+    pair.executor.flush_deferred()
+    assert done == [0, 1, 2]
+    pair.executor.flush_deferred()  # nothing left: nothing runs twice
+    assert done == [0, 1, 2]
 
 
 def test_make_executor_chooses_by_name_or_environment(ros_env: dict[str, str],

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,7 @@ from monitoring_common.codec.world_msgs import (
     decode_odom_cdr,
     decode_pose_array_cdr,
 )
+from monitoring_common.lean_executor import defer_or_run
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import R_MAX_M, VIEW_HALF_ANGLE_DEG, VISIT_RULE, Param, checked, declare_all
@@ -220,13 +222,15 @@ class CoordinatorNode(Node):
             self.get_logger().info(f"tick time over {len(ms)} ticks: {wall} (wall); CPU {cpu}")
 
     def _publish(self, result: TickResult) -> None:
+        """The assignments now (the trackers wait for them); the rest when the executor is idle."""
         self._assignments_pub.publish(encode_assignments_cdr(result.tick, result.assignments))
         for i, targets in enumerate(result.assignments):
             if targets != self._last_sent[i]:
-                self._assignment_pubs[i].publish(encode_assignment_cdr(result.tick, targets))
+                defer_or_run(self, partial(self._assignment_pubs[i].publish, encode_assignment_cdr(result.tick, targets)))
                 self._last_sent[i] = list(targets)
         if result.visits:
-            self._visits_pub.publish(encode_visits_cdr(result.tick, result.visits))
+            tick, visits = result.tick, result.visits
+            defer_or_run(self, lambda: self._visits_pub.publish(encode_visits_cdr(tick, visits)))
 
     def _log_liveness(self, result: TickResult, fixes: list[TrackerFix | None]) -> None:
         log = self.get_logger()

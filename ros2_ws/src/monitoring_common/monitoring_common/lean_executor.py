@@ -29,6 +29,11 @@ subscriptions: when its command-timeout timer and late-processed commands become
 wait, the timer runs first and only starts a short grace (target_sim.node.TIMEOUT_GRACE_S), so the
 commands still count in the next turn.
 
+Work that nothing waits for (a tracker's plan and statistics after its command went out) can be
+handed to `defer`: it runs when a wait finds nothing ready, one item per wait, in the order deferred,
+so a node's next lockstep input is never queued behind it (`defer_or_run` runs it at once under
+another executor); `flush_deferred` runs what is left before the nodes are destroyed.
+
 It uses rclpy Executor internals (``_guard``, ``_sigint_gc``, ``_tasks``, the C WaitSet), so it is
 guarded to the rclpy it was written for (WRITTEN_FOR_RCLPY, ROS 2 Jazzy); ``make_executor`` gives
 rclpy's own SingleThreadedExecutor instead when ``MONITORING_EXECUTOR=rclpy`` (docs/architecture.md §3).
@@ -39,7 +44,8 @@ from __future__ import annotations
 import inspect
 import os
 import time
-from collections.abc import Coroutine
+from collections import deque
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -78,6 +84,15 @@ def check_rclpy_version(found: str | None = None) -> None:
         f"found {found or 'an unknown rclpy'}; "
         f"set {EXECUTOR_ENV}=rclpy to spin rclpy's SingleThreadedExecutor instead"
     )
+
+
+def defer_or_run(node: Any, work: Callable[[], None]) -> None:
+    """``work`` deferred by the node's LeanExecutor (`LeanExecutor.defer`), or run now under any other."""
+    executor = node.executor
+    if isinstance(executor, LeanExecutor):
+        executor.defer(work)
+    else:
+        work()
 
 
 def make_executor(context: Context, choice: str | None = None) -> Executor:
@@ -149,6 +164,16 @@ class LeanExecutor(Executor):
         self._entities: _Entities | None = None  # None: rebuild before the next wait
         self._wait_set: Any = None
         self._next_event_poll = 0.0
+        self._deferred: deque[Callable[[], None]] = deque()
+
+    def defer(self, work: Callable[[], None]) -> None:
+        """Run ``work`` (from this executor's thread) once a wait finds nothing else ready."""
+        self._deferred.append(work)
+
+    def flush_deferred(self) -> None:
+        """Run every deferred item now (before the nodes are destroyed)."""
+        while self._deferred:
+            self._deferred.popleft()()
 
     def wake(self) -> None:
         """rclpy calls this whenever a node creates or destroys an entity: rebuild before the next wait."""
@@ -210,6 +235,9 @@ class LeanExecutor(Executor):
         ents = self._refresh()
         ws = self._wait_set
         timeout_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
+        deferred = self._deferred
+        if deferred:
+            timeout_ns = 0  # only look: if nothing is ready, run one deferred item instead of blocking
         with self._context.handle:  # type: ignore[union-attr]
             ws.clear_entities()
             for handle in ents.sub_handles:
@@ -249,6 +277,10 @@ class LeanExecutor(Executor):
             guards_ready = ws.get_ready_entities("guard_condition") if ents.guards else ()
             clients_ready = ws.get_ready_entities("client") if ents.clients else ()
             services_ready = ws.get_ready_entities("service") if poll and ents.services else ()
+        if deferred and not (ready_waitables or timers_ready or subs_ready or guards_ready or clients_ready
+                             or services_ready):
+            deferred.popleft()()
+            return
         for wt in ready_waitables:
             _run_to_completion(wt.execute(wt.take_data()))
         by_pointer = ents.by_pointer

@@ -21,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ellipsoid_map.errors import ConfigError, EllipsoidGraphsError
 
-from .lean_executor import make_executor
+from .lean_executor import LeanExecutor, make_executor
 from .middleware_sched import start_middleware_sched
 from .supervision import START_LATER_SIGNAL, forward_hangup_as_interrupt, watch_supervisor
 
@@ -60,6 +60,7 @@ def run_nodes(make_nodes: MakeNodes, args: Sequence[str] | None = None, later: M
     nodes: list[Node] = []
     code = 0
     stop_sched = None
+    executor: Executor | None = None
     try:
         executor = make_executor(context)  # before the nodes: a bad MONITORING_EXECUTOR costs nothing
         stop_sched = start_middleware_sched()  # likewise a bad MONITORING_MIDDLEWARE_SCHED
@@ -77,11 +78,22 @@ def run_nodes(make_nodes: MakeNodes, args: Sequence[str] | None = None, later: M
     finally:
         if stop_sched is not None:
             stop_sched.set()
+        if isinstance(executor, LeanExecutor) and context.ok():
+            _flush(executor)
         for node in nodes:
             node.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)
     return code
+
+
+def _flush(executor: LeanExecutor) -> None:
+    """Publish what the nodes deferred (a tracker's last plan and statistics) before they are destroyed."""
+    try:
+        executor.flush_deferred()
+    except Exception as exc:  # noqa: BLE001 - the middleware may already be going down: say so, end anyway
+        print(f"warning: {len(executor._deferred) + 1} deferred publications not sent at shutdown: {exc}",
+              file=sys.stderr, flush=True)
 
 
 def _start_later(context: Context, executor: Executor, nodes: list[Node], later: MakeNodes) -> None:

@@ -25,6 +25,7 @@ from std_msgs.msg import Int32MultiArray, String
 
 from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time, world_msgs
+from monitoring_common.lean_executor import defer_or_run
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import (
@@ -360,7 +361,7 @@ class WorldNode(Node):
             self._publish_targets(k, world.target_positions, world.target_headings, world.eta_angles)
         if not live_sent:
             self._publish_live(k, live)
-        self._clock_pub.publish(sim_time.clock_cdr_of_tick(k))
+        defer_or_run(self, lambda: self._clock_pub.publish(sim_time.clock_cdr_of_tick(k)))  # for the recorder only
         if k > 0 and k % self._progress_every == 0:
             self.get_logger().info(
                 f"tick {k}, sim time {world.time_s:.3f} s, "

@@ -6,7 +6,7 @@ first use), logs "tracker_<i> ready", then subscribes to its odom, to /coordinat
 (its own row: by tracker index) and to /targets/poses and /targets/viewpoints.  Decoded messages go
 to `tracker_mpc.lockstep.TrackerLockstep` (when tick k is solved, for which
 targets, when it is answered); the node publishes its answers as cmd_accel,
-plan and mpc_stats stamped k, and runs the one-shot assignment grace timer.
+plan and mpc_stats stamped k (the plan and the statistics once the executor is idle), and runs the one-shot assignment grace timer.
 
 Run: python -m tracker_mpc.node --ros-args -r __ns:=/tracker_0 -p tracker_index:=0
      [--params-file tracker_mpc/config/default.yaml]
@@ -31,6 +31,7 @@ from monitoring_common.codec import qos, sim_time
 from monitoring_common.codec.coordinator_msgs import decode_tracker_assignment_cdr
 from monitoring_common.codec.tracker_msgs import MpcStats, encode_mpc_stats_cdr, encode_plan_cdr
 from monitoring_common.codec.world_msgs import decode_odom_cdr, decode_pose_array_cdr, encode_cmd_cdr
+from monitoring_common.lean_executor import defer_or_run
 from monitoring_common.map_listener import MapListener
 from monitoring_common.ros_main import run_node
 from monitoring_common.ros_params import declare_all
@@ -118,8 +119,14 @@ class TrackerMpcNode(Node):
             self._publish(tick, result)
 
     def _publish(self, tick: int, result: ControlResult) -> None:
+        """The command now (the world waits for it); the plan and the statistics when the executor is idle."""
         self._cmd_pub.publish(encode_cmd_cdr(tick, result.accel))
-        self._plan_pub.publish(encode_plan_cdr(tick, result.predicted_states))
+        defer_or_run(self, lambda: self._plan_pub.publish(encode_plan_cdr(tick, result.predicted_states)))
+        defer_or_run(self, lambda: self._publish_stats(tick, result))
+        if result.stats.status != 0:
+            self.get_logger().warning(f"{self._name}: tick {tick} fallback {result.stats.status} ({result.stats.cause})")
+
+    def _publish_stats(self, tick: int, result: ControlResult) -> None:
         s = result.stats
         self._stats_pub.publish(
             encode_mpc_stats_cdr(
@@ -138,8 +145,6 @@ class TrackerMpcNode(Node):
                 )
             )
         )
-        if s.status != 0:
-            self.get_logger().warning(f"{self._name}: tick {tick} fallback {s.status} ({s.cause})")
 
     def _publish_brake(self, tick: int, state: np.ndarray) -> None:
         self._cmd_pub.publish(encode_cmd_cdr(tick, braking_command(state, sim_time.DT_S, self._config.mpc.limits)))
