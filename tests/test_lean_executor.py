@@ -27,6 +27,7 @@ from ellipsoid_map.errors import ConfigError
 from helpers.node_process import spin_until
 from monitoring_common.lean_executor import (
     EXECUTOR_ENV,
+    MAX_DEFERRED,
     LeanExecutor,
     check_rclpy_version,
     defer_or_run,
@@ -255,6 +256,17 @@ def test_flush_deferred_runs_what_is_left(pair: Pair) -> None:
     assert done == [0, 1, 2]
     pair.executor.flush_deferred()  # nothing left: nothing runs twice
     assert done == [0, 1, 2]
+
+
+def test_too_many_deferred_items_run_before_the_next_wait(pair: Pair) -> None:
+    """A node that is never idle long enough (the world stepping with no live tracker) cannot pile them up."""
+    if not isinstance(pair.executor, LeanExecutor):
+        pytest.skip("deferring is LeanExecutor's")
+    done: list[int] = []
+    for i in range(MAX_DEFERRED + 1):
+        pair.executor.defer(lambda i=i: done.append(i))
+    pair.executor.spin_once(timeout_sec=1.0)
+    assert done == list(range(MAX_DEFERRED + 1))
 
 
 def test_make_executor_chooses_by_name_or_environment(ros_env: dict[str, str],

@@ -31,8 +31,8 @@ commands still count in the next turn.
 
 Work that nothing waits for (a tracker's plan and statistics after its command went out) can be
 handed to `defer`: it runs when a wait finds nothing ready, one item per wait, in the order deferred,
-so a node's next lockstep input is never queued behind it (`defer_or_run` runs it at once under
-another executor); `flush_deferred` runs what is left before the nodes are destroyed.
+so a node's next lockstep input is never queued behind it (more than `MAX_DEFERRED` run at once;
+`defer_or_run` runs it at once under another executor); `flush_deferred` runs what is left before the nodes are destroyed.
 
 It uses rclpy Executor internals (``_guard``, ``_sigint_gc``, ``_tasks``, the C WaitSet), so it is
 guarded to the rclpy it was written for (WRITTEN_FOR_RCLPY, ROS 2 Jazzy); ``make_executor`` gives
@@ -58,6 +58,7 @@ from rclpy.subscription import Subscription
 
 from ellipsoid_map.errors import ConfigError
 
+MAX_DEFERRED = 16  # more deferred items than this run all at once before the next wait
 EVENT_POLL_S = 0.2  # wall seconds between waits that include the QoS-event handlers
 WRITTEN_FOR_RCLPY = "7.1."  # the rclpy release (Jazzy) whose Executor internals LeanExecutor uses
 EXECUTOR_ENV = "MONITORING_EXECUTOR"  # lean (default) | rclpy: which executor make_executor builds
@@ -236,6 +237,8 @@ class LeanExecutor(Executor):
         ws = self._wait_set
         timeout_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
         deferred = self._deferred
+        if len(deferred) > MAX_DEFERRED:  # never busy long enough to drain them one by one: all now
+            self.flush_deferred()
         if deferred:
             timeout_ns = 0  # only look: if nothing is ready, run one deferred item instead of blocking
         with self._context.handle:  # type: ignore[union-attr]
