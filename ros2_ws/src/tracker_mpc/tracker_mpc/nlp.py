@@ -21,6 +21,7 @@ from ellipsoid_map.mpc_levels import KNOT_LEVEL_OFFSET, MPC_LEVEL_MAX
 from ellipsoid_map.unicycle import CONTROL_DIM, STATE_DIM, UnicycleLimits
 from monitoring_common.ros_params import VIEW_DISTANCE_M
 
+from . import blasfeo
 from .codegen import compiled_fatrop_solver, compiled_library
 from .collocation import CollocationScheme
 from .fatrop_c import CompiledFatrop
@@ -279,6 +280,8 @@ class MpcNlp:
 
     def _make_solver(self) -> ca.Function:
         plugin, opts = self._solver_options()
+        if plugin == "fatrop":
+            blasfeo.preload()  # before casadi loads libfatrop, which then takes this BLASFEO
         if self.config.codegen and self.config.compiled_solver and plugin == "fatrop" and self._direct is None:
             plugin, opts = self._solver_options(direct=True)
             name = f"mpc_fatrop_{self.config.collocation}_solver"  # also the C prefix of the compiled solver
