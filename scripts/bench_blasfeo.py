@@ -23,11 +23,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from mpc_bag_stats import replay, tracker_count
 
 from ellipsoid_map.cli import cli_main
 from ellipsoid_map.errors import ConfigError
 from monitoring_bringup.bag.reader import open_bag
-from mpc_bag_stats import replay, tracker_count
 from tracker_mpc import blasfeo
 
 ROOT = Path(__file__).resolve().parents[1]
