@@ -25,15 +25,17 @@ RUN = REPO / "scripts" / "run_mission.py"
 
 
 def test_parse_nodes() -> None:
-    assert parse_nodes(["--nodes", "map_node,coordinator", "--later", "world", "--ros-args", "--nodes", "x"]) == (
-        ["map_node", "coordinator"], ["world"])
+    assert parse_nodes(["--nodes", "map_node,coordinator,world", "--held", "world", "--ros-args", "--nodes", "x"]) == (
+        ["map_node", "coordinator", "world"], ["world"])
     assert parse_nodes(["--nodes", "world"]) == (["world"], [])
     for argv, message in (
         (["--ros-args", "-r", "a:=b"], "node_host: the following arguments are required: --nodes"),
         (["--nodes", "coordinator,tracker"], "unknown node 'tracker': expected some of map_node, coordinator, world"),
-        (["--nodes", "world", "--later", "map"], "unknown node 'map'"),
+        (["--nodes", "world", "--held", "map"], "unknown node 'map'"),
         (["--nodes", ""], "--nodes: at least one node is made at once"),
-        (["--nodes", "world", "--later", "world"], "each node at most once"),
+        (["--nodes", "world,world"], "each node at most once"),
+        (["--nodes", "coordinator", "--held", "world"], "--held 'world': not in --nodes 'coordinator'"),
+        (["--nodes", "coordinator", "--held", "coordinator"], "--held 'coordinator': only world can be held"),
         (["--nodes", "world", "--extra"], "unrecognized arguments: --extra"),
     ):
         with pytest.raises(ConfigError, match=message):
@@ -61,12 +63,20 @@ def _subscribed(node: object, name: str) -> set[str]:
         return set()
 
 
+def _published(node: object, name: str) -> set[str]:
+    try:
+        return {t for t, _ in node.get_publisher_names_and_types_by_node(name, "/")}  # type: ignore[attr-defined]
+    except Exception:  # noqa: BLE001 (not discovered yet)
+        return set()
+
+
 @pytest.mark.ros
 @pytest.mark.timeout(120)
-def test_the_host_makes_its_later_node_on_the_start_signal(ros_env: dict[str, str]) -> None:
-    """node_host with the coordinator now and the world later: the world appears only on
-    START_LATER_SIGNAL, a remap scoped to the world (`world:from:=to`) moves the world's map input and
-    not the coordinator's, and SIGINT then stops both cleanly (exit 0)."""
+def test_the_host_starts_its_held_world_on_the_start_signal(ros_env: dict[str, str]) -> None:
+    """node_host with the map node, the coordinator and a held world: the world is made at once, takes the
+    map and says it is ready, but sends tick 0 (its target poses) only on START_LATER_SIGNAL; a remap scoped
+    to the world (`world:from:=to`) moves the world's input and not the coordinator's; SIGINT then stops all
+    cleanly (exit 0)."""
     import signal
     import threading
     import time
@@ -76,10 +86,13 @@ def test_the_host_makes_its_later_node_on_the_start_signal(ros_env: dict[str, st
     from rclpy.node import Node
 
     from coordinator import DEFAULT_PARAMS_FILE
+    from monitoring_common import contract
+    from monitoring_common.codec import qos
     from monitoring_common.supervision import START_LATER_SIGNAL
 
-    cmd = [sys.executable, "-m", "monitoring_bringup.node_host", "--nodes", "coordinator", "--later", "world",
-           "--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE), "-r", "world:/map/graph:=/gate/map/graph"]
+    cmd = [sys.executable, "-m", "monitoring_bringup.node_host", "--nodes", "map_node,coordinator,world", "--held",
+           "world", "--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE), "-p", "map_node:map_file:=jagged",
+           "-r", f"world:{contract.LIVE_TRACKERS}:=/moved_live"]
     proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
@@ -87,6 +100,14 @@ def test_the_host_makes_its_later_node_on_the_start_signal(ros_env: dict[str, st
     context = Context()
     rclpy.init(context=context)
     observer = Node("observer", context=context)
+    from geometry_msgs.msg import PoseArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(observer)
+
+    poses: list[object] = []
+    observer.create_subscription(PoseArray, contract.TARGET_POSES, poses.append, qos.LOCKSTEP)
 
     def wait(cond, what: str, timeout_s: float = 60.0) -> None:  # noqa: ANN001
         deadline = time.monotonic() + timeout_s
@@ -95,13 +116,21 @@ def test_the_host_makes_its_later_node_on_the_start_signal(ros_env: dict[str, st
             time.sleep(0.1)
 
     try:
-        wait(lambda: "/map/graph" in _subscribed(observer, "coordinator"), "the coordinator's map subscription")
-        time.sleep(1.0)
-        assert "world" not in observer.get_node_names() and not any("[world]" in ln for ln in lines), lines
+        wait(lambda: any("[world]: world ready" in ln for ln in lines), "the held world's ready line")
+        wait(lambda: contract.TARGET_POSES in _published(observer, "world"), "the world's publishers")
+        assert "(tick 0 on the start signal)" in "".join(lines)
+        assert "/moved_live" in _published(observer, "world")
+        assert contract.LIVE_TRACKERS not in _published(observer, "world")
+        assert contract.LIVE_TRACKERS in _subscribed(observer, "coordinator")
+        deadline = time.monotonic() + 1.5
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert not poses, "a held world sent tick 0 before the start signal"
         proc.send_signal(START_LATER_SIGNAL)
-        wait(lambda: "/gate/map/graph" in _subscribed(observer, "world"), "the world's remapped map subscription")
-        assert "/map/graph" not in _subscribed(observer, "world")
-        assert "/gate/map/graph" not in _subscribed(observer, "coordinator")
+        deadline = time.monotonic() + 30
+        while not poses and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert poses, "".join(lines)
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0, "".join(lines)
     finally:
@@ -110,7 +139,7 @@ def test_the_host_makes_its_later_node_on_the_start_signal(ros_env: dict[str, st
         rclpy.shutdown(context=context)
     reader.join(timeout=5)
     text = "".join(lines)
-    assert "[world]: waiting for the map" in text and "Traceback" not in text, text
+    assert "Traceback" not in text, text
 
 
 def _specs(tmp_path: Path, separate: bool) -> list:  # noqa: ANN401
@@ -124,11 +153,11 @@ def test_the_default_layout_shares_one_process(tmp_path: Path) -> None:
     specs = _specs(tmp_path, separate=False)
     assert [s.name for s in specs] == ["recorder", SHARED_PROCESS, "tracker_0", "tracker_1"]
     shared = specs[1]
-    assert shared.essential and shared.members == ("map_node", "coordinator") and shared.later == ("world",)
-    assert shared.nodes == ("map_node", "coordinator", "world") and shared.ready_nodes == ("map_node", "coordinator")
+    assert shared.essential and shared.members == ("map_node", "coordinator", "world") and shared.later == ("world",)
+    assert shared.nodes == ("map_node", "coordinator", "world") == shared.ready_nodes
     argv = shared.argv
     assert argv[argv.index("-m") + 1:argv.index("--ros-args")] == [
-        "monitoring_bringup.node_host", "--nodes", "map_node,coordinator", "--later", "world"]
+        "monitoring_bringup.node_host", "--nodes", "map_node,coordinator,world", "--held", "world"]
     assert str(tmp_path / "params.yaml") in argv
     # the world's remaps name the world: the map node and the coordinator in the same process keep /map/*
     remaps = [argv[k + 1] for k, a in enumerate(argv) if a == "-r"]

@@ -41,9 +41,9 @@ def run_node(make_node: Callable[[Context], Node], args: Sequence[str] | None = 
 
 def run_nodes(make_nodes: MakeNodes, args: Sequence[str] | None = None, later: MakeNodes | None = None) -> int:
     """`run_node` for several nodes in one process: one Context, one executor spinning them all
-    (a component container; `tracker_mpc.host`, `monitoring_bringup.node_host`).  `later` makes more
-    nodes once the process gets START_LATER_SIGNAL from its launcher (the world of a shared process,
-    started only when every other node of the run is ready)."""
+    (a component container; `tracker_mpc.host`, `monitoring_bringup.node_host`).  `later` runs once the
+    process gets START_LATER_SIGNAL from its launcher, in the executor's thread, and may make more nodes
+    (node_host: it starts the held world of a shared process when every other node of the run is ready)."""
     if later is not None:
         # Before any thread exists, so that every thread inherits the mask and only _wait_for_start takes it.
         signal.pthread_sigmask(signal.SIG_BLOCK, {START_LATER_SIGNAL})
@@ -97,8 +97,8 @@ def _flush(executor: LeanExecutor) -> None:
 
 
 def _start_later(context: Context, executor: Executor, nodes: list[Node], later: MakeNodes) -> None:
-    """Make `later`'s nodes in the executor's thread once START_LATER_SIGNAL arrives (a thread waits for
-    it and triggers a guard condition of the first node; the nodes join `nodes`, destroyed at the end)."""
+    """Run `later` in the executor's thread once START_LATER_SIGNAL arrives (a thread waits for it and
+    triggers a guard condition of the first node); the nodes it makes join `nodes`, destroyed at the end."""
     if not nodes:
         raise ConfigError("run_nodes: nodes started later need at least one node started at once")
 

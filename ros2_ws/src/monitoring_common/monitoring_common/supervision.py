@@ -17,8 +17,8 @@ import time
 SUPERVISOR_PID_ENV = "ELLIPSOID_GRAPHS_SUPERVISOR_PID"
 ORPHAN_STOP_S = 10.0  # wall seconds an orphaned node gets to stop cleanly (the recorder closes its bag)
 POLL_S = 0.5
-# The launcher's "go" to a process that hosts nodes to be made only once the rest of the run is ready
-# (the world in the shared process: ros_main.run_nodes(later=...), monitoring_bringup.node_host).
+# The launcher's "go" to a process that hosts a node to be started only once the rest of the run is ready
+# (the held world in the shared process: ros_main.run_nodes(later=...), monitoring_bringup.node_host).
 START_LATER_SIGNAL = signal.SIGUSR1
 
 

@@ -141,8 +141,13 @@ def _steady_clock() -> Clock:
 
 
 class WorldNode(Node):
-    def __init__(self, context: Context) -> None:
+    """The world. ``held``: made ahead of the run (monitoring_bringup.node_host --held), it takes the map and
+    builds the world but sends tick 0 only once `start` is called."""
+
+    def __init__(self, context: Context, held: bool = False) -> None:
         super().__init__(NODE_NAME, context=context)
+        self._held = held
+        self._started = False
         self._p = self._declare_parameters()
         self._cfg = self._world_config()
         n = self._cfg.num_trackers
@@ -222,7 +227,21 @@ class WorldNode(Node):
         self.get_logger().info(
             f"world ready: map '{self._world.obstacle_map.name}', {self._cfg.num_trackers} trackers, "
             f"{self._cfg.num_targets} targets, seed {self._cfg.seed}, {mode}, {self._total_ticks} ticks"
+            + (" (tick 0 on the start signal)" if self._held else "")
         )
+        if not self._held:
+            self._begin()
+
+    def start(self) -> None:
+        """Send tick 0 now, or as soon as the map is in (a held world; a no-op once started)."""
+        self._held = False
+        if self._world is not None:
+            self._begin()
+
+    def _begin(self) -> None:
+        if self._started:
+            return
+        self._started = True
         self._wall_start = time.monotonic()
         if self._p["realtime"]:
             self._hold = RealtimeHold(

@@ -156,8 +156,8 @@ def node_specs(cfg: MissionConfig, params_path: Path, bag_dir: Path, status_path
                   ChildSpec("coordinator", [py, "-m", "coordinator.node", *ros])]
     else:
         specs.append(ChildSpec(SHARED_PROCESS, [py, "-m", "monitoring_bringup.node_host", "--nodes",
-                                                "map_node,coordinator", "--later", WORLD, *ros, *remaps],
-                               members=("map_node", "coordinator"), later=(WORLD,)))
+                                                f"map_node,coordinator,{WORLD}", "--held", WORLD, *ros, *remaps],
+                               members=("map_node", "coordinator", WORLD), later=(WORLD,)))
     per_process = trackers_per_process(cfg.settings.num_trackers, cfg.trackers_per_process)
     for group in tracker_groups(cfg.settings.num_trackers, per_process):
         if per_process == 1:

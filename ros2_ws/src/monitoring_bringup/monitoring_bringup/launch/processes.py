@@ -35,7 +35,8 @@ _LIBC = ctypes.CDLL(None, use_errno=True)  # loaded before any fork: the child o
 class ChildSpec:
     """How to start one node. `essential`: the run cannot go on without it. `members`: the nodes
     a process hosting several holds (tracker names): it is ready once each logged `<member> ready`.
-    `later`: nodes it makes only once told to (`start_later`: the world of monitoring_bringup.node_host)."""
+    `later`: nodes that start only once told to (`start_later`: the held world of monitoring_bringup.node_host;
+    made, and ready, with the others)."""
 
     name: str
     argv: list[str]
@@ -47,11 +48,11 @@ class ChildSpec:
     @property
     def nodes(self) -> tuple[str, ...]:
         """The names of the nodes this process runs (itself, or its members and later nodes)."""
-        return (*self.members, *self.later) or (self.name,)
+        return tuple(dict.fromkeys((*self.members, *self.later))) or (self.name,)
 
     @property
     def ready_nodes(self) -> tuple[str, ...]:
-        """The nodes whose ready lines make this process ready (not its later nodes)."""
+        """The nodes whose ready lines make this process ready (its members)."""
         return self.members or (self.name,)
 
 
