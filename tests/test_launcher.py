@@ -313,8 +313,9 @@ SHARED_STANDIN = textwrap.dedent(
     signal.pthread_sigmask(signal.SIG_BLOCK, {START_LATER_SIGNAL})
     print("[INFO] [map_node]: map_node ready", flush=True)
     print("[INFO] [coordinator]: coordinator ready", flush=True)
+    print("[INFO] [world]: world ready: (tick 0 on the start signal)", flush=True)
     signal.sigwait({START_LATER_SIGNAL})
-    print("[INFO] [world]: world ready", flush=True)
+    print("[INFO] [world]: tick 0", flush=True)
     time.sleep(1.0)
     if behaviour == "crash":
         print("coordinator: something broke", flush=True)
@@ -354,10 +355,11 @@ def test_the_shared_process_starts_its_world_when_the_others_are_ready(ros_env: 
     log = stream.getvalue()
     assert result.completed and result.exit_code == 0 and result.crashed == [], log
     assert "waiting for map_coordinator_world, tracker_0, tracker_1 to be ready" in log
-    assert "[run] ready 4/4" in log  # map_node, coordinator, tracker_0, tracker_1 (the world is started later)
+    assert "[run] ready 5/5" in log  # map_node, coordinator, the held world, tracker_0, tracker_1
     assert "all nodes ready; world started in map_coordinator_world" in log and "world finished" in log, log
     assert "2 trackers, 3 targets" in log  # no "processes of up to": the shared process is no tracker host
-    assert "world ready" in (tmp_path / "run" / "logs" / "map_coordinator_world.log").read_text()
+    shared_log = (tmp_path / "run" / "logs" / "map_coordinator_world.log").read_text()
+    assert "world ready" in shared_log and "tick 0" in shared_log  # tick 0 only after the start signal
     assert sorted(p.name for p in (tmp_path / "run" / "logs").iterdir()) == [
         "map_coordinator_world.log", "recorder.log", "tracker_0.log", "tracker_1.log"]
     assert _stray(tmp_path) == []
