@@ -295,6 +295,33 @@ def test_lockstep_with_stub_controllers_survives_a_killed_controller(
     run_kill_scenario(procs, observer_factory(2), tmp_path, duration_s=12.0, stub0_delay_s=0.01, rejoin=False)
 
 
+def test_lockstep_ends_once_the_last_tick_is_answered_not_after_the_linger(
+    procs: Processes, observer_factory: Callable[[int], Observer], tmp_path: Path
+) -> None:
+    """After `finished` the world waits for every live tracker's command of the last tick and the
+    acknowledgements of what it published, then exits 0: long before a 20 s `finish_linger_s`."""
+    obs = observer_factory(2)
+    total = 16
+    map_file = write_map(tmp_path)
+    params = write_params(
+        tmp_path,
+        {"map_file": str(map_file), "num_trackers": 2, "num_targets": 3, "seed": 3, "method": "dynamic",
+         "duration_s": total * DT},
+        {"cmd_timeout_s": 5.0, "startup_timeout_s": 60.0, "finish_linger_s": 20.0, "plant_substeps": SUBSTEPS},
+    )
+    rec = tmp_path / "stub0.jsonl"
+    procs.start("map", map_argv(map_file))
+    procs.start("stub0", [sys.executable, str(STUB), "0", "--record", str(rec)])
+    procs.start("stub1", [sys.executable, str(STUB), "1", "--delay-s", "0.2"])  # the last to answer
+    world = procs.start("world", world_argv(params))
+    wait_for_log(procs, "world", f"finished: tick {total}", obs, 90)
+    finished = time.monotonic()
+    obs.spin_until(lambda: world.poll() is not None, 15, "the world to exit before its 20 s linger")
+    assert world.returncode == 0 and time.monotonic() - finished < 10.0, procs.log("world")
+    assert sorted(read_record(str(rec))["odom"]) == list(range(total + 1))
+    assert "not acknowledged" not in procs.log("world")
+
+
 @pytest.mark.slow
 def test_killed_controller_restarted_rejoins(
     procs: Processes, observer_factory: Callable[[int], Observer], tmp_path: Path

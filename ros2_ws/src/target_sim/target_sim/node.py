@@ -18,6 +18,7 @@ from geometry_msgs.msg import AccelStamped, PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -72,7 +73,8 @@ PARAMS: tuple[Param, ...] = (
     Param("realtime", False, "Advance at wall rate with the newest command of each tracker."),
     Param("realtime_rate", 1.0, "Realtime mode: simulated seconds per wall second.", min=0.0, min_open=True),
     Param("progress_period_s", 10.0, "Simulated seconds between progress log lines.", min=0.0, min_open=True),
-    Param("finish_linger_s", 0.5, "Wall seconds to stay up after 'finished' (message delivery)."),
+    Param("finish_linger_s", 0.5, "Wall seconds at most to stay up after 'finished' (message delivery; lockstep: "
+          "until every live tracker answered the last tick and the process's messages are acknowledged)."),
     # World model.
     Param("plant_substeps", _WORLD.plant_substeps, "RK4 substeps per tick of the tracker plants.", min=1),
     Param("initial_margin_m", _WORLD.initial_margin_m,
@@ -281,7 +283,13 @@ class WorldNode(Node):
         if not (math.isfinite(a) and math.isfinite(alpha)):
             self.get_logger().warning(f"tracker_{tracker}: non-finite cmd_accel for tick {tick} ignored")
             return
-        if self._finished or self._world is None:
+        if self._world is None:
+            return
+        if self._finished:
+            if self._hold is None and not self._gate.complete:  # lockstep: the last tick's answers
+                self._gate.on_command(tracker, tick, accel)
+                if self._gate.complete:
+                    self._end_when_delivered()
             return
         if self._hold is not None:
             self._log_event(self._hold.on_command(tracker, self._world.tick, accel, time.monotonic()))
@@ -400,10 +408,32 @@ class WorldNode(Node):
             f"finished: tick {self._world.tick}, sim time {self._world.time_s:.3f} s, "
             f"wall {time.monotonic() - self._wall_start:.1f} s"
         )
+        self._finished_at = time.monotonic()
         self._linger_timer = self.create_timer(
             self._p["finish_linger_s"], self._shutdown, clock=_steady_clock()
         )
+        if self._hold is None:  # lockstep: wait for the last tick's commands (they are in the bag), no longer
+            self._gate.begin_tick(self._world.tick)
+            if self._gate.complete:
+                self._end_when_delivered()
         return True
+
+    def _end_when_delivered(self) -> None:
+        """Every live tracker answered the last tick: shut down once the executor's deferred publications
+        are out and every publisher of this process is acknowledged (the linger timer bounds the wait)."""
+        defer_or_run(self, self._shutdown_acknowledged)
+
+    def _shutdown_acknowledged(self) -> None:
+        deadline = self._finished_at + self._p["finish_linger_s"]
+        executor = self.executor
+        publishers = [p for n in (executor.get_nodes() if executor is not None else [self]) for p in n.publishers]
+        for pub in publishers:
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"{pub.topic_name}: not acknowledged by every subscriber within "
+                                          f"finish_linger_s ({self._p['finish_linger_s']} s)")
+                break
+        self._shutdown()
 
     def _shutdown(self) -> None:
         self._linger_timer.cancel()
