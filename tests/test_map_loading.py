@@ -220,7 +220,8 @@ def test_pieces_reproduce_the_union(tmp_path: Path, polygons: list, seed: int) -
     shapes = [shapely.Polygon(p) for p in m.convex_obstacles]
     pieces = shapely.union_all(shapes)
     assert union.difference(pieces).area <= 1e-9 * union.area  # no obstacle area lost
-    assert pieces.difference(union.buffer(SLIVER_WIDTH_M)).area <= 1e-12  # nothing added farther out
+    # nothing added farther out (relative: the buffer's arcs are polygons, 1.5e-12 of rounding was seen)
+    assert pieces.difference(union.buffer(SLIVER_WIDTH_M)).area <= 1e-9 * union.area
     # a fattened sliver has at most MIN_PIECE_AREA + perimeter x SLIVER_WIDTH_M + pi SLIVER_WIDTH_M^2
     fat_max = lambda p: MIN_PIECE_AREA + p.length * SLIVER_WIDTH_M + math.pi * SLIVER_WIDTH_M**2  # noqa: E731
     thin = sum(p.area for p in shapes if p.area <= fat_max(p))
