@@ -41,7 +41,7 @@ def run(out: Path, env: dict[str, str], per_process: int) -> str:
 def test_two_trackers_per_process_keep_the_bag_and_the_contract(ros_env: dict[str, str], tmp_path: Path) -> None:
     out = tmp_path / "k2"
     text = run(out, os.environ.copy(), 2)
-    assert "4 trackers (2 processes of up to 2)" in text and "[run] ready 6/6" in text, text
+    assert "4 trackers (2 processes of up to 2)" in text and "[run] ready 7/7" in text, text  # the world too
     logs = sorted(p.name for p in (out / "logs").iterdir())
     # the default layout: map node, coordinator and world in one process, each its own node (test_node_host.py)
     assert logs == ["map_coordinator_world.log", "recorder.log", "trackers_0-1.log", "trackers_2-3.log"]
