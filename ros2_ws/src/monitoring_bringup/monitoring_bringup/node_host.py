@@ -23,7 +23,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from ellipsoid_map.errors import ConfigError
-from monitoring_common.ros_main import MakeNodes, own_args, run_nodes
+from monitoring_common.ros_main import MakeNodes, exit_process, own_args, run_nodes
 
 PROG = "monitoring_bringup.node_host"
 # node name -> (module, class); each name is that module's NODE_NAME (tests/test_launcher.py checks)
@@ -100,4 +100,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    exit_process(main())

@@ -8,10 +8,12 @@ A node started by the launcher also watches it and stops when it is gone (monito
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
+from typing import NoReturn
 
 import rclpy
 from rclpy.context import Context
@@ -85,6 +87,18 @@ def run_nodes(make_nodes: MakeNodes, args: Sequence[str] | None = None, later: M
         if context.ok():
             rclpy.shutdown(context=context)
     return code
+
+
+def exit_process(code: int) -> NoReturn:
+    """End a node process right after `run_nodes` returned ``code`` (its nodes are destroyed, its Context shut
+    down): standard streams flushed, then os._exit, skipping the interpreter's teardown of modules and
+    middleware objects, which took 0.4-0.5 s in the shared world process (docs/benchmarks.md §3)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def _flush(executor: LeanExecutor) -> None:

@@ -8,7 +8,6 @@ uses a steady wall clock (never ROS time: this node is the source of simulation 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -18,7 +17,6 @@ from geometry_msgs.msg import AccelStamped, PoseArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -28,7 +26,7 @@ from monitoring_common import contract as c
 from monitoring_common.codec import qos, sim_time, world_msgs
 from monitoring_common.lean_executor import defer_or_run
 from monitoring_common.map_listener import MapListener
-from monitoring_common.ros_main import run_node
+from monitoring_common.ros_main import exit_process, run_node
 from monitoring_common.ros_params import (
     R_MAX_M,
     VIEW_DISTANCE_M,
@@ -48,6 +46,10 @@ NODE_NAME = "world"
 # was stalled (CPU load, a blocking publish), the timer and the late-processed commands become
 # ready together and rclpy runs timers first; the extra executor turn lets those commands count.
 TIMEOUT_GRACE_S = 0.02
+# Lockstep end: wall seconds from the last tick's last command (and the deferred publications after it) to the
+# shutdown, for the messages in flight to reach their subscribers. Fast DDS acknowledges a reliable sample
+# only on its next heartbeat, so waiting for acknowledgements (Publisher.wait_for_all_acked) took 0.05-0.5 s.
+DELIVERY_S = 0.1
 
 
 _MOTION = TargetMotionConfig()
@@ -74,7 +76,7 @@ PARAMS: tuple[Param, ...] = (
     Param("realtime_rate", 1.0, "Realtime mode: simulated seconds per wall second.", min=0.0, min_open=True),
     Param("progress_period_s", 10.0, "Simulated seconds between progress log lines.", min=0.0, min_open=True),
     Param("finish_linger_s", 0.5, "Wall seconds at most to stay up after 'finished' (message delivery; lockstep: "
-          "until every live tracker answered the last tick and the process's messages are acknowledged)."),
+          f"until every live tracker answered the last tick, then {DELIVERY_S:g} s)."),
     # World model.
     Param("plant_substeps", _WORLD.plant_substeps, "RK4 substeps per tick of the tracker plants.", min=1),
     Param("initial_margin_m", _WORLD.initial_margin_m,
@@ -419,21 +421,15 @@ class WorldNode(Node):
         return True
 
     def _end_when_delivered(self) -> None:
-        """Every live tracker answered the last tick: shut down once the executor's deferred publications
-        are out and every publisher of this process is acknowledged (the linger timer bounds the wait)."""
-        defer_or_run(self, self._shutdown_acknowledged)
+        """Every live tracker answered the last tick: shut down DELIVERY_S after the executor's deferred
+        publications went out (within the linger bound)."""
+        defer_or_run(self, self._deliver_then_shutdown)
 
-    def _shutdown_acknowledged(self) -> None:
-        deadline = self._finished_at + self._p["finish_linger_s"]
-        executor = self.executor
-        publishers = [p for n in (executor.get_nodes() if executor is not None else [self]) for p in n.publishers]
-        for pub in publishers:
-            left = deadline - time.monotonic()
-            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                self.get_logger().warning(f"{pub.topic_name}: not acknowledged by every subscriber within "
-                                          f"finish_linger_s ({self._p['finish_linger_s']} s)")
-                break
-        self._shutdown()
+    def _deliver_then_shutdown(self) -> None:
+        self._linger_timer.cancel()
+        left = self._finished_at + self._p["finish_linger_s"] - time.monotonic()
+        self._linger_timer = self.create_timer(max(0.0, min(DELIVERY_S, left)), self._shutdown,
+                                               clock=_steady_clock())
 
     def _shutdown(self) -> None:
         self._linger_timer.cancel()
@@ -463,4 +459,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

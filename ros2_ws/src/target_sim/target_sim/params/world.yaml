@@ -18,7 +18,7 @@ world:
     realtime_rate: 1.0
     # Simulated seconds between progress log lines. [> 0]
     progress_period_s: 10.0
-    # Wall seconds at most to stay up after 'finished' (message delivery; lockstep: until every live tracker answered the last tick and the process's messages are acknowledged).
+    # Wall seconds at most to stay up after 'finished' (message delivery; lockstep: until every live tracker answered the last tick, then 0.1 s).
     finish_linger_s: 0.5
     # RK4 substeps per tick of the tracker plants. [>= 1]
     plant_substeps: 4
