@@ -409,8 +409,9 @@ def test_a_killed_tracker_host_loses_each_of_its_trackers(ros_env: dict[str, str
     assert "trackers_2-3 (hosting tracker_2, tracker_3) crashed (exit code -9)" in text, text
     lost = [ln for ln in text.splitlines() if ln.startswith("lost:")]
     assert len(lost) == 2, text
-    for i, line in zip((2, 3), lost):
-        assert f"tracker_{i} lost at tick" in line and "its process trackers_2-3 crashed (exit code -9)" in line, line
+    for i in (2, 3):  # in the order they were lost: one line each, naming the process
+        (line,) = [ln for ln in lost if f"tracker_{i} lost at tick" in ln]
+        assert "its process trackers_2-3 crashed (exit code -9)" in line, line
     assert "crashed:  tracker_2, tracker_3" in text, text
     live = _live_sets(out)
     ticks = sorted(live)
