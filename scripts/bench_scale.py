@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench_support import SHARED_MAPS, cpu_seconds, group_pids, stat_fields
+from bench_support import SHARED_MAPS, cpu_seconds, group_members, stat_fields
 
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
@@ -80,11 +80,12 @@ class MemorySampler(threading.Thread):
 
     def run(self) -> None:
         while not self.stop_flag.is_set():
-            for name, child in list(self.mission.children.items()):
-                if child.poll() is None:
-                    for pid in group_pids(child.pid):
-                        kb = peak_rss_kb(pid)
-                        self.peak_kb[(name, pid)] = max(kb, self.peak_kb.get((name, pid), 0))
+            live = {n: c for n, c in list(self.mission.children.items()) if c.poll() is None}
+            groups = group_members(c.pid for c in live.values())  # one pass over /proc for every child
+            for name, child in live.items():
+                for pid in groups[child.pid]:
+                    kb = peak_rss_kb(pid)
+                    self.peak_kb[(name, pid)] = max(kb, self.peak_kb.get((name, pid), 0))
             world = self.mission.world
             running = world is not None and world.poll() is None
             if world is not None and not self.world_start:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -12,9 +13,13 @@ SHARED_MAPS = next((p for p in (ROOT.parent / "shared" / "maps", Path("/work/sha
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
-def stat_fields(stat_file: Path) -> list[str]:
+def stat_fields(stat_file: Path | str) -> list[str]:
     """Fields after the command name of a /proc stat file: [2] process group, [11] utime, [12] stime."""
-    return stat_file.read_text().rsplit(")", 1)[1].split()
+    fd = os.open(stat_file, os.O_RDONLY)
+    try:
+        return os.read(fd, 4096).decode().rsplit(")", 1)[1].split()
+    finally:
+        os.close(fd)
 
 
 def cpu_seconds(fields: list[str]) -> float:
@@ -22,14 +27,15 @@ def cpu_seconds(fields: list[str]) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def group_pids(pgid: int) -> list[int]:
-    """Every process of process group `pgid` (a child and anything it started)."""
-    pids = []
-    for proc in Path("/proc").iterdir():
-        if proc.name.isdigit():
+def group_members(pgids: Iterable[int]) -> dict[int, list[int]]:
+    """Every process of each process group in `pgids` (a child and anything it started), in one pass over /proc."""
+    members: dict[int, list[int]] = {g: [] for g in pgids}
+    for name in os.listdir("/proc"):
+        if name.isdigit():
             try:
-                if int(stat_fields(proc / "stat")[2]) == pgid:
-                    pids.append(int(proc.name))
+                group = int(stat_fields(f"/proc/{name}/stat")[2])
             except (OSError, IndexError, ValueError):
                 continue
-    return pids
+            if group in members:
+                members[group].append(int(name))
+    return members

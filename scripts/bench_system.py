@@ -27,7 +27,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from bench_support import cpu_seconds, group_pids, stat_fields
+from bench_support import cpu_seconds, group_members, stat_fields
 
 from ellipsoid_map.cli import cli_main
 from monitoring_bringup.launch.launcher import Mission, MissionConfig
@@ -37,22 +37,15 @@ from monitoring_common.codec.tracker_msgs import MpcStats
 BAR_RTF = 10.0
 
 
-def thread_cpu(pid: int) -> dict[int, tuple[str, float]]:
-    """tid -> (thread name, CPU seconds) of every thread of every process in pid's group."""
-    out: dict[int, tuple[str, float]] = {}
-    for member in group_pids(pid):
-        try:
-            for task in Path(f"/proc/{member}/task").iterdir():
-                name = (task / "comm").read_text().strip()
-                kind = "main" if int(task.name) == member else name
-                out[int(task.name)] = (kind, cpu_seconds(stat_fields(task / "stat")))
-        except (OSError, IndexError, ValueError):
-            continue
-    return out
+MEMBERS_EVERY_S = 2.0  # while the world runs, the children's processes are re-listed (a pass over /proc) this often
 
 
 class Sampler(threading.Thread):
-    """Keeps the newest CPU reading of every thread of every child while the world runs."""
+    """Keeps the newest CPU reading of every thread of every child while the world runs.
+
+    Before the world starts every poll lists each child's processes; during the run only every
+    MEMBERS_EVERY_S, and a poll reads just the known threads' stat files (the listing of all of
+    /proc 4 times per poll was 10 % of a core, taken from the system it measures)."""
 
     def __init__(self, mission: Mission) -> None:
         super().__init__(daemon=True)
@@ -61,21 +54,50 @@ class Sampler(threading.Thread):
         self.start_cpu: dict[str, dict[int, float]] = {}
         self.world_start = self.world_end = 0.0
         self.stop_flag = threading.Event()
+        self._members: dict[str, list[int]] = {}
+        self._listed = 0.0
+        self._kinds: dict[int, str] = {}  # tid -> "main" or the thread's name
+
+    def thread_cpu(self, name: str) -> dict[int, tuple[str, float]]:
+        """tid -> (thread kind, CPU seconds) of every thread of every process of child `name`."""
+        out: dict[int, tuple[str, float]] = {}
+        for member in self._members.get(name, []):
+            try:
+                tids = os.listdir(f"/proc/{member}/task")
+            except OSError:
+                continue
+            for t in tids:
+                tid = int(t)
+                try:
+                    cpu = cpu_seconds(stat_fields(f"/proc/{member}/task/{t}/stat"))
+                    kind = self._kinds.get(tid)
+                    if kind is None:
+                        kind = "main" if tid == member else Path(f"/proc/{member}/task/{t}/comm").read_text().strip()
+                        self._kinds[tid] = kind
+                except (OSError, IndexError, ValueError):
+                    continue
+                out[tid] = (kind, cpu)
+        return out
 
     def run(self) -> None:
         while not self.stop_flag.is_set():
             world = self.mission.world
+            children = dict(self.mission.children)
+            now = time.monotonic()
+            if not self.world_start or now - self._listed >= MEMBERS_EVERY_S or set(children) - set(self._members):
+                groups = group_members(c.pid for c in children.values())
+                self._members = {n: groups.get(c.pid, []) for n, c in children.items()}
+                self._listed = now
             if world is not None and not self.world_start:
                 self.world_start = time.monotonic()
                 # CPU spent before the world started (start-up, solver build) is not run time: also
                 # that of threads and processes already gone (a compiler of the MPC code cache).
-                self.start_cpu = {n: {t: c for t, (_, c) in self.cpu[n].items()}
-                                  for n in self.mission.children}
-                for n, ch in self.mission.children.items():
-                    self.start_cpu[n].update((t, c) for t, (_, c) in thread_cpu(ch.pid).items())
-            for name, child in list(self.mission.children.items()):
+                self.start_cpu = {n: {t: c for t, (_, c) in self.cpu[n].items()} for n in children}
+                for n in children:
+                    self.start_cpu[n].update((t, c) for t, (_, c) in self.thread_cpu(n).items())
+            for name, child in children.items():
                 if child.poll() is None:
-                    self.cpu[name].update(thread_cpu(child.pid))
+                    self.cpu[name].update(self.thread_cpu(name))
             if world is not None and world.poll() is not None and not self.world_end:
                 self.world_end = time.monotonic()
             time.sleep(0.25)
