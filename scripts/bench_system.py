@@ -12,6 +12,7 @@ Runs the launcher (no scoring) and samples the CPU time of every thread of every
                  planning; for trackers minus the solve time)
   middleware     CPU of the other threads (Fast DDS transport and event threads)
   waiting        2 cores x wall time minus all the CPU above (lockstep latency, idle cores)
+  own process    the benchmark's own CPU (launcher and the /proc sampler), printed apart: it is in 'waiting'
 Bar: >= 10x real time (a 625 s run in <= 62.5 s wall; docs/benchmarks.md §3).  The baseline in the same run is real time.
 """
 
@@ -53,6 +54,7 @@ class Sampler(threading.Thread):
         self.cpu: dict[str, dict[int, tuple[str, float]]] = defaultdict(dict)
         self.start_cpu: dict[str, dict[int, float]] = {}
         self.world_start = self.world_end = 0.0
+        self.own_cpu = [0.0, 0.0]  # this process's CPU s (launcher and sampler) at the world's start and end
         self.stop_flag = threading.Event()
         self._members: dict[str, list[int]] = {}
         self._listed = 0.0
@@ -90,6 +92,7 @@ class Sampler(threading.Thread):
                 self._listed = now
             if world is not None and not self.world_start:
                 self.world_start = time.monotonic()
+                self.own_cpu[0] = time.process_time()
                 # CPU spent before the world started (start-up, solver build) is not run time: also
                 # that of threads and processes already gone (a compiler of the MPC code cache).
                 self.start_cpu = {n: {t: c for t, (_, c) in self.cpu[n].items()} for n in children}
@@ -100,6 +103,7 @@ class Sampler(threading.Thread):
                     self.cpu[name].update(self.thread_cpu(name))
             if world is not None and world.poll() is not None and not self.world_end:
                 self.world_end = time.monotonic()
+                self.own_cpu[1] = time.process_time()
             time.sleep(0.25)
 
     def run_cpu(self, name: str) -> tuple[float, float]:
@@ -194,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"share of {cores} cores x {wall:.1f} s = {budget:.1f} core-s: MPC {100 * mpc_all / budget:.0f}%, "
           f"Python {100 * py_all / budget:.0f}%, middleware {100 * mw_all / budget:.0f}%, "
           f"waiting/idle {100 * waiting / budget:.0f}%")
+    own = sampler.own_cpu[1] - sampler.own_cpu[0]
+    print(f"this benchmark's own process (launcher, sampler): {own:.1f} CPU-s during the run, in waiting/idle")
     stats = [s for per in run.mpc_stats for s in per]
     for label, times in (("wall", sorted(float(s.solve_time_s) for s in stats)),
                          ("CPU", sorted(_cpu_of(s) for s in stats))):
