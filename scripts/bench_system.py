@@ -58,10 +58,9 @@ class Sampler(threading.Thread):
         self.stop_flag = threading.Event()
         self._members: dict[str, list[int]] = {}
         self._listed = 0.0
-        self._kinds: dict[int, str] = {}  # tid -> "main" or the thread's name
 
     def thread_cpu(self, name: str) -> dict[int, tuple[str, float]]:
-        """tid -> (thread kind, CPU seconds) of every thread of every process of child `name`."""
+        """tid -> ("main" or "other", CPU seconds) of every thread of every process of child `name`."""
         out: dict[int, tuple[str, float]] = {}
         for member in self._members.get(name, []):
             try:
@@ -69,16 +68,11 @@ class Sampler(threading.Thread):
             except OSError:
                 continue
             for t in tids:
-                tid = int(t)
                 try:
                     cpu = cpu_seconds(stat_fields(f"/proc/{member}/task/{t}/stat"))
-                    kind = self._kinds.get(tid)
-                    if kind is None:
-                        kind = "main" if tid == member else Path(f"/proc/{member}/task/{t}/comm").read_text().strip()
-                        self._kinds[tid] = kind
                 except (OSError, IndexError, ValueError):
                     continue
-                out[tid] = (kind, cpu)
+                out[int(t)] = ("main" if int(t) == member else "other", cpu)
         return out
 
     def run(self) -> None:
@@ -90,17 +84,16 @@ class Sampler(threading.Thread):
                 groups = group_members(c.pid for c in children.values())
                 self._members = {n: groups.get(c.pid, []) for n, c in children.items()}
                 self._listed = now
+            readings = {n: self.thread_cpu(n) for n, c in children.items() if c.poll() is None}
             if world is not None and not self.world_start:
-                self.world_start = time.monotonic()
+                self.world_start = now
                 self.own_cpu[0] = time.process_time()
                 # CPU spent before the world started (start-up, solver build) is not run time: also
                 # that of threads and processes already gone (a compiler of the MPC code cache).
-                self.start_cpu = {n: {t: c for t, (_, c) in self.cpu[n].items()} for n in children}
-                for n in children:
-                    self.start_cpu[n].update((t, c) for t, (_, c) in self.thread_cpu(n).items())
-            for name, child in children.items():
-                if child.poll() is None:
-                    self.cpu[name].update(self.thread_cpu(name))
+                self.start_cpu = {n: {t: c for t, (_, c) in {**self.cpu[n], **readings.get(n, {})}.items()}
+                                  for n in children}
+            for name, reading in readings.items():
+                self.cpu[name].update(reading)
             if world is not None and world.poll() is not None and not self.world_end:
                 self.world_end = time.monotonic()
                 self.own_cpu[1] = time.process_time()
