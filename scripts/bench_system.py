@@ -191,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"share of {cores} cores x {wall:.1f} s = {budget:.1f} core-s: MPC {100 * mpc_all / budget:.0f}%, "
           f"Python {100 * py_all / budget:.0f}%, middleware {100 * mw_all / budget:.0f}%, "
           f"waiting/idle {100 * waiting / budget:.0f}%")
+    if mpc_all > 0:  # the same seed solves the same problems: their CPU time gauges the machine's speed
+        print(f"wall per MPC CPU-second: {wall / mpc_all:.3f} (the MPC's work is fixed by the seed; its CPU time "
+              f"moves with this machine's speed)")
     own = sampler.own_cpu[1] - sampler.own_cpu[0]
     print(f"this benchmark's own process (launcher, sampler): {own:.1f} CPU-s during the run, in waiting/idle")
     stats = [s for per in run.mpc_stats for s in per]
