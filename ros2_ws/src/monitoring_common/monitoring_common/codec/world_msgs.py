@@ -86,11 +86,16 @@ def encode_odom(tracker_index: int, tick: int, state: ArrayLike, reuse: Odometry
     return msg
 
 
+def _quaternion_zw(yaw: float) -> tuple[float, float]:
+    """(z, w) of the rotation by ``yaw`` about +z (x = y = 0): the one formula of every yaw quaternion written
+    one pose at a time (math.sin/cos of Python floats)."""
+    half = 0.5 * yaw
+    return math.sin(half), math.cos(half)
+
+
 def _set_yaw(q: Quaternion, yaw: float) -> None:
     """q = yaw_to_quaternion(yaw), in place (x and y stay 0)."""
-    half = 0.5 * float(yaw)
-    q.z = math.sin(half)
-    q.w = math.cos(half)
+    q.z, q.w = _quaternion_zw(float(yaw))
 
 
 # Odometry floats (cdr.encode_odometry): pose 0..6, pose covariance, twist linear x, angular z.
@@ -123,8 +128,7 @@ def encode_odom_cdr(tracker_index: int, tick: int, state: ArrayLike) -> bytes:
     template, at = _odom_template(int(tracker_index))
     buf = bytearray(template)
     _STAMP.pack_into(buf, cdr.ENCAPSULATION, *pair_of_tick(tick))
-    half = 0.5 * theta
-    _ODOM_POSE.pack_into(buf, at, x, y, math.sin(half), math.cos(half))
+    _ODOM_POSE.pack_into(buf, at, x, y, *_quaternion_zw(theta))
     _ODOM_TWIST.pack_into(buf, at + 8 * _ODOM_V, v, omega)
     return bytes(buf)
 
@@ -246,15 +250,15 @@ def _pose_array_template(n: int) -> tuple[bytes, struct.Struct]:
 
 def _pose_array_cdr(tick: int, positions: FloatArray, yaws: FloatArray) -> bytes:
     """The CDR bytes of _pose_array's message: pose i at positions[i] (n, 2) with yaw yaws[i] (the
-    quaternion through math.sin/cos, as _set_yaw)."""
+    quaternion of _quaternion_zw, as _set_yaw)."""
     if len(yaws) != len(positions):
         raise ValueError(f"{len(positions)} positions but {len(yaws)} yaws")
     template, packer = _pose_array_template(len(positions))
     buf = bytearray(template)
     _STAMP.pack_into(buf, cdr.ENCAPSULATION, *pair_of_tick(tick))
     values: list[float] = []
-    for (x, y), half in zip(positions[:, 0:2].tolist(), (0.5 * yaws).tolist()):
-        values += (x, y, math.sin(half), math.cos(half))
+    for (x, y), yaw in zip(positions[:, 0:2].tolist(), yaws.tolist()):  # float64 (both callers)
+        values += (x, y, *_quaternion_zw(yaw))
     packer.pack_into(buf, len(template) - packer.size, *values)
     return bytes(buf)
 
