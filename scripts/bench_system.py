@@ -45,8 +45,8 @@ class Sampler(threading.Thread):
     """Keeps the newest CPU reading of every thread of every child while the world runs.
 
     Before the world starts every poll lists each child's processes; during the run only every
-    MEMBERS_EVERY_S, and a poll reads just the known threads' stat files (the listing of all of
-    /proc 4 times per poll was 10 % of a core, taken from the system it measures)."""
+    MEMBERS_EVERY_S, and a poll reads just the known threads' stat files, so that the sampler takes
+    little CPU from the system it measures (docs/benchmarks.md §3)."""
 
     def __init__(self, mission: Mission) -> None:
         super().__init__(daemon=True)
